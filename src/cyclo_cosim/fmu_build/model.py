@@ -46,6 +46,7 @@ class Variable:
     variability: str | None = None  # derived when None
     sym: ca.SX | None = None  # parameters and inputs
     expr: ca.SX | None = None  # outputs
+    timer: bool = False  # output set by the wrapper: wall time (s) of the last update call
 
 
 @dataclass
@@ -72,6 +73,9 @@ class Model:
     states: list[State] = field(default_factory=list)
     # Free symbol for the communication step size, usable in update expressions.
     h: ca.SX = field(default_factory=lambda: ca.SX.sym("h"))
+    # Hand-written C run at the end of every doStep, with the instance as `c` (see wrapper
+    # template); for purpose-built test FMUs (faults) and instrumentation, not for equations.
+    c_after_step: str = ""
 
     # -- declaring the interface -------------------------------------------------------------
     def parameter(self, name, value, unit=None, description="", type="Real", tunable=False):
@@ -93,6 +97,11 @@ class Model:
                        expr=ca.SX(expr))
         self._add(var)
         return var.expr
+
+    def timer_output(self, name, description="wall time of the last update call"):
+        """An output the wrapper sets to the wall-clock seconds spent in the last update."""
+        var = Variable(name, "output", "Real", "s", None, description, "discrete", timer=True)
+        self._add(var)
 
     def state(self, name, start=0.0, unit=None, description="", discrete=False):
         """A continuous (RK4-integrated) or discrete (update-only) state; returns its symbol."""
@@ -158,6 +167,8 @@ class Model:
             raise ModelError(f"{where}: no outputs")
         known = self._symbols()
         for v in self.of("output"):
+            if v.timer:
+                continue
             try:
                 ca.Function("check", known, [v.expr])
             except RuntimeError as err:
