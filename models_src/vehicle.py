@@ -1,0 +1,157 @@
+"""Shared symbolic physics of the cyclocopter: the one source of truth for plants and NMPC.
+
+Everything here is plain CasADi arithmetic, so each function accepts SX, MX or DM/float
+arguments, and ``P`` may map names to floats or to symbols (FMU parameters). Used by
+``aerial.py``/``mixer_aerial.py`` (plant FMUs) and by the NMPC's prediction model.
+
+Conventions (docs/architecture.md, "Vehicle interface")
+-------------------------------------------------------
+World frame: x forward/east, y left, z up, gravity -g z. Body frame: x forward, y left, z up.
+Quaternion ``q = [qw, qx, qy, qz]`` (scalar first) rotates body -> world. Euler angles are
+Z-Y-X (yaw, then pitch, then roll): ``R = Rz(yaw) Ry(pitch) Rx(roll)``, the paper's eq. 1.
+Rotors: 1 front-left (+l_x, +l_y), 2 front-right (+l_x, -l_y), 3 rear-left (-l_x, +l_y),
+4 rear-right (-l_x, -l_y). Each rotor thrust T_i acts along body +z, except that the servo angle
+delta tilts rear-left thrust by +delta and rear-right thrust by -delta about body y:
+``F3 = T3 (sin d, 0, cos d)``, ``F4 = T4 (-sin d, 0, cos d)``. With ``tau = sum r_i x F_i``:
+
+    thrust = T1 + T2 + cos d (T3 + T4)          (collective body-z force)
+    tau_x  = l_y (T1 - T2) + l_y cos d (T3 - T4)
+    tau_y  = l_x (cos d (T3 + T4) - (T1 + T2))  (front lift pitches the nose up = -tau_y)
+    tau_z  = -l_y sin d (T3 + T4)
+    f_x    = sin d (T3 - T4)                    (side effect of roll while yawing; small)
+
+Public functions
+----------------
+``quat_to_rot(q) -> R (3x3)``, ``quat_to_euler(q) -> (roll, pitch, yaw)``,
+``euler_to_quat(roll, pitch, yaw) -> q``, ``level_quat(yaw)``, ``wrap_angle(a)``.
+``rigid_body_rhs(x, thrust, tau, P, f_body=None) -> xdot`` with
+``x = [px,py,pz, vx,vy,vz, qw,qx,qy,qz, wx,wy,wz]``: paper eq. 3
+(p' = v, m v' = R [0,0,thrust] + drag - m g e_z, q' = 1/2 Lambda(w) q, J w' = tau - w x J w)
+plus linear rotor drag ``-diag(kd_x,kd_y,kd_z) v_body`` (body frame), quadratic body drag
+``-c_body |v| v`` (world frame, |v| smoothed by ``V_EPS`` so the NMPC's derivatives exist at
+v = 0), weak rate damping ``-c_rot w`` and the quaternion-norm correction
+``quat_stab (1 - |q|^2) q`` (zero on the unit sphere; keeps RK4 from drifting off it). No ground
+contact here: that lives in the aerial plant. ``P`` needs mass, g, Ixx, Iyy, Izz; kd_*, c_body,
+c_rot, quat_stab default to 0. ``f_body`` is an optional extra body-frame force (the plant
+passes ``f_x`` above).
+``rotor_thrust(omega, P) = k_T omega |omega|``.
+``rotor_forces(T, delta, P) -> (f_body 3x1, tau 3x1)``, ``rotor_wrench(T, delta, P) ->
+(thrust, tau)``: forward allocation with the formulas above.
+``mixer(thrust, tau, P) -> (omega 4x1, delta)``: the closed-form inverse. Pitch torque splits
+``thrust`` into front sum F and rear vertical R; ``delta = atan2(-tau_z, l_y R)`` clipped to
+``servo_max``; the rear pair's thrust sum is R / cos(delta); roll torque is shared equally by the
+pairs; ``omega_i = sqrt(max(T_i, 0) / k_T)`` clipped to ``omega_max``. Inside the limits
+``rotor_wrench(k_T omega^2, delta) == (thrust, tau)`` exactly.
+"""
+from __future__ import annotations
+
+import casadi as ca
+
+V_EPS = 1e-2  # m/s, smoothing of |v| in the quadratic drag: |v| ~ sqrt(v.v + V_EPS^2)
+
+
+def _vec(*xs):
+    return ca.vertcat(*xs)
+
+
+def wrap_angle(a):
+    """Angle wrapped to (-pi, pi]."""
+    return ca.atan2(ca.sin(a), ca.cos(a))
+
+
+def quat_to_rot(q):
+    """Rotation matrix body -> world of a unit quaternion [qw, qx, qy, qz]."""
+    w, x, y, z = q[0], q[1], q[2], q[3]
+    return ca.vertcat(
+        ca.horzcat(1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)),
+        ca.horzcat(2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)),
+        ca.horzcat(2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)))
+
+
+def quat_to_euler(q):
+    """Z-Y-X Euler angles (roll, pitch, yaw) of a unit quaternion; pitch in [-pi/2, pi/2]."""
+    w, x, y, z = q[0], q[1], q[2], q[3]
+    roll = ca.atan2(2 * (w * x + y * z), 1 - 2 * (x * x + y * y))
+    s = ca.fmin(ca.fmax(2 * (w * y - z * x), -1), 1)
+    pitch = ca.asin(s)
+    yaw = ca.atan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
+    return roll, pitch, yaw
+
+
+def euler_to_quat(roll, pitch, yaw):
+    """Unit quaternion of Z-Y-X Euler angles (inverse of quat_to_euler)."""
+    cr, sr = ca.cos(roll / 2), ca.sin(roll / 2)
+    cp, sp = ca.cos(pitch / 2), ca.sin(pitch / 2)
+    cy, sy = ca.cos(yaw / 2), ca.sin(yaw / 2)
+    return _vec(cr * cp * cy + sr * sp * sy, sr * cp * cy - cr * sp * sy,
+                cr * sp * cy + sr * cp * sy, cr * cp * sy - sr * sp * cy)
+
+
+def level_quat(yaw):
+    """Quaternion of a level attitude heading ``yaw``."""
+    return _vec(ca.cos(yaw / 2), 0, 0, ca.sin(yaw / 2))
+
+
+def quat_rate_matrix(w):
+    """Lambda(w) of q' = 1/2 Lambda(w) q for body rates w (q' = 1/2 q (x) [0, w])."""
+    wx, wy, wz = w[0], w[1], w[2]
+    return ca.vertcat(ca.horzcat(0, -wx, -wy, -wz), ca.horzcat(wx, 0, wz, -wy),
+                      ca.horzcat(wy, -wz, 0, wx), ca.horzcat(wz, wy, -wx, 0))
+
+
+def rigid_body_rhs(x, thrust, tau, P, f_body=None):
+    """xdot of the 13-state rigid body (see module docstring) under collective thrust and torques."""
+    v, q, w = x[3:6], x[6:10], x[10:13]
+    m, g = P["mass"], P["g"]
+    R = quat_to_rot(q)
+    v_b = ca.mtimes(R.T, v)
+    f = _vec(-P.get("kd_x", 0) * v_b[0], -P.get("kd_y", 0) * v_b[1],
+             thrust - P.get("kd_z", 0) * v_b[2])
+    if f_body is not None:
+        f = f + f_body
+    speed = ca.sqrt(ca.dot(v, v) + V_EPS ** 2)
+    acc = (ca.mtimes(R, f) - P.get("c_body", 0) * speed * v) / m - _vec(0, 0, g)
+    qdot = 0.5 * ca.mtimes(quat_rate_matrix(w), q) + P.get("quat_stab", 0) * (1 - ca.dot(q, q)) * q
+    J = _vec(P["Ixx"], P["Iyy"], P["Izz"])
+    tau = _vec(tau[0], tau[1], tau[2]) - P.get("c_rot", 0) * w
+    wdot = (tau - ca.cross(w, J * w)) / J
+    return ca.vertcat(v, acc, qdot, wdot)
+
+
+def rotor_thrust(omega, P):
+    """Rotor thrust k_T omega |omega| (signed: a reversed rotor pushes the other way)."""
+    return P["k_T"] * omega * ca.fabs(omega)
+
+
+def rotor_forces(T, delta, P):
+    """Body-frame force (3) and torque (3) about the centre of mass of rotor thrusts T1..T4."""
+    T1, T2, T3, T4 = T[0], T[1], T[2], T[3]
+    lx, ly = P["l_x"], P["l_y"]
+    c, s = ca.cos(delta), ca.sin(delta)
+    f = _vec(s * (T3 - T4), 0, T1 + T2 + c * (T3 + T4))
+    tau = _vec(ly * (T1 - T2) + ly * c * (T3 - T4), lx * (c * (T3 + T4) - (T1 + T2)),
+               -ly * s * (T3 + T4))
+    return f, tau
+
+
+def rotor_wrench(T, delta, P):
+    """(collective body-z thrust, torque 3x1) of rotor thrusts T1..T4 and servo angle delta."""
+    f, tau = rotor_forces(T, delta, P)
+    return f[2], tau
+
+
+def mixer(thrust, tau, P):
+    """Closed-form allocation (thrust, tau) -> (rotor speeds 4x1, servo angle); saturating."""
+    lx, ly = P["l_x"], P["l_y"]
+    front = (thrust - tau[1] / lx) / 2          # T1 + T2
+    rear = (thrust + tau[1] / lx) / 2           # cos(delta) (T3 + T4)
+    dmax = P["servo_max"]
+    delta = ca.fmin(ca.fmax(ca.atan2(-tau[2], ly * rear), -dmax), dmax)
+    c = ca.cos(delta)
+    rear_sum = rear / c
+    d_front = tau[0] / (2 * ly)                 # T1 - T2
+    d_rear = tau[0] / (2 * ly * c)              # T3 - T4
+    T = [(front + d_front) / 2, (front - d_front) / 2,
+         (rear_sum + d_rear) / 2, (rear_sum - d_rear) / 2]
+    omega = _vec(*[ca.fmin(ca.sqrt(ca.fmax(Ti, 0) / P["k_T"]), P["omega_max"]) for Ti in T])
+    return omega, delta
