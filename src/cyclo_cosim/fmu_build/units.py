@@ -26,6 +26,8 @@ UNITS = {
     "m/s2/N": {"kg": -1},
     "W": {"kg": 1, "m": 2, "s": -3},
     "ms": {"s": 1},
+    "N.s2/rad2": {"kg": 1, "m": 1, "rad": -2},  # rotor thrust coefficient k_T
+    "N.m.s2/rad2": {"kg": 1, "m": 2, "rad": -2},  # rotor torque coefficient
 }
 
 # FMI <BaseUnit> takes a factor for non-SI units.
