@@ -76,6 +76,11 @@ class Model:
     # Hand-written C run at the end of every doStep, with the instance as `c` (see wrapper
     # template); for purpose-built test FMUs (faults) and instrumentation, not for equations.
     c_after_step: str = ""
+    # Optional model-supplied casadi.Functions replacing the generated ones, same signatures:
+    # update (xc, xd, u, p, h) -> (xc1, xd1), output (xc, xd, u, p) -> y. For models whose
+    # logic is not an SX expression, e.g. an NMPC whose update calls an NLP solver.
+    update_function: object = None
+    output_function: object = None
 
     # -- declaring the interface -------------------------------------------------------------
     def parameter(self, name, value, unit=None, description="", type="Real", tunable=False):

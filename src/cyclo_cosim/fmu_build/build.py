@@ -1,0 +1,259 @@
+"""Build FMUs from ``models_src/``: discover, hash, generate, compile, zip — incrementally.
+
+An FMU is rebuilt only when its content hash changes. The hash covers the model's file and
+every ``models_src`` module it imports (found from its import statements, transitively), the
+non-Python files in ``models_src`` (parameter tables, hand-written C), this package's own
+sources and templates, the FMI version and the compiler/CasADi/fmpy versions. The hash is the
+FMU's GUID / instantiation token and the zip comment, so a stale FMU is detected by reading
+the zip's comment only.
+
+Zips are written with fixed timestamps in sorted order (same sources, same bytes) to a temp
+file and renamed into place: a failed build leaves no partial ``.fmu`` behind.
+"""
+from __future__ import annotations
+
+import ast
+import hashlib
+import importlib
+import os
+import platform
+import sys
+import tempfile
+import uuid
+import zipfile
+from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass
+from pathlib import Path
+
+import casadi as ca
+
+from .. import paths
+from . import codegen, render
+from .compile import CompileError, compile_shared, compiler_version, fmi_headers
+from .model import Model, ModelError
+
+PLATFORM = {2: "linux64", 3: "x86_64-linux"} if platform.machine() == "x86_64" else \
+    {2: "linux64", 3: f"{platform.machine()}-linux"}
+
+
+class BuildError(RuntimeError):
+    """A model could not be turned into an FMU; the message names the model."""
+
+
+@dataclass
+class BuildResult:
+    name: str
+    fmi: int
+    path: Path
+    built: bool  # False: was up to date
+    seconds: float = 0.0
+
+
+def discover(models_dir: Path | None = None) -> list[str]:
+    """Names of the models: ``models_src/*.py`` files that define ``define()`` at top level."""
+    models_dir = Path(models_dir or paths.MODELS_DIR)
+    names = []
+    for f in sorted(models_dir.glob("*.py")):
+        tree = ast.parse(f.read_text(), str(f))
+        if any(isinstance(n, ast.FunctionDef) and n.name == "define" for n in tree.body):
+            names.append(f.stem)
+    return names
+
+
+def _imports(path: Path, package: str) -> set[str]:
+    """Sibling modules imported by one ``models_src`` file (from its import statements)."""
+    found = set()
+    for node in ast.walk(ast.parse(path.read_text(), str(path))):
+        if isinstance(node, ast.ImportFrom):
+            mod = node.module or ""
+            if node.level == 1 or mod == package:
+                found |= {a.name for a in node.names}
+                if node.level == 1 and mod:
+                    found.add(mod.split(".")[0])
+            elif mod.startswith(package + "."):
+                found.add(mod.split(".")[1])
+        elif isinstance(node, ast.Import):
+            for a in node.names:
+                if a.name.startswith(package + "."):
+                    found.add(a.name.split(".")[1])
+    return found
+
+
+def source_files(name: str, models_dir: Path) -> list[Path]:
+    """The model file and the closure of the ``models_src`` modules it imports."""
+    todo, seen = [name], set()
+    while todo:
+        mod = todo.pop()
+        f = models_dir / f"{mod}.py"
+        if mod in seen or not f.exists():
+            continue
+        seen.add(mod)
+        todo.extend(_imports(f, models_dir.name))
+    extra = [f for f in models_dir.iterdir() if f.is_file() and f.suffix not in (".py", ".pyc")]
+    return sorted([models_dir / f"{m}.py" for m in seen] + extra)
+
+
+def _toolchain_files() -> list[Path]:
+    here = Path(__file__).parent
+    return sorted(list(here.glob("*.py")) + list((here / "templates").glob("*")))
+
+
+def content_hash(name: str, fmi: int, models_dir: Path) -> str:
+    h = hashlib.sha256()
+    for tag in (f"fmi{fmi}", ca.__version__, compiler_version(), str(fmi_headers())):
+        h.update(tag.encode() + b"\0")
+    for f in source_files(name, models_dir) + _toolchain_files():
+        h.update(f.name.encode() + b"\0" + f.read_bytes() + b"\0")
+    return h.hexdigest()
+
+
+def is_current(fmu: Path, digest: str) -> bool:
+    try:
+        with zipfile.ZipFile(fmu) as z:
+            return z.comment.decode() == digest
+    except (OSError, zipfile.BadZipFile):
+        return False
+
+
+def load_model(name: str, models_dir: Path) -> Model:
+    """Import ``models_src/NAME.py`` as ``models_src.NAME`` and call its ``define()``."""
+    root = str(models_dir.parent)
+    if sys.path[0] != root:
+        sys.path.insert(0, root)
+    package = models_dir.name
+    try:
+        loaded = sys.modules.get(package)
+        if loaded is not None and Path(list(loaded.__path__)[0]).resolve() != models_dir.resolve():
+            for key in [k for k in sys.modules if k == package or k.startswith(package + ".")]:
+                del sys.modules[key]  # another models_dir (tests build their own models)
+        sys.modules.pop(f"{package}.{name}", None)
+        module = importlib.import_module(f"{package}.{name}")
+        model = module.define()
+    except ModelError:
+        raise
+    except Exception as err:
+        raise BuildError(f"model '{name}' ({models_dir / name}.py): {type(err).__name__}: "
+                         f"{err}") from err
+    if not isinstance(model, Model):
+        raise BuildError(f"model '{name}': define() returned {type(model).__name__}, not Model")
+    if model.name != name:
+        raise BuildError(f"model '{name}': define() returned a model named '{model.name}'; "
+                         "the file name and the model name must agree")
+    return model.check()
+
+
+def _zip_atomic(files: dict[str, bytes], target: Path, comment: str) -> None:
+    target.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{target.stem}.", suffix=".tmp", dir=target.parent)
+    os.close(fd)
+    try:
+        with zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as z:
+            for arcname in sorted(files):
+                info = zipfile.ZipInfo(arcname, date_time=(1980, 1, 1, 0, 0, 0))
+                info.compress_type = zipfile.ZIP_DEFLATED
+                info.external_attr = 0o644 << 16
+                z.writestr(info, files[arcname])
+            z.comment = comment.encode()
+        os.replace(tmp, target)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+def _package(model: Model, gen: codegen.Generated, fmi: int, digest: str, workdir: Path,
+             target: Path) -> None:
+    """Render, compile and zip one FMU for one FMI version."""
+    name = model.name
+    guid = "{" + str(uuid.UUID(digest[:32])) + "}"
+    wrapper = f"{name}_fmi{fmi}.c"
+    sources = [wrapper, f"{name}_casadi.c"]
+    ctx = render.context(model, gen, guid, sources)
+    src = workdir / f"fmi{fmi}"
+    src.mkdir()
+    (src / wrapper).write_text(render.render(f"fmi{fmi}.c.j2", ctx))
+    for f in (f"{name}_casadi.c", f"{name}_casadi.h"):
+        (src / f).write_bytes((workdir / "casadi" / f).read_bytes())
+    lib = src / f"{name}.so"
+    compile_shared([src / s for s in sources], [fmi_headers(), src], lib,
+                   f"model '{name}' (FMI {fmi})")
+    files = {
+        "modelDescription.xml": render.render(f"modelDescription{fmi}.xml.j2", ctx).encode(),
+        f"binaries/{PLATFORM[fmi]}/{name}.so": lib.read_bytes(),
+    }
+    for f in sources + [f"{name}_casadi.h"]:
+        files[f"sources/{f}"] = (src / f).read_bytes()
+    if fmi == 3:
+        files["sources/buildDescription.xml"] = render.render("buildDescription.xml.j2",
+                                                              ctx).encode()
+    _zip_atomic(files, target, digest)
+
+
+def _timed(fn, *args):
+    import time
+    t0 = time.perf_counter()
+    fn(*args)
+    return time.perf_counter() - t0
+
+
+def build(names: list[str] | None = None, fmi_versions=(2, 3), models_dir: Path | None = None,
+          fmu_dir: Path | None = None, force: bool = False, jobs: int = 2) -> list[BuildResult]:
+    """Build (or keep, when current) ``fmus/fmiN/NAME.fmu`` for each name and version."""
+    import time
+    models_dir = Path(models_dir or paths.MODELS_DIR)
+    fmu_dir = Path(fmu_dir or paths.FMU_DIR)
+    available = discover(models_dir)
+    names = list(names) if names else available
+    unknown = [n for n in names if n not in available]
+    if unknown:
+        raise BuildError(f"no model named {', '.join(unknown)} in {models_dir} "
+                         f"(models: {', '.join(available)})")
+    results, jobs_todo = [], []
+    for name in names:
+        todo = []
+        for fmi in fmi_versions:
+            target = paths.fmu_path(name, fmi, fmu_dir)
+            digest = content_hash(name, fmi, models_dir)
+            if not force and is_current(target, digest):
+                results.append(BuildResult(name, fmi, target, False))
+            else:
+                todo.append((fmi, digest, target))
+        if todo:
+            jobs_todo.append((name, todo))
+
+    # CasADi work (and importing models) stays in this thread; gcc runs in parallel.
+    with tempfile.TemporaryDirectory(prefix="cyclo-build-") as tmp, \
+            ThreadPoolExecutor(max_workers=max(1, jobs)) as pool:
+        futures = []
+        for name, todo in jobs_todo:
+            t0 = time.perf_counter()
+            model = load_model(name, models_dir)
+            fns = codegen.make_functions(model)
+            gen = codegen.structure(model, fns)
+            work = Path(tmp) / name
+            codegen.generate_c(model, fns, work / "casadi")
+            t_gen = (time.perf_counter() - t0) / len(todo)
+            for fmi, digest, target in todo:
+                futures.append((name, fmi, target, t_gen, pool.submit(
+                    _timed, _package, model, gen, fmi, digest, work, target)))
+        for name, fmi, target, t_gen, fut in futures:
+            results.append(BuildResult(name, fmi, target, True, t_gen + fut.result()))
+    return results
+
+
+def ensure_built(fmu: Path) -> bool:
+    """Build ``fmu`` if it is one of this project's (``FMU_DIR/fmiN/NAME.fmu``) and stale.
+
+    Returns True when the path is a project FMU (now current); False for any other FMU,
+    which is used as it is.
+    """
+    fmu = Path(fmu).resolve()
+    root = paths.FMU_DIR.resolve()
+    if fmu.parent.parent != root or fmu.parent.name not in ("fmi2", "fmi3"):
+        return False
+    if fmu.stem not in discover():
+        return False
+    build([fmu.stem], (int(fmu.parent.name[3]),))
+    return True
+
+
+__all__ = ["build", "ensure_built", "discover", "BuildError", "CompileError", "ModelError"]

@@ -1,0 +1,155 @@
+"""Model + generated structure -> the texts inside an FMU (C wrapper, model descriptions).
+
+Value references are assigned here once, and both the C variable table and the XML are
+rendered from the same list, so they cannot disagree.
+"""
+from __future__ import annotations
+
+import re
+from dataclasses import dataclass
+from functools import lru_cache
+from pathlib import Path
+
+import jinja2
+
+from .. import __version__
+from .codegen import Generated
+from .model import Model
+from .units import FACTORS, UNITS
+
+TEMPLATES = Path(__file__).parent / "templates"
+_ENV = jinja2.Environment(loader=jinja2.FileSystemLoader(TEMPLATES), keep_trailing_newline=True,
+                          undefined=jinja2.StrictUndefined)
+
+# C wrapper kind codes (see core.c.j2): p fixed parameter, q tunable, s solver_step,
+# u input, y generated output, T timer output.
+_KIND = {"fixed": "p", "tunable": "q"}
+
+
+@dataclass
+class Row:
+    name: str
+    vr: int
+    causality: str
+    variability: str
+    type: str
+    unit: str | None
+    start: float | None
+    description: str
+    kind: str
+    initial: str | None = None
+    dep_index: tuple = ()
+    init_dep_index: tuple = ()
+    dep_vr: tuple = ()
+    init_dep_vr: tuple = ()
+
+    @property
+    def index(self):  # FMI 2 ModelVariables index (1-based); vrs start at 1 without gaps
+        return self.vr
+
+    @property
+    def type3(self):
+        return {"Real": "Float64", "Integer": "Int32", "Boolean": "Boolean"}[self.type]
+
+    @property
+    def c_start(self):
+        return "0.0" if self.start is None else repr(float(self.start))
+
+    @property
+    def xml_start2(self):
+        if self.type == "Boolean":
+            return "true" if self.start else "false"
+        if self.type == "Integer":
+            return str(int(self.start))
+        return repr(float(self.start))
+
+    xml_start3 = xml_start2
+
+
+def rows(model: Model, gen: Generated) -> list[Row]:
+    """Variables in value-reference order: parameters, solver_step, inputs, outputs, timers."""
+    out = []
+
+    def add(v, kind, causality, variability, initial=None):
+        out.append(Row(v.name, len(out) + 1, causality, variability, v.type, v.unit, v.start,
+                       v.description, kind, initial))
+
+    for v in model.of("parameter"):
+        add(v, _KIND[v.variability], "parameter", v.variability, "exact")
+
+    class _Solver:  # the RK4 sub-step bound every FMU has
+        name, type, unit, start = "solver_step", "Real", "s", model.solver_step
+        description = "largest RK4 sub-step inside doStep"
+    add(_Solver, "s", "parameter", "fixed", "exact")
+    for v in model.of("input"):
+        add(v, "u", "input", v.variability)
+    for v in [v for v in model.of("output") if not v.timer]:
+        add(v, "y", "output", v.variability)
+    for v in [v for v in model.of("output") if v.timer]:
+        add(v, "T", "output", "discrete")
+    by_name = {r.name: r for r in out}
+    for r in out:
+        if r.causality == "output":
+            r.dep_vr = tuple(by_name[n].vr for n in gen.feedthrough[r.name])
+            r.init_dep_vr = tuple(by_name[n].vr for n in gen.initial_dependencies[r.name])
+            r.dep_index, r.init_dep_index = r.dep_vr, r.init_dep_vr
+    return out
+
+
+def _units(table):
+    used = sorted({r.unit for r in table if r.unit} | {"s"})
+    return [{"name": u, "exponents": sorted(UNITS[u].items()), "factor": FACTORS.get(u)}
+            for u in used]
+
+
+def context(model: Model, gen: Generated, guid: str, sources: list[str]) -> dict:
+    table = rows(model, gen)
+    return {
+        "name": model.name,
+        "description": model.description,
+        "guid": guid,
+        "version": __version__,
+        "variables": table,
+        "outputs": [r for r in table if r.causality == "output"],
+        "timers": [r for r in table if r.kind == "T"],
+        "units": _units(table),
+        "np": len(model.of("parameter")),
+        "nu": len(model.of("input")),
+        "ny": sum(1 for r in table if r.kind == "y"),
+        "nt": sum(1 for r in table if r.kind == "T"),
+        "nxc": len(model.continuous),
+        "nxd": len(model.discrete),
+        "continuous": model.continuous,
+        "c_after_step": model.c_after_step,
+        "sources": sources,
+        "fmi3_stubs": fmi3_stubs(),
+    }
+
+
+def render(template: str, ctx: dict) -> str:
+    return _ENV.get_template(template).render(**ctx)
+
+
+# FMI 3 functions the shell implements; every other one in fmi3FunctionTypes.h gets a stub.
+_FMI3_IMPLEMENTED = {
+    "SetDebugLogging", "InstantiateCoSimulation", "FreeInstance", "EnterInitializationMode",
+    "ExitInitializationMode", "EnterStepMode", "Terminate", "Reset", "GetFloat64",
+    "SetFloat64", "GetInt32", "SetInt32", "GetBoolean", "SetBoolean", "GetFMUState",
+    "SetFMUState", "FreeFMUState", "SerializedFMUStateSize", "SerializeFMUState",
+    "DeserializeFMUState", "DoStep",
+}
+
+
+@lru_cache(maxsize=1)
+def fmi3_stubs():
+    from .compile import fmi_headers
+    text = (fmi_headers() / "fmi3FunctionTypes.h").read_text()
+    text = re.sub(r"/\*.*?\*/", "", text, flags=re.S)
+    stubs = []
+    for m in re.finditer(r"typedef\s+(\w+)\s+fmi3(\w+)TYPE\s*\((.*?)\);", text, re.S):
+        ret, name, args = m.group(1), m.group(2), " ".join(m.group(3).split())
+        if name in _FMI3_IMPLEMENTED:
+            continue
+        names = [re.sub(r"\[\]$", "", a.split()[-1]).lstrip("*") for a in args.split(",")]
+        stubs.append({"ret": ret, "name": name, "args": args, "argnames": names})
+    return stubs
