@@ -1,0 +1,12 @@
+"""Shared fixtures: the project's FMUs are built once per test session (incrementally)."""
+import pytest
+
+from cyclo_cosim import paths
+from cyclo_cosim.fmu_build.build import build, discover
+
+
+@pytest.fixture(scope="session")
+def built_fmus():
+    """Build (or keep, when current) every model for FMI 2 and 3; returns path(name, fmi)."""
+    build(discover(), (2, 3))
+    return lambda name, fmi=2: paths.fmu_path(name, fmi)

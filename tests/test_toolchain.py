@@ -1,0 +1,220 @@
+"""The FMU toolchain on small purpose-built models: validity, structure, errors, increments."""
+import shutil
+import subprocess
+import textwrap
+import zipfile
+from pathlib import Path
+
+import numpy as np
+import pytest
+from fmpy import read_model_description
+from fmpy.fmi2 import FMU2Slave
+from fmpy.fmi3 import FMU3Slave
+from fmpy.validation import validate_fmu
+
+from cyclo_cosim.fmu_build import build as B
+from cyclo_cosim.fmu_build.model import ModelError
+
+LAG = '''
+from cyclo_cosim.fmu_build.model import Model
+from models_src import shared
+
+def define():
+    m = Model("lag", description="first-order lag with a feedthrough output", solver_step=1e-3)
+    tau = m.parameter("tau", shared.TAU, "s", "time constant")
+    x0 = m.parameter("x_init", 1.0, "m", "initial state")
+    u = m.input("u", 0.0, "m", "set point")
+    x = m.state("x", start=x0, unit="m")
+    k = m.state("k", start=0, discrete=True)
+    m.derivative("x", (u - x) / tau)
+    m.update("k", k + 1)
+    m.output("x", x, "m", "state")
+    m.output("y", 2 * u + x, "m", "direct feedthrough of u")
+    m.output("steps", k, type="Integer")
+    m.output("moving", x > 0.5, type="Boolean")
+    return m
+'''
+
+
+def make_models(root: Path, lag=LAG, extra=None) -> Path:
+    models = root / "models_src"
+    models.mkdir(parents=True, exist_ok=True)
+    (models / "__init__.py").write_text("")
+    (models / "shared.py").write_text("TAU = 0.2\n")
+    (models / "unrelated.py").write_text("X = 1\n")
+    (models / "lag.py").write_text(textwrap.dedent(lag))
+    for name, text in (extra or {}).items():
+        (models / f"{name}.py").write_text(textwrap.dedent(text))
+    return models
+
+
+@pytest.fixture(scope="module")
+def lag(tmp_path_factory):
+    root = tmp_path_factory.mktemp("tc")
+    models = make_models(root)
+    B.build(["lag"], (2, 3), models_dir=models, fmu_dir=root / "fmus")
+    return root
+
+
+def slave(path, fmi):
+    md = read_model_description(str(path))
+    unzip = str(path.parent / f"unz{fmi}_{path.stem}")
+    if not Path(unzip).exists():
+        from fmpy import extract
+        extract(str(path), unzip)
+    cls = FMU2Slave if fmi == 2 else FMU3Slave
+    fmu = cls(guid=md.guid if fmi == 2 else md.instantiationToken, unzipDirectory=unzip,
+              modelIdentifier=md.coSimulation.modelIdentifier, instanceName="lag")
+    vr = {v.name: v.valueReference for v in md.modelVariables}
+    return fmu, vr
+
+
+def run(fmu, vr, fmi, u=0.0, steps=50, h=0.01, tau=None):
+    fmu.instantiate()
+    if fmi == 2:
+        fmu.setupExperiment(startTime=0.0)
+    if tau is not None:
+        (fmu.setReal if fmi == 2 else fmu.setFloat64)([vr["tau"]], [tau])
+    fmu.enterInitializationMode()
+    fmu.exitInitializationMode()
+    get = fmu.getReal if fmi == 2 else fmu.getFloat64
+    set_ = fmu.setReal if fmi == 2 else fmu.setFloat64
+    out = []
+    for i in range(steps):
+        set_([vr["u"]], [u])
+        fmu.doStep(i * h, h)
+        out.append(get([vr["x"], vr["y"]]))
+    return np.array(out)
+
+
+@pytest.mark.parametrize("fmi", [2, 3])
+def test_built_fmu_validates_and_matches_exact_solution(lag, fmi):
+    path = lag / "fmus" / f"fmi{fmi}" / "lag.fmu"
+    assert validate_fmu(str(path)) == []
+    fmu, vr = slave(path, fmi)
+    out = run(fmu, vr, fmi, u=0.0, steps=50, h=0.01)
+    t = 0.01 * np.arange(1, 51)
+    # x' = -x / 0.2 from x = 1: RK4 with 1 ms sub-steps is accurate to ~1e-12 here.
+    np.testing.assert_allclose(out[:, 0], np.exp(-t / 0.2), rtol=1e-10)
+    np.testing.assert_allclose(out[:, 1], out[:, 0])  # y = 2u + x with u = 0
+    fmu.terminate()
+    fmu.freeInstance()
+
+
+def test_fmi2_and_fmi3_builds_give_identical_outputs(lag):
+    results = []
+    for fmi in (2, 3):
+        fmu, vr = slave(lag / "fmus" / f"fmi{fmi}" / "lag.fmu", fmi)
+        results.append(run(fmu, vr, fmi, u=0.7, steps=40, tau=0.05))
+        fmu.freeInstance()
+    assert np.array_equal(results[0], results[1])
+
+
+def test_parameter_set_in_initialization_changes_initial_state_and_dynamics(lag):
+    fmu, vr = slave(lag / "fmus" / "fmi2" / "lag.fmu", 2)
+    fast = run(fmu, vr, 2, steps=10, tau=0.05)
+    fmu.freeInstance()
+    fmu, vr = slave(lag / "fmus" / "fmi2" / "lag.fmu", 2)
+    slow = run(fmu, vr, 2, steps=10, tau=0.5)
+    fmu.freeInstance()
+    assert fast[-1, 0] < slow[-1, 0]
+
+
+@pytest.mark.parametrize("fmi", [2, 3])
+def test_get_set_fmu_state_reproduces_a_step(lag, fmi):
+    fmu, vr = slave(lag / "fmus" / f"fmi{fmi}" / "lag.fmu", fmi)
+    run(fmu, vr, fmi, u=1.5, steps=5)
+    get = fmu.getReal if fmi == 2 else fmu.getFloat64
+    state = fmu.getFMUstate() if fmi == 2 else fmu.getFMUState()
+    fmu.doStep(0.05, 0.01)
+    first = get([vr["x"], vr["y"]])
+    (fmu.setFMUstate if fmi == 2 else fmu.setFMUState)(state)
+    fmu.doStep(0.05, 0.01)
+    assert get([vr["x"], vr["y"]]) == first
+    fmu.freeInstance()
+
+
+def test_model_structure_declares_direct_feedthrough_only_where_an_output_reads_an_input(lag):
+    md = read_model_description(str(lag / "fmus" / "fmi2" / "lag.fmu"))
+    deps = {o.variable.name: sorted(d.name for d in o.dependencies) for o in md.outputs}
+    assert deps == {"x": [], "y": ["u"], "steps": [], "moving": []}
+    units = {v.name: v.unit for v in md.modelVariables}
+    assert units["tau"] == "s" and units["x"] == "m"
+
+
+def test_integer_and_boolean_outputs_and_type_checks(lag):
+    fmu, vr = slave(lag / "fmus" / "fmi2" / "lag.fmu", 2)
+    run(fmu, vr, 2, u=0.0, steps=3)
+    assert fmu.getInteger([vr["steps"]]) == [3]
+    assert fmu.getBoolean([vr["moving"]]) == [True]
+    with pytest.raises(Exception):
+        fmu.getReal([vr["steps"]])  # an Integer variable read as Real is an FMI error
+    fmu.freeInstance()
+
+
+def test_only_fmi_functions_are_exported(lag):
+    with zipfile.ZipFile(lag / "fmus" / "fmi2" / "lag.fmu") as z:
+        so = lag / "lag2.so"
+        so.write_bytes(z.read("binaries/linux64/lag.so"))
+    names = subprocess.run(["nm", "-D", "--defined-only", str(so)], capture_output=True,
+                           text=True, check=True).stdout.split()
+    exported = [n for n in names if n[0].isalpha() and len(n) > 1 and not n.isupper()]
+    assert exported and all(n.startswith("fmi2") for n in exported), exported
+
+
+@pytest.mark.parametrize("fmi", [2, 3])
+def test_fmpy_rebuilds_binary_from_shipped_sources(lag, tmp_path, fmi):
+    from fmpy import extract
+    from fmpy.build import build_platform_binary
+    unzip = tmp_path / "src"
+    extract(str(lag / "fmus" / f"fmi{fmi}" / "lag.fmu"), str(unzip))
+    shutil.rmtree(unzip / "binaries")
+    build_platform_binary(str(unzip))
+    assert list((unzip / "binaries").rglob("lag.so"))
+
+
+def test_incremental_rebuilds_only_on_relevant_change(tmp_path):
+    models = make_models(tmp_path)
+    fmus = tmp_path / "fmus"
+    first = B.build(["lag"], (2,), models_dir=models, fmu_dir=fmus)
+    assert [r.built for r in first] == [True]
+    data = (fmus / "fmi2" / "lag.fmu").read_bytes()
+    assert [r.built for r in B.build(["lag"], (2,), models_dir=models, fmu_dir=fmus)] == [False]
+    (models / "unrelated.py").write_text("X = 2\n")  # not imported by lag
+    assert [r.built for r in B.build(["lag"], (2,), models_dir=models, fmu_dir=fmus)] == [False]
+    (models / "shared.py").write_text("TAU = 0.3\n")  # imported by lag
+    assert [r.built for r in B.build(["lag"], (2,), models_dir=models, fmu_dir=fmus)] == [True]
+    (models / "shared.py").write_text("TAU = 0.2\n")
+    B.build(["lag"], (2,), models_dir=models, fmu_dir=fmus)
+    assert (fmus / "fmi2" / "lag.fmu").read_bytes() == data  # same sources, same bytes
+
+
+@pytest.mark.parametrize("fault, message", [
+    ('m.output("x", x, "m")', "duplicate variable 'x'"),
+    ('m.parameter("gain", 2.0)', "variable 'gain' has no unit"),
+    ('m.input("w", 0.0, "furlong")', "variable 'w' has unknown unit 'furlong'"),
+    ('m.variables.append(__import__("cyclo_cosim.fmu_build.model", fromlist=["V"]).Variable('
+     '"bad", "local", "Real", "m"))', "variable 'bad' has bad causality 'local'"),
+])
+def test_bad_model_definition_fails_naming_model_and_variable(tmp_path, fault, message):
+    lag = LAG.replace("    return m\n", f"    {fault}\n    return m\n")
+    models = make_models(tmp_path, lag)
+    with pytest.raises(ModelError, match=f"model 'lag': {message}"):
+        B.build(["lag"], (2,), models_dir=models, fmu_dir=tmp_path / "fmus")
+    assert not (tmp_path / "fmus").exists() or not any((tmp_path / "fmus").rglob("*"))
+
+
+def test_failed_compile_reports_compiler_error_and_leaves_no_partial_file(tmp_path):
+    lag = LAG.replace("    return m\n", "    m.c_after_step = 'this_is_not_c(;'\n    return m\n")
+    models = make_models(tmp_path, lag)
+    fmus = tmp_path / "fmus"
+    with pytest.raises(B.CompileError, match=r"model 'lag' \(FMI 2\): C compilation failed"
+                                             r"(.|\n)*error"):
+        B.build(["lag"], (2,), models_dir=models, fmu_dir=fmus)
+    assert not any(p.is_file() for p in fmus.rglob("*")) if fmus.exists() else True
+
+
+def test_unknown_model_name_is_refused(tmp_path):
+    models = make_models(tmp_path)
+    with pytest.raises(B.BuildError, match="no model named nosuch"):
+        B.build(["nosuch"], (2,), models_dir=models, fmu_dir=tmp_path / "fmus")
