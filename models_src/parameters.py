@@ -54,6 +54,18 @@ def entry(section: str, name: str) -> dict:
     return data[section][name] if name in data[section] else data["vehicle"][name]
 
 
+def declare(model, section: str, names=None) -> dict:
+    """Declare table entries as (fixed) FMU parameters of ``model``; returns name -> SX symbol.
+
+    ``names`` limits the set (a model declares only what its equations use); default: all of
+    ``vehicle`` + ``section``. Values, units and descriptions come from the table.
+    """
+    values = params(section)
+    names = list(values) if names is None else list(names)
+    return {n: model.parameter(n, values[n], entry(section, n)["unit"],
+                               entry(section, n)["description"]) for n in names}
+
+
 def table() -> list[dict]:
     """All rows as dicts with section, name, value, unit, description, source (for docs)."""
     return [dict(section=sec, name=name, **e) for sec, entries in _load().items()

@@ -155,3 +155,70 @@ def mixer(thrust, tau, P):
          (rear_sum + d_rear) / 2, (rear_sum - d_rear) / 2]
     omega = _vec(*[ca.fmin(ca.sqrt(ca.fmax(Ti, 0) / P["k_T"]), P["omega_max"]) for Ti in T])
     return omega, delta
+
+
+# -- actuators and plant FMU plumbing (shared by aerial/terrestrial/aquatic.py) ---------------
+
+def clip(x, lo, hi):
+    return ca.fmin(ca.fmax(x, lo), hi)
+
+
+def motor_rate(omega_act, omega_cmd, omega_max, tau_motor):
+    """First-order motor lag toward the saturated command."""
+    return (clip(omega_cmd, -omega_max, omega_max) - omega_act) / tau_motor
+
+
+def servo_rate(delta_act, delta_cmd, P):
+    """Servo: first-order lag toward the clipped command, slew rate limited."""
+    lim = P["servo_max"]
+    rate = (clip(delta_cmd, -lim, lim) - delta_act) / P["tau_servo"]
+    return clip(rate, -P["servo_rate_max"], P["servo_rate_max"])
+
+
+HANDOVER = ("x0", "y0", "z0", "vx0", "vy0", "vz0", "yaw0")
+
+
+def plant_inputs(model):
+    """Declare the plant inputs of docs/architecture.md; returns name -> SX symbol."""
+    u = {f"omega{i}": model.input(f"omega{i}", 0.0, "rad/s", f"commanded speed of rotor {i}")
+         for i in range(1, 5)}
+    u["servo"] = model.input("servo", 0.0, "rad", "commanded servo angle")
+    u["active"] = model.input("active", 1.0, "1", "1: this plant integrates; a rising edge "
+                              "latches the hand-over inputs; 0: state held")
+    units = {"x0": "m", "y0": "m", "z0": "m", "vx0": "m/s", "vy0": "m/s", "vz0": "m/s",
+             "yaw0": "rad"}
+    for n in HANDOVER:
+        u[n] = model.input(n, 0.0, units[n], f"hand-over {n[:-1]}, latched when active rises")
+    return u
+
+
+def handover(model, u):
+    """Discrete state ``was_active`` (start 1) and the flags (on, rising) of the latch contract.
+
+    ``was_active`` starts at 1, so a plant that is active from t = 0 starts from its own
+    ``*_init`` parameters and a plant that starts inactive latches on its first rising edge.
+    """
+    was = model.state("was_active", start=1.0, unit="1", discrete=True,
+                      description="active input at the previous step")
+    on = u["active"] > 0.5
+    rising = ca.logic_and(on, was < 0.5)
+    model.update("was_active", ca.if_else(on, 1, 0))
+    return on, rising
+
+
+def planar_outputs(model, x, y, v, theta, r):
+    """Standard outputs of a plant that moves in the plane z = 0 (level attitude)."""
+    q = level_quat(theta)
+    zero = ca.SX(0)
+    for n, e, unit, d in (("x", x, "m", "position x"), ("y", y, "m", "position y"),
+                          ("z", zero, "m", "altitude (on the surface)"),
+                          ("vx", v * ca.cos(theta), "m/s", "world velocity x"),
+                          ("vy", v * ca.sin(theta), "m/s", "world velocity y"),
+                          ("vz", zero, "m/s", "world velocity z"),
+                          ("roll", zero, "rad", "roll"), ("pitch", zero, "rad", "pitch"),
+                          ("yaw", wrap_angle(theta), "rad", "heading, wrapped to (-pi, pi]"),
+                          ("qw", q[0], "1", "attitude quaternion w"), ("qx", zero, "1", "x"),
+                          ("qy", zero, "1", "y"), ("qz", q[3], "1", "z"),
+                          ("wx", zero, "rad/s", "body rate x"), ("wy", zero, "rad/s", "body rate y"),
+                          ("wz", r, "rad/s", "body rate z (yaw rate)")):
+        model.output(n, e, unit, d)

@@ -1,0 +1,110 @@
+"""Aerial plant FMU: 6-DOF quaternion rigid body (paper eq. 3) at actuator level.
+
+Inputs are the four commanded rotor speeds and the servo angle; the FMU adds what the paper's
+model leaves out: first-order motor lag (``tau_motor``) with speed saturation, servo lag + slew
+limit, per-rotor thrust ``k_T Omega |Omega|``, allocation by rotor geometry
+(``vehicle.rotor_forces``), linear rotor drag, quadratic body drag, and ground contact.
+
+Ground contact (z = 0 is the ground plane). "On the ground" means ``z <= 0``.
+- In the derivative, on the ground: the vertical acceleration is ``max(a_z, 0)`` (the normal force
+  cancels any net downward force, never pulls), horizontal velocity decays with
+  ``ground_tau_v`` (viscous friction), the yaw rate with ``ground_tau_w``, and roll/pitch rates
+  have zero derivative (the skids hold the vehicle level).
+- After every RK4 sub-step (projection), if ``z <= 0``: ``z = 0``, ``vz = max(vz, 0)`` (inelastic
+  touch-down), attitude replaced by the level quaternion with the same yaw (same hemisphere as
+  the current quaternion, so q stays continuous), ``wx = wy = 0``.
+- Lift-off happens by itself: once collective thrust exceeds weight, ``a_z > 0`` and z leaves 0.
+In the air none of this is active, so the in-air dynamics are exactly ``vehicle.rigid_body_rhs``.
+
+Hand-over: see docs/plants.md. On a rising edge of ``active`` the position and velocity come
+from ``x0 y0 z0 vx0 vy0 vz0`` (z0 clipped at 0), attitude level with ``yaw0``, body rates,
+rotor speeds and servo angle zero. While ``active`` is 0 every state is held.
+"""
+import casadi as ca
+
+from models_src import vehicle as V
+from models_src.parameters import declare
+from cyclo_cosim.fmu_build.model import Model
+
+NAMES = ("g", "mass", "Ixx", "Iyy", "Izz", "l_x", "l_y", "k_T", "omega_max", "tau_motor",
+         "tau_servo", "servo_rate_max", "servo_max", "kd_x", "kd_y", "kd_z", "c_body", "c_rot",
+         "quat_stab", "ground_tau_v", "ground_tau_w", "x_init", "y_init", "z_init", "yaw_init",
+         "omega_init")
+BODY = ("x", "y", "z", "vx", "vy", "vz", "qw", "qx", "qy", "qz", "wx", "wy", "wz")
+
+
+def define() -> Model:
+    m = Model("aerial", description="Cyclocopter aerial mode: 6-DOF rigid body with rotor/servo "
+              "lag, rotor and body drag, ground contact", solver_step=1e-3)
+    P = declare(m, "aerial", NAMES)
+    u = V.plant_inputs(m)
+    on, rising = V.handover(m, u)
+
+    q0 = V.level_quat(P["yaw_init"])
+    starts = dict(x=P["x_init"], y=P["y_init"], z=P["z_init"], qw=q0[0], qz=q0[3])
+    units = dict(x="m", y="m", z="m", vx="m/s", vy="m/s", vz="m/s", qw="1", qx="1", qy="1",
+                 qz="1", wx="rad/s", wy="rad/s", wz="rad/s")
+    X = ca.vertcat(*[m.state(n, starts.get(n, 0.0), units[n]) for n in BODY])
+    W = ca.vertcat(*[m.state(f"omega_act{i}", P["omega_init"], "rad/s",
+                             f"actual speed of rotor {i}")
+                     for i in range(1, 5)])
+    delta = m.state("servo_act", 0.0, "rad", "actual servo angle")
+
+    # forces
+    T = V.rotor_thrust(W, P)
+    f, tau = V.rotor_forces(T, delta, P)
+    xdot = V.rigid_body_rhs(X, f[2], tau, P, f_body=ca.vertcat(f[0], 0, 0))
+
+    # ground contact in the derivative
+    ground = X[2] <= 0
+    acc = xdot[3:6]
+    acc_g = ca.vertcat(acc[0] - X[3] / P["ground_tau_v"], acc[1] - X[4] / P["ground_tau_v"],
+                       ca.fmax(acc[2], 0))
+    wdot = xdot[10:13]
+    wdot_g = ca.vertcat(0, 0, wdot[2] - X[12] / P["ground_tau_w"])
+    xdot = ca.vertcat(xdot[0:3], ca.if_else(ground, acc_g, acc), xdot[6:10],
+                      ca.if_else(ground, wdot_g, wdot))
+    for i, n in enumerate(BODY):
+        m.derivative(n, on * xdot[i])
+    for i in range(4):
+        m.derivative(f"omega_act{i + 1}",
+                     on * V.motor_rate(W[i], u[f"omega{i + 1}"], P["omega_max"], P["tau_motor"]))
+    m.derivative("servo_act", on * V.servo_rate(delta, u["servo"], P))
+
+    # ground contact as projection after each sub-step (held states are left alone)
+    q = X[6:10]
+    ql = V.level_quat(V.quat_to_euler(q)[2])
+    ql = ca.if_else(ca.dot(ql, q) < 0, -ql, ql)
+    touch = ca.logic_and(on, ground)
+    m.projection("z", ca.if_else(touch, 0, X[2]))
+    m.projection("vz", ca.if_else(touch, ca.fmax(X[5], 0), X[5]))
+    for i, n in enumerate(("qw", "qx", "qy", "qz")):
+        m.projection(n, ca.if_else(touch, ql[i], q[i]))
+    m.projection("wx", ca.if_else(touch, 0, X[10]))
+    m.projection("wy", ca.if_else(touch, 0, X[11]))
+
+    # hand-over latch
+    qh = V.level_quat(u["yaw0"])
+    latch = dict(x=u["x0"], y=u["y0"], z=ca.fmax(u["z0"], 0), vx=u["vx0"], vy=u["vy0"],
+                 vz=u["vz0"], qw=qh[0], qx=0, qy=0, qz=qh[3], wx=0, wy=0, wz=0)
+    for i, n in enumerate(BODY):
+        m.update(n, ca.if_else(rising, latch[n], X[i]))
+    for i in range(4):
+        m.update(f"omega_act{i + 1}", ca.if_else(rising, 0, W[i]))
+    m.update("servo_act", ca.if_else(rising, 0, delta))
+
+    # outputs
+    roll, pitch, yaw = V.quat_to_euler(q)
+    for i, n in enumerate(BODY[:6]):
+        m.output(n, X[i], units[n], ("position " if i < 3 else "world velocity ") + n[-1])
+    m.output("roll", roll, "rad", "roll (Z-Y-X Euler)")
+    m.output("pitch", pitch, "rad", "pitch (Z-Y-X Euler)")
+    m.output("yaw", yaw, "rad", "yaw (Z-Y-X Euler), (-pi, pi]")
+    for i, n in enumerate(BODY[6:], start=6):
+        m.output(n, X[i], units[n], ("attitude quaternion " if i < 10 else "body rate ") + n[-1])
+    for i in range(4):
+        m.output(f"omega_act{i + 1}", W[i], "rad/s", f"actual speed of rotor {i + 1}")
+    m.output("servo_act", delta, "rad", "actual servo angle")
+    m.output("thrust", f[2], "N", "collective body-z rotor thrust")
+    m.output("on_ground", ca.if_else(ground, 1, 0), "1", "1 while resting on z = 0")
+    return m

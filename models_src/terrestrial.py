@@ -1,0 +1,73 @@
+"""Terrestrial plant FMU: 4-wheel skid-steer differential drive (paper eq. 4 + realism).
+
+The rotors drive the wheels (the ESCs reverse them for driving, so the sign of ``omegaI`` is the
+wheel direction). Wheel surface speed = actual rotor speed x ``wheel_radius``, actual rotor
+speeds follow the commands with the motor lag ``tau_motor`` (saturated at ``omega_max``).
+Left side = rotors 1, 3, right side = rotors 2, 4:
+
+    u_L = r_w (W1 + W3) / 2,   u_R = r_w (W2 + W4) / 2
+    theta' = (u_R - u_L) / (chi W)                       skid-steer yaw rate, chi > 1
+    v'     = ((u_L + u_R) / 2 - v) / tau_traction - c_rr g tanh(v / v_eps)
+    x' = v cos theta,  y' = v sin theta,  z = 0
+
+Speed model: the vehicle speed v follows the mean wheel speed through a first-order traction
+lag; rolling resistance F = c_rr N with N = m g (the rotors act as wheels and make no lift in
+this mode) is a deceleration that makes v settle ``tau_traction c_rr g`` (~2 cm/s) below the
+wheel speed, a speed loss rather than a hard stop. tanh(v / v_eps) is a smooth sign(v), so the
+resistance vanishes at rest and the equations stay smooth for RK4 and the reference tests.
+Turning uses the kinematic skid-steer rate of the wheel speeds (Mandow et al. 2007).
+
+Hand-over: on a rising edge of ``active``: x, y from ``x0 y0``, heading from ``yaw0``, speed =
+hand-over velocity projected on the heading, rotor speeds zero. While inactive, state is held.
+"""
+import casadi as ca
+
+from models_src import vehicle as V
+from models_src.parameters import declare
+from cyclo_cosim.fmu_build.model import Model
+
+NAMES = ("g", "W", "omega_max", "tau_motor", "wheel_radius", "chi", "c_rr", "tau_traction",
+         "v_eps", "x_init", "y_init", "yaw_init")
+
+
+def define() -> Model:
+    m = Model("terrestrial", description="Cyclocopter terrestrial mode: 4-wheel skid-steer "
+              "drive with motor lag and rolling resistance", solver_step=1e-3)
+    P = declare(m, "terrestrial", NAMES)
+    u = V.plant_inputs(m)
+    on, rising = V.handover(m, u)
+
+    x = m.state("x", P["x_init"], "m")
+    y = m.state("y", P["y_init"], "m")
+    th = m.state("theta", P["yaw_init"], "rad", "heading (unwrapped)")
+    v = m.state("v", 0.0, "m/s", "forward speed")
+    W = [m.state(f"omega_act{i}", 0.0, "rad/s", f"actual speed of rotor/wheel {i}")
+         for i in range(1, 5)]
+
+    u_l = P["wheel_radius"] * (W[0] + W[2]) / 2
+    u_r = P["wheel_radius"] * (W[1] + W[3]) / 2
+    r = (u_r - u_l) / (P["chi"] * P["W"])
+    vdot = ((u_l + u_r) / 2 - v) / P["tau_traction"] - P["c_rr"] * P["g"] * ca.tanh(v / P["v_eps"])
+    m.derivative("x", on * v * ca.cos(th))
+    m.derivative("y", on * v * ca.sin(th))
+    m.derivative("theta", on * r)
+    m.derivative("v", on * vdot)
+    for i in range(4):
+        m.derivative(f"omega_act{i + 1}",
+                     on * V.motor_rate(W[i], u[f"omega{i + 1}"], P["omega_max"], P["tau_motor"]))
+
+    m.update("x", ca.if_else(rising, u["x0"], x))
+    m.update("y", ca.if_else(rising, u["y0"], y))
+    m.update("theta", ca.if_else(rising, u["yaw0"], th))
+    v_h = u["vx0"] * ca.cos(u["yaw0"]) + u["vy0"] * ca.sin(u["yaw0"])
+    m.update("v", ca.if_else(rising, v_h, v))
+    for i in range(4):
+        m.update(f"omega_act{i + 1}", ca.if_else(rising, 0, W[i]))
+
+    V.planar_outputs(m, x, y, v, th, r)
+    m.output("v", v, "m/s", "forward speed")
+    m.output("v_left", u_l, "m/s", "left wheel surface speed")
+    m.output("v_right", u_r, "m/s", "right wheel surface speed")
+    for i in range(4):
+        m.output(f"omega_act{i + 1}", W[i], "rad/s", f"actual speed of rotor/wheel {i + 1}")
+    return m
