@@ -1,0 +1,314 @@
+"""The fixed-step master: resolve -> instantiate -> initialize -> step -> terminate.
+
+``System`` is what the master runs: FMU paths, start values, connections, run settings,
+recorded signals and an external input table, all plain data (the TOML scenario reader makes
+one; so can any Python caller). ``simulate(system)`` returns a ``SimResult`` and never raises for
+an FMU that fails while running: it stops at that step and says so in ``result.failure``, because
+the user needs the partial results to see what went wrong. Bad input (unknown variable, wrong
+type, missing FMU, algebraic loop) raises ``CliError`` before any instance exists.
+
+Time is kept in integer ticks of 1 ns: t_k = (start + k * step) / 1e9 is computed, never summed,
+so there is no drift over 10^6 steps and t_k is the double nearest to the decimal time. Every
+instance is terminated and freed on every path (normal end, FMU failure, Ctrl-C).
+"""
+from __future__ import annotations
+
+import math
+import time as _time
+from dataclasses import dataclass, field
+from decimal import Decimal, InvalidOperation
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import CliError
+from .fmu_instance import FmuCallError, FmuInstance, FmuModel, convert
+from .graph import ALGORITHMS, check_connections, make_plan
+from .observer import Recorder, select_signals
+from .program import TICKS_PER_SECOND, Executor, Kernel, build_program
+
+
+@dataclass
+class InstanceSpec:
+    name: str
+    fmu: Path
+    values: dict = field(default_factory=dict)  # parameter / start values by variable name
+
+
+@dataclass
+class ExternalInputs:
+    """A time table feeding unconnected inputs: value at t_k by zero-order hold or linear."""
+
+    time: np.ndarray
+    columns: dict  # "inst.var" -> np.ndarray, same length as time
+    interpolation: str = "hold"  # hold | linear
+    source: str = "inputs"
+
+    def at(self, times):
+        out = np.empty((len(times), len(self.columns)))
+        for j, col in enumerate(self.columns.values()):
+            if self.interpolation == "linear":
+                out[:, j] = np.interp(times, self.time, col)
+            else:
+                i = np.searchsorted(self.time, times, side="right") - 1
+                out[:, j] = col[np.clip(i, 0, len(col) - 1)]
+        return out
+
+
+@dataclass
+class System:
+    instances: list[InstanceSpec]
+    connections: list
+    start: float = 0.0
+    stop: float = 1.0
+    step: float = 1e-3
+    algorithm: str = "gauss-seidel"
+    record: list | None = None  # patterns; None = all outputs
+    decimation: int = 1
+    external: ExternalInputs | None = None
+    where: str = "scenario"  # file name for messages
+
+
+@dataclass
+class SimResult:
+    status: str  # ok | failed | terminated
+    columns: list
+    times: np.ndarray
+    data: np.ndarray  # rows x columns
+    algorithm: str
+    step: float
+    start: float
+    stop: float
+    wall_time: float
+    steps: int
+    plan: object = None
+    fmus: dict = field(default_factory=dict)  # instance -> {"path", "sha256", "fmi"}
+    failure: dict | None = None  # {"time", "instance", "reason"}
+    warnings: list = field(default_factory=list)
+
+    def column(self, name):
+        return self.data[:, self.columns.index(name)]
+
+
+def to_ticks(seconds, key):
+    """Exact decimal seconds -> integer ns; refuses what 1 ns ticks cannot represent."""
+    try:
+        d = Decimal(repr(float(seconds))) * TICKS_PER_SECOND
+    except (InvalidOperation, ValueError, TypeError):
+        raise CliError(f"{key}: not a number: {seconds!r}") from None
+    if not d.is_finite() or d != d.to_integral_value():
+        raise CliError(f"{key}: {seconds!r} s is not a whole number of nanoseconds")
+    return int(d)
+
+
+class Resolved:
+    """A System checked against its FMUs' modelDescriptions: everything but live instances."""
+
+    def __init__(self, system: System, models=None):
+        w = system.where
+        if system.algorithm not in ALGORITHMS:
+            raise CliError(f"{w}: run.algorithm: unknown '{system.algorithm}' "
+                           f"(expected {' or '.join(ALGORITHMS)})")
+        self.start_tick = to_ticks(system.start, f"{w}: run.start")
+        stop_tick = to_ticks(system.stop, f"{w}: run.stop")
+        self.step_tick = to_ticks(system.step, f"{w}: run.step")
+        if self.step_tick <= 0:
+            raise CliError(f"{w}: run.step must be positive, got {system.step!r}")
+        if stop_tick <= self.start_tick:
+            raise CliError(f"{w}: run.stop ({system.stop!r}) must be greater than run.start "
+                           f"({system.start!r})")
+        span = stop_tick - self.start_tick
+        if span % self.step_tick:
+            raise CliError(f"{w}: run.stop - run.start ({(span) / 1e9!r} s) is not a whole "
+                           f"number of steps of {system.step!r} s")
+        if not isinstance(system.decimation, int) or system.decimation < 1:
+            raise CliError(f"{w}: record.decimation must be a positive integer")
+        self.nsteps = span // self.step_tick
+        self.system = system
+        self.models = {}
+        names = [i.name for i in system.instances]
+        if len(set(names)) != len(names):
+            raise CliError(f"{w}: duplicate instance names")
+        for spec in system.instances:
+            m = (models or {}).get(spec.name) or FmuModel(spec.fmu)
+            self.models[spec.name] = m
+        self.values = {}
+        for spec in system.instances:
+            m, vals = self.models[spec.name], []
+            for var, value in spec.values.items():
+                key = f"{w}: instances.{spec.name}.parameters.{var}"
+                if var not in m.variables:
+                    raise CliError(f"{key}: FMU {m.path.name} has no variable '{var}'")
+                v = m.variables[var]
+                if v.causality not in ("parameter", "input") and v.start is None:
+                    raise CliError(f"{key}: '{var}' is {v.causality}; only parameters and "
+                                   "inputs (or variables with a start value) can be set")
+                vals.append((v, convert(v, value, key)))
+            self.values[spec.name] = vals
+        self.interfaces = {n: m.variables for n, m in self.models.items()}
+        errors, self.warnings = check_connections(self.interfaces, system.connections,
+                                                  f"{w}: connections")
+        ext = system.external
+        self.ext_keys = list(ext.columns) if ext else []
+        connected = {c.target for c in system.connections}
+        for key in self.ext_keys:
+            inst, _, var = key.partition(".")
+            where = f"{w}: {ext.source}: column '{key}'"
+            if inst not in self.models:
+                errors.append(f"{where}: unknown instance '{inst}'")
+            elif var not in self.models[inst].variables:
+                errors.append(f"{where}: instance '{inst}' has no variable '{var}'")
+            elif self.models[inst].variables[var].causality != "input":
+                errors.append(f"{where}: {key} is not an input")
+            elif key in connected:
+                errors.append(f"{where}: {key} is already connected")
+        if errors:
+            raise CliError("\n".join(errors))
+        self.plan = make_plan(self.interfaces, system.connections, system.algorithm)
+        self.record = select_signals(system.record, self.models, f"{w}: record.signals")
+
+
+def simulate(system: System, progress=False, kernel="auto", models=None) -> SimResult:
+    """Run ``system``; ``kernel`` is "c", "python" or "auto" (C if gcc works)."""
+    r = Resolved(system, models)
+    use_c = kernel == "c" or (kernel == "auto" and Kernel.available())
+    prog = build_program(r.plan, r.models, system.connections, r.record, r.ext_keys)
+    recorder = Recorder(r.record, r.nsteps, system.decimation)
+    times = np.array([(r.start_tick + k * r.step_tick) / TICKS_PER_SECOND
+                      for k in range(r.nsteps + 1)]) if r.nsteps < 5_000_000 else None
+    ext_table = system.external.at(times[:-1]) if system.external else None
+    instances = [FmuInstance(n, m) for n, m in r.models.items()]
+    by_name = {i.name: i for i in instances}
+    status, failure = "ok", None
+    t0 = _time.perf_counter()
+    done = 0
+    try:
+        try:
+            _initialize(r, instances, by_name, prog, ext_table)
+        except FmuCallError as err:
+            status = "failed"
+            failure = {"time": system.start, "instance": err.instance, "reason": err.reason}
+        if status == "ok":
+            recorder.record(prog.init_vals[[prog.slots[k] for k in r.record]])
+            ex = Executor(prog, instances, r.start_tick, r.step_tick, ext_table, recorder,
+                          system.decimation, use_c=use_c)
+            ex.vals[:] = prog.init_vals
+            status, failure, done = _step(ex, r, prog, instances, progress)
+    finally:
+        for inst in instances:
+            inst.close()
+    wall = _time.perf_counter() - t0
+    steps = recorder.row_steps()
+    row_times = times[steps] if times is not None else \
+        (r.start_tick + steps * r.step_tick) / TICKS_PER_SECOND
+    return SimResult(status, list(r.record), row_times, recorder.table().copy(),
+                     system.algorithm, system.step, system.start, system.stop, wall, done,
+                     r.plan, {n: {"path": str(m.path), "sha256": m.sha256, "fmi": m.fmi}
+                              for n, m in r.models.items()}, failure, list(r.warnings))
+
+
+def _initialize(r, instances, by_name, prog, ext_table):
+    """Instantiate, set values, propagate connected inputs in dependency order, exit init."""
+    system = r.system
+    for inst in instances:
+        inst.instantiate()
+    for inst in instances:
+        inst.set_values(r.values[inst.name])
+    for inst in instances:
+        inst.enter_initialization(system.start, system.stop)
+    vals = np.zeros(len(prog.slots))
+    if ext_table is not None:
+        for j, key in enumerate(r.ext_keys):
+            v = r.models[key.split(".")[0]].variables[key.split(".", 1)[1]]
+            x = ext_table[0, j]
+            vals[prog.slots["ext:" + key]] = x
+            by_name[key.split(".")[0]].set_values([(v, convert(v, _py(v, x), key))])
+    # dependency order over the variable graph: outputs are read, connected inputs set
+    for node in r.plan.init_order:
+        inst, var = node.split(".", 1)
+        v = r.models[inst].variables[var]
+        if v.causality == "output":
+            if node not in prog.slots:
+                continue  # feedthrough output nobody reads
+            x = by_name[inst].get_values([v])[0]
+            _check_finite(inst, var, x)
+            vals[prog.slots[node]] = x
+        elif node in prog.source_of:
+            x = vals[prog.slots[prog.source_of[node]]]
+            by_name[inst].set_values([(v, _py(v, x))])
+    for inst in instances:
+        inst.exit_initialization()
+    # outputs and recorded variables at the start time, after initialization
+    for inst in instances:
+        names = prog.gets[inst.name]
+        if names:
+            m = r.models[inst.name]
+            got = inst.get_values([m.variables[n] for n in names])
+            for n, x in zip(names, got):
+                if m.variables[n].type == "Real":
+                    _check_finite(inst.name, n, x)
+                vals[prog.slots[f"{inst.name}.{n}"]] = x
+    prog.init_vals = vals
+
+
+def _py(v, x):
+    return float(x) if v.type == "Real" else (int(x) if v.type == "Integer" else bool(x))
+
+
+def _check_finite(inst, var, x):
+    if not math.isfinite(x):
+        raise FmuCallError(inst, f"output {var} is {x} during initialization")
+
+
+def _step(ex, r, prog, instances, progress):
+    """Step in chunks (so a progress bar can update); returns status, failure, steps done."""
+    nsteps = r.nsteps
+    bar = None
+    chunk = max(1, min(nsteps, 2000))
+    k = 0
+    t_start = _time.perf_counter()
+    try:
+        while k < nsteps:
+            k1 = min(nsteps, k + chunk)
+            fail = ex.run(k, k1)
+            if fail is not None:
+                return ("terminated" if fail.kind == 3 else "failed",
+                        _describe(fail, r, prog, instances), fail.step)
+            if bar is not None:
+                bar.update(k1 - k)
+            k = k1
+            if progress and bar is None and _time.perf_counter() - t_start > 0.5:
+                elapsed = _time.perf_counter() - t_start
+                if elapsed / k * nsteps > 2.0:
+                    from tqdm import tqdm
+                    bar = tqdm(total=nsteps, initial=k, unit="step", leave=False,
+                               disable=None)
+            if bar is None and k < nsteps:
+                chunk = min(chunk * 2, 200_000)
+    finally:
+        if bar is not None:
+            bar.close()
+    return "ok", None, nsteps
+
+
+def _describe(fail, r, prog, instances):
+    t = (r.start_tick + fail.step * r.step_tick) / TICKS_PER_SECOND
+    code, inst = prog.ops[fail.op][0], prog.ops[fail.op][1]
+    name = instances[inst].name if inst >= 0 else "?"
+    what = {1: "set", 2: "get", 3: "doStep"}.get(code, "call")
+    labels = {1: "warning", 2: "discard", 3: "error", 4: "fatal", 5: "pending"}
+    if fail.kind == 1:
+        reason = f"{what} returned status {fail.detail} ({labels.get(fail.detail, '?')})"
+        if code == 3:
+            reason = (f"doStep({t!r}, {r.system.step!r}) returned {labels.get(fail.detail, '?')}"
+                      f" (status {fail.detail})")
+        if fail.detail == 4:
+            instances[inst].state = "fatal"
+        else:
+            instances[inst].state = "error"
+    elif fail.kind == 2:
+        var = prog.op_vars[fail.op][fail.detail]
+        reason = f"output {var.split('.', 1)[1]} is not finite after the step from t={t!r}"
+    else:
+        reason = "the FMU requested termination (terminateSimulation)"
+    return {"time": t, "instance": name, "reason": reason}

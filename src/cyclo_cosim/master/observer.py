@@ -1,0 +1,70 @@
+"""Recording: which signals become CSV columns, and the buffer the stepping loop fills.
+
+As in libcosim, observing is separate from stepping: the algorithm only copies the slot values
+of the recorded signals into a preallocated row every ``decimation`` steps (no Python objects
+per step), and everything about names, patterns and files happens here and in ``results``.
+"""
+from __future__ import annotations
+
+import fnmatch
+
+import numpy as np
+
+from ..errors import CliError
+
+
+def select_signals(patterns, models, where="record.signals"):
+    """Expand ``["plant.x", "ctrl.*"]`` against the instances' variables.
+
+    Default (``patterns is None``): every output of every instance, in instance then
+    modelDescription order. Inputs may be recorded too (the value the FMU stepped with).
+    A pattern that matches nothing is an error, so a typo cannot silently drop a column.
+    """
+    recordable = ("output", "input", "local", "parameter", "calculatedParameter")
+    if patterns is None:
+        return [f"{n}.{v.name}" for n, m in models.items() for v in m.variables.values()
+                if v.causality == "output" and v.supported]
+    out = []
+    for i, pat in enumerate(patterns):
+        inst_pat, dot, var_pat = pat.partition(".")
+        if not dot:
+            raise CliError(f"{where}[{i}]: '{pat}' is not of the form 'instance.variable'")
+        hits = []
+        for n, m in models.items():
+            if not fnmatch.fnmatchcase(n, inst_pat):
+                continue
+            for v in m.variables.values():
+                if not v.supported or v.causality not in recordable:
+                    continue
+                if fnmatch.fnmatchcase(v.name, var_pat):
+                    # a wildcard pulls in outputs only; name inputs explicitly to record them
+                    if ("*" in var_pat or "?" in var_pat) and v.causality != "output":
+                        continue
+                    hits.append(f"{n}.{v.name}")
+        if not hits:
+            if inst_pat not in models and not any(c in inst_pat for c in "*?["):
+                raise CliError(f"{where}[{i}]: unknown instance '{inst_pat}'")
+            raise CliError(f"{where}[{i}]: '{pat}' matches no variable")
+        out += [h for h in hits if h not in out]
+    return out
+
+
+class Recorder:
+    """Rows of recorded values; row r is communication point r * decimation."""
+
+    def __init__(self, columns, nsteps, decimation):
+        self.columns = list(columns)
+        self.decimation = decimation
+        self.capacity = 1 + nsteps // decimation
+        self.data = np.zeros((self.capacity, len(self.columns)))
+        self.rows = 0
+
+    def record(self, values):
+        self.data[self.rows] = values
+        self.rows += 1
+
+    def table(self):
+        return self.data[: self.rows]
+
+    def row_steps(self):
+        return np.arange(self.rows, dtype=np.int64) * self.decimation
