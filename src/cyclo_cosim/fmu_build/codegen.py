@@ -20,7 +20,7 @@ from pathlib import Path
 
 import casadi as ca
 
-from .model import Model
+from .model import Model, ModelError
 
 FUNCTIONS = ("init", "update", "step", "output")
 
@@ -107,13 +107,29 @@ def structure(model: Model, fns: dict[str, ca.Function]) -> Generated:
     xc0, xd0 = fns["init"](p)
     f_init = ca.Function("f_init", [u, p, xc, xd], [out(xc0, xd0, u, p)])
     feed, init_dep = {}, {}
+    declared = model.feedthrough
+    if declared is not None:
+        bad = [f"{o} <- {i}" for o, ins in declared.items() for i in ([None] if o not in outs
+                                                                       else ins)
+               if o not in outs or i not in inputs]
+        if bad:
+            raise ModelError(f"model '{model.name}': Model.feedthrough names unknown outputs "
+                             f"or inputs: {', '.join(map(str, bad))}")
     for i, name in enumerate(outs):
-        fi = ca.Function("fi", f_u.mx_in(), [f_u.call(f_u.mx_in())[0][i]])
-        du = fi.which_depends("i0", ["o0"], 1, True) if inputs else []
+        if declared is not None:
+            feed[name] = list(declared.get(name, []))
+            init_dep[name] = list(feed[name]) + params
+            continue
+        try:
+            fi = ca.Function("fi", f_u.mx_in(), [f_u.call(f_u.mx_in())[0][i]])
+            du = fi.which_depends("i0", ["o0"], 1, True) if inputs else []
+            gi = ca.Function("gi", f_init.mx_in(), [f_init.call(f_init.mx_in())[0][i]])
+            dpu = gi.which_depends("i0", ["o0"], 1, True) if inputs else []
+            dpp = gi.which_depends("i1", ["o0"], 1, True) if params else []
+        except RuntimeError as err:
+            raise ModelError(f"model '{model.name}': cannot analyse which inputs output "
+                             f"'{name}' depends on ({err}); declare Model.feedthrough") from None
         feed[name] = [n for n, d in zip(inputs, du) if d]
-        gi = ca.Function("gi", f_init.mx_in(), [f_init.call(f_init.mx_in())[0][i]])
-        dpu = gi.which_depends("i0", ["o0"], 1, True) if inputs else []
-        dpp = gi.which_depends("i1", ["o0"], 1, True) if params else []
         init_dep[name] = ([n for n, d in zip(inputs, dpu) if d]
                           + [n for n, d in zip(params, dpp) if d])
     for v in model.of("output"):

@@ -81,6 +81,9 @@ class Model:
     # logic is not an SX expression, e.g. an NMPC whose update calls an NLP solver.
     update_function: object = None
     output_function: object = None
+    # Optional {output: [inputs]} declaring direct feedthrough by hand, for output Functions
+    # whose dependencies CasADi cannot analyse; dependencies are derived when None.
+    feedthrough: dict | None = None
 
     # -- declaring the interface -------------------------------------------------------------
     def parameter(self, name, value, unit=None, description="", type="Real", tunable=False):
