@@ -1,0 +1,392 @@
+"""Plant FMUs (aerial, terrestrial, aquatic) against physics and against independent numpy.
+
+Every test drives the BUILT FMUs through fmpy. The reference dynamics below are written again
+in numpy from the equations in docs/plants.md (rotor geometry by cross products, rotation via
+scipy's Rotation, quaternion product by hand), not imported from models_src.vehicle, and
+integrated with scipy's solve_ivp (RK45/DOP853 at rtol 1e-10) piecewise over each communication
+step with the inputs held, as the FMU's zero-order hold does.
+"""
+import math
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+from fmpy import extract, read_model_description
+from fmpy.fmi2 import FMU2Slave
+from fmpy.fmi3 import FMU3Slave
+from scipy.integrate import solve_ivp
+from scipy.spatial.transform import Rotation
+
+from cyclo_cosim import paths
+
+if str(paths.ROOT) not in sys.path:  # models_src is a folder of the repo, not an installed package
+    sys.path.insert(0, str(paths.ROOT))
+from models_src.parameters import operating_point, params  # noqa: E402
+
+PA, PT, PW = params("aerial"), params("terrestrial"), params("aquatic")
+W_HOVER = operating_point()["omega_hover"]
+FMIS = (2, 3)
+# Tolerances of the solve_ivp comparison: rtol 1e-6 (issue 2). atol 1e-6 in SI units (1 um,
+# 1 urad, 1 um/s; 1e-6 rad/s for rotor speeds of ~400 rad/s is covered by rtol): the FMU's RK4 at
+# 1 ms sub-steps has a truncation error of ~1e-8 for the fastest time constant here (20 ms), so
+# atol only matters where a signal crosses zero.
+RTOL, ATOL = 1e-6, 1e-6
+
+
+# -- driving FMUs through fmpy ----------------------------------------------------------------
+
+class Plant:
+    """One FMU instance, fmi 2 or 3: set parameters, step with inputs, read outputs."""
+
+    def __init__(self, path: Path, fmi: int, tmp: Path, start=None):
+        md = read_model_description(str(path))
+        unzip = tmp / f"{path.stem}_fmi{fmi}"
+        if not unzip.exists():
+            extract(str(path), str(unzip))
+        cls = FMU2Slave if fmi == 2 else FMU3Slave
+        token = md.guid if fmi == 2 else md.instantiationToken
+        self.fmu = cls(guid=token, unzipDirectory=str(unzip),
+                       modelIdentifier=md.coSimulation.modelIdentifier, instanceName=path.stem)
+        self.vr = {v.name: v.valueReference for v in md.modelVariables}
+        self.outputs = [v.name for v in md.modelVariables if v.causality == "output"]
+        self.fmi, self.t = fmi, 0.0
+        self._set = self.fmu.setReal if fmi == 2 else self.fmu.setFloat64
+        self._get = self.fmu.getReal if fmi == 2 else self.fmu.getFloat64
+        self.fmu.instantiate()
+        if fmi == 2:
+            self.fmu.setupExperiment(startTime=0.0)
+        self.fmu.enterInitializationMode()
+        self.set(**(start or {}))
+        self.fmu.exitInitializationMode()
+
+    def set(self, **values):
+        if values:
+            self._set([self.vr[k] for k in values], [float(v) for v in values.values()])
+
+    def get(self, *names):
+        names = names or self.outputs
+        return dict(zip(names, self._get([self.vr[n] for n in names])))
+
+    def step(self, h, **inputs):
+        self.set(**inputs)
+        self.fmu.doStep(self.t, h)
+        self.t += h
+        return self.get()
+
+    def close(self):
+        self.fmu.terminate()
+        self.fmu.freeInstance()
+
+
+@pytest.fixture
+def plant(built_fmus, tmp_path_factory):
+    made = []
+    tmp = tmp_path_factory.getbasetemp()
+
+    def make(name, fmi=2, **start):
+        p = Plant(built_fmus(name, fmi), fmi, tmp, start)
+        made.append(p)
+        return p
+    yield make
+    for p in made:
+        p.close()
+
+
+def run(p, profile, T, h):
+    """Step plant ``p`` for T seconds; inputs ``profile(t)`` held over each step."""
+    rows = [p.get()]
+    for k in range(round(T / h)):
+        rows.append(p.step(h, **profile(k * h)))
+    return {n: np.array([r[n] for r in rows]) for n in rows[0]}
+
+
+def reference(rhs, s0, profile, T, h):
+    """solve_ivp of rhs(s, u) over [0, T], restarted at every communication step (ZOH inputs)."""
+    s, out = np.asarray(s0, float), [np.asarray(s0, float)]
+    for k in range(round(T / h)):
+        u = profile(k * h)
+        sol = solve_ivp(lambda t, y: rhs(y, u), (k * h, (k + 1) * h), s, method="DOP853",
+                        rtol=1e-10, atol=1e-12)
+        s = sol.y[:, -1]
+        out.append(s)
+    return np.array(out)
+
+
+# -- independent numpy physics ------------------------------------------------------------------
+
+def lag(cmd, act, lim, tau):
+    return (np.clip(cmd, -lim, lim) - act) / tau
+
+
+def servo(cmd, act, P):
+    rate = (np.clip(cmd, -P["servo_max"], P["servo_max"]) - act) / P["tau_servo"]
+    return np.clip(rate, -P["servo_rate_max"], P["servo_rate_max"])
+
+
+def aerial_rhs(s, u, P=PA):
+    """In-air aerial plant: s = p(3) v(3) q(4, wxyz) w(3) Omega(4) delta."""
+    v, q, w, Om, d = s[3:6], s[6:10], s[10:13], s[13:17], s[17]
+    lx, ly = P["l_x"], P["l_y"]
+    T = P["k_T"] * Om * np.abs(Om)
+    pos = [np.array([lx, ly, 0]), np.array([lx, -ly, 0]), np.array([-lx, ly, 0]),
+           np.array([-lx, -ly, 0])]
+    tilt = Rotation.from_rotvec([0, d, 0]).apply([0, 0, 1])       # +d about body y
+    dirs = [np.array([0, 0, 1.0])] * 2 + [tilt, tilt * [-1, 1, 1]]  # RR tilted by -d
+    F = [Ti * e for Ti, e in zip(T, dirs)]
+    f_b = np.sum(F, axis=0)
+    tau = np.sum([np.cross(r, f) for r, f in zip(pos, F)], axis=0) - P["c_rot"] * w
+    R = Rotation.from_quat([q[1], q[2], q[3], q[0]]).as_matrix()
+    v_b = R.T @ v
+    f_b = f_b - np.array([P["kd_x"], P["kd_y"], P["kd_z"]]) * v_b
+    speed = math.sqrt(v @ v + 1e-4)  # |v| smoothed by 1e-2 m/s (vehicle.V_EPS)
+    acc = (R @ f_b - P["c_body"] * speed * v) / P["mass"] - [0, 0, P["g"]]
+    qw, qv = q[0], q[1:]
+    qdot = 0.5 * np.concatenate([[-qv @ w], qw * w + np.cross(qv, w)])
+    qdot += P["quat_stab"] * (1 - q @ q) * q
+    J = np.array([P["Ixx"], P["Iyy"], P["Izz"]])
+    wdot = (tau - np.cross(w, J * w)) / J
+    Omdot = lag(np.array([u.get(f"omega{i}", 0.0) for i in range(1, 5)]), Om,
+                P["omega_max"], P["tau_motor"])
+    return np.concatenate([v, acc, qdot, wdot, Omdot, [servo(u.get("servo", 0.0), d, P)]])
+
+
+def terrestrial_rhs(s, u, P=PT):
+    """s = x, y, theta, v, Omega(4)."""
+    th, v, Om = s[2], s[3], s[4:8]
+    uL = P["wheel_radius"] * (Om[0] + Om[2]) / 2
+    uR = P["wheel_radius"] * (Om[1] + Om[3]) / 2
+    vdot = ((uL + uR) / 2 - v) / P["tau_traction"] - P["c_rr"] * P["g"] * math.tanh(v / P["v_eps"])
+    Omdot = lag(np.array([u.get(f"omega{i}", 0.0) for i in range(1, 5)]), Om,
+                P["omega_max"], P["tau_motor"])
+    return np.concatenate([[v * math.cos(th), v * math.sin(th), (uR - uL) / (P["chi"] * P["W"]),
+                            vdot], Omdot])
+
+
+def aquatic_rhs(s, u, P=PW):
+    """s = x, y, theta, v, r, phi, Omega3, Omega4."""
+    th, v, r, phi, O3, O4 = s[2:8]
+    thrust = P["k_w"] * (O3 * abs(O3) + O4 * abs(O4))
+    vdot = (thrust - P["d1"] * v - P["d2"] * v * abs(v)) / (P["mass"] + P["added_mass_x"])
+    lim, tm = P["omega_max_water"], P["tau_motor"]
+    return np.array([v * math.cos(th), v * math.sin(th), r, vdot,
+                     (v * math.tan(phi) / P["W"] - r) / P["tau_yaw"],
+                     servo(u.get("servo", 0.0), phi, P),
+                     lag(u.get("omega3", 0.0), O3, lim, tm), lag(u.get("omega4", 0.0), O4, lim, tm)])
+
+
+# -- input profiles (smooth, no saturation or contact events) ----------------------------------
+
+def aerial_profile(t):
+    w = W_HOVER
+    return {"omega1": w * (1.02 + 0.003 * math.sin(3 * t)),
+            "omega2": w * (1.02 - 0.003 * math.sin(3 * t) + 0.002 * math.sin(2 * t)),
+            "omega3": w * (1.02 + 0.002 * math.cos(2.5 * t)),
+            "omega4": w * (1.02 - 0.001 * math.sin(4 * t)),
+            "servo": 0.1 * math.sin(1.5 * t)}
+
+
+def terrestrial_profile(t):
+    return {"omega1": 60 + 20 * math.sin(t), "omega3": 60 + 20 * math.sin(t),
+            "omega2": 70 + 10 * math.cos(0.7 * t), "omega4": 65 + 10 * math.cos(0.7 * t)}
+
+
+def aquatic_profile(t):
+    return {"omega3": 120 + 20 * math.sin(0.5 * t), "omega4": 110 + 10 * math.cos(t),
+            "omega1": 300.0, "servo": 0.3 * math.sin(0.4 * t)}
+
+
+def wrap(a):
+    return np.angle(np.exp(1j * a))
+
+
+def _compare(out, ref, cols):
+    """assert_allclose per signal; prints the worst deviation (pytest -s shows it)."""
+    for name, col in cols.items():
+        np.testing.assert_allclose(out[name], col, rtol=RTOL, atol=ATOL, err_msg=name)
+    dev = {n: float(np.max(np.abs(out[n] - c))) for n, c in cols.items()}
+    worst = max(dev, key=dev.get)
+    print(f"max |FMU - solve_ivp|: {dev[worst]:.2e} ({worst})")
+
+
+@pytest.mark.parametrize("fmi", FMIS)
+def test_aerial_matches_solve_ivp(plant, fmi):
+    start = dict(x_init=1.0, y_init=-2.0, z_init=10.0, yaw_init=0.4, omega_init=W_HOVER)
+    out = run(plant("aerial", fmi, **start), aerial_profile, 5.0, 0.01)
+    q0 = Rotation.from_euler("z", 0.4).as_quat()
+    s0 = np.r_[1.0, -2.0, 10.0, 0, 0, 0, q0[3], q0[:3], 0, 0, 0, [W_HOVER] * 4, 0]
+    ref = reference(aerial_rhs, s0, aerial_profile, 5.0, 0.01)
+    names = ["x", "y", "z", "vx", "vy", "vz", "qw", "qx", "qy", "qz", "wx", "wy", "wz",
+             "omega_act1", "omega_act2", "omega_act3", "omega_act4", "servo_act"]
+    assert out["on_ground"].max() == 0 and np.ptp(out["z"]) > 1  # in the air, and moving
+    assert np.abs(out["roll"]).max() > 0.01 and np.abs(out["wz"]).max() > 0.01
+    _compare(out, ref, {n: ref[:, i] for i, n in enumerate(names)})
+    eul = Rotation.from_quat(ref[:, [7, 8, 9, 6]]).as_euler("ZYX")
+    _compare(out, ref, {"yaw": eul[:, 0], "pitch": eul[:, 1], "roll": eul[:, 2]})
+
+
+@pytest.mark.parametrize("fmi", FMIS)
+def test_terrestrial_matches_solve_ivp(plant, fmi):
+    out = run(plant("terrestrial", fmi, yaw_init=0.3), terrestrial_profile, 6.0, 0.01)
+    ref = reference(terrestrial_rhs, [0, 0, 0.3, 0, 0, 0, 0, 0], terrestrial_profile, 6.0, 0.01)
+    assert np.ptp(out["x"]) > 1 and np.ptp(out["yaw"]) > 0.3
+    _compare(out, ref, {"x": ref[:, 0], "y": ref[:, 1], "yaw": wrap(ref[:, 2]), "v": ref[:, 3],
+                        "vx": ref[:, 3] * np.cos(ref[:, 2]), "vy": ref[:, 3] * np.sin(ref[:, 2]),
+                        "omega_act2": ref[:, 5]})
+
+
+@pytest.mark.parametrize("fmi", FMIS)
+def test_aquatic_matches_solve_ivp(plant, fmi):
+    out = run(plant("aquatic", fmi), aquatic_profile, 8.0, 0.02)
+    ref = reference(aquatic_rhs, np.zeros(8), aquatic_profile, 8.0, 0.02)
+    assert np.ptp(out["x"]) > 1 and np.ptp(out["yaw"]) > 0.3
+    _compare(out, ref, {"x": ref[:, 0], "y": ref[:, 1], "yaw": wrap(ref[:, 2]), "v": ref[:, 3],
+                        "wz": ref[:, 4], "servo_act": ref[:, 5], "omega_act3": ref[:, 6]})
+
+
+# -- physics -----------------------------------------------------------------------------------
+
+def hover(f):
+    return {f"omega{i}": f * W_HOVER for i in range(1, 5)}
+
+
+def test_hover_thrust_holds_altitude(plant):
+    out = run(plant("aerial", z_init=2.0, omega_init=W_HOVER), lambda t: hover(1.0), 5.0, 0.02)
+    assert np.abs(out["z"] - 2.0).max() < 1e-9
+    assert np.abs(out["thrust"] - PA["mass"] * PA["g"]).max() < 1e-12
+    climb = run(plant("aerial", z_init=2.0, omega_init=W_HOVER), lambda t: hover(1.01), 2.0, 0.02)
+    assert climb["z"][-1] > 2.05  # 2 % more thrust climbs: the test above can fail
+
+
+def test_free_fall_lands_and_stays_on_ground(plant):
+    out = run(plant("aerial", z_init=3.0), lambda t: {}, 3.0, 0.01)
+    assert out["z"].min() >= 0.0
+    landed = np.flatnonzero(out["on_ground"] > 0.5)
+    # touch-down time of the 1-D fall with the same drag, by solve_ivp with a ground event
+    def fall(t, s):
+        v = s[1]
+        drag = PA["kd_z"] * v + PA["c_body"] * math.sqrt(v * v + 1e-4) * v
+        return [v, -PA["g"] - drag / PA["mass"]]
+    ground = lambda t, s: s[0]  # noqa: E731
+    ground.terminal = True
+    t_ref = solve_ivp(fall, (0, 3), [3.0, 0.0], events=ground, rtol=1e-10).t_events[0][0]
+    assert t_ref > math.sqrt(2 * 3.0 / PA["g"]) + 0.02  # drag matters at 7 m/s
+    assert landed[0] == math.ceil(t_ref / 0.01)  # first sample after touch-down is on ground
+    assert np.all(out["on_ground"][landed[0]:] == 1)
+    assert np.all(out["z"][landed[0]:] == 0) and np.all(out["vz"][landed[0]:] == 0)
+
+
+def test_tilted_landing_is_levelled_and_keeps_yaw(plant):
+    p = plant("aerial", z_init=0.5, yaw_init=1.0)
+    run(p, lambda t: {"omega1": 300, "omega3": 250, "omega2": 200}, 0.3, 0.01)  # tumble a bit
+    mid = p.get()
+    assert abs(mid["roll"]) > 0.05 and mid["on_ground"] == 0
+    out = run(p, lambda t: {}, 2.0, 0.01)
+    assert out["on_ground"][-1] == 1 and out["z"].min() >= 0
+    for n in ("roll", "pitch", "wx", "wy", "vx", "vy", "wz"):
+        assert abs(out[n][-1]) < 1e-6, n
+    assert abs(np.linalg.norm([out[k][-1] for k in ("qw", "qx", "qy", "qz")]) - 1) < 1e-9
+
+
+def test_lifts_off_only_when_thrust_exceeds_weight(plant):
+    below = run(plant("aerial"), lambda t: hover(0.99), 1.0, 0.01)
+    assert np.all(below["z"] == 0) and np.all(below["on_ground"] == 1)
+    above = run(plant("aerial"), lambda t: hover(1.05), 1.0, 0.01)
+    assert above["z"][-1] > 0.1 and above["on_ground"][-1] == 0
+
+
+def test_equal_wheel_speeds_drive_straight(plant):
+    out = run(plant("terrestrial", yaw_init=0.5), lambda t: {f"omega{i}": 100 for i in range(1, 5)},
+              5.0, 0.01)
+    assert np.abs(out["yaw"] - 0.5).max() == 0 and np.abs(out["wz"]).max() == 0
+    np.testing.assert_allclose(out["y"][1:] / out["x"][1:], math.tan(0.5), rtol=1e-9)
+    v_ss = 100 * PT["wheel_radius"] - PT["tau_traction"] * PT["c_rr"] * PT["g"]
+    assert abs(out["v"][-1] - v_ss) < 1e-3 and out["v"][-1] < 100 * PT["wheel_radius"]
+
+
+def test_opposite_wheel_speeds_turn_in_place(plant):
+    w = 50.0
+    out = run(plant("terrestrial"), lambda t: {"omega1": -w, "omega3": -w, "omega2": w,
+                                               "omega4": w}, 3.0, 0.01)
+    rate = 2 * w * PT["wheel_radius"] / (PT["chi"] * PT["W"])   # skid-adjusted
+    assert abs(out["wz"][-1] - rate) < 1e-9 * rate
+    assert np.abs(out["x"]).max() == 0 and np.abs(out["y"]).max() == 0
+    # heading advanced by the rate minus the motor-lag deficit (tau_motor seconds of rate)
+    assert abs(np.unwrap(out["yaw"])[-1] - rate * (3.0 - PT["tau_motor"])) < 1e-3
+
+
+def test_constant_steering_circle_radius(plant):
+    phi = 0.3
+    out = run(plant("aquatic"), lambda t: {"omega3": 120, "omega4": 120, "servo": phi}, 30.0, 0.05)
+    radius = PW["W"] / math.tan(phi)
+    assert abs(out["v"][-1] / out["wz"][-1] - radius) < 1e-6 * radius
+    # geometric check: the last 4 s of path lie on a circle of that radius
+    x, y = out["x"][-80:], out["y"][-80:]
+    A = np.c_[2 * x, 2 * y, np.ones_like(x)]
+    cx, cy, c = np.linalg.lstsq(A, x ** 2 + y ** 2, rcond=None)[0]
+    assert abs(math.sqrt(c + cx ** 2 + cy ** 2) - radius) < 1e-6 * radius + 1e-9
+
+
+def test_aquatic_front_rotors_do_not_drive(plant):
+    out = run(plant("aquatic"), lambda t: {"omega1": 150, "omega2": 150}, 1.0, 0.05)
+    assert np.all(out["v"] == 0) and np.all(out["x"] == 0)
+
+
+# -- FMI mechanics -----------------------------------------------------------------------------
+
+PLANTS = {"aerial": (dict(z_init=5.0, omega_init=W_HOVER), aerial_profile),
+          "terrestrial": ({}, terrestrial_profile), "aquatic": ({}, aquatic_profile)}
+
+
+@pytest.mark.parametrize("name", PLANTS)
+def test_fmi2_and_fmi3_give_identical_outputs(plant, name):
+    start, profile = PLANTS[name]
+    a = run(plant(name, 2, **start), profile, 2.0, 0.01)
+    b = run(plant(name, 3, **start), profile, 2.0, 0.01)
+    assert a.keys() == b.keys()
+    for n in a:
+        np.testing.assert_array_equal(a[n], b[n], err_msg=n)
+
+
+@pytest.mark.parametrize("fmi", FMIS)
+@pytest.mark.parametrize("name", PLANTS)
+def test_fmu_state_reproduces_a_step(plant, name, fmi):
+    start, profile = PLANTS[name]
+    p = plant(name, fmi, **start)
+    run(p, profile, 0.5, 0.01)
+    state = p.fmu.getFMUState()
+    t0 = p.t
+    first = run(p, profile, 0.2, 0.01)
+    p.fmu.setFMUState(state)
+    p.t = t0
+    again = run(p, profile, 0.2, 0.01)
+    p.fmu.freeFMUState(state)
+    for n in first:
+        np.testing.assert_array_equal(first[n], again[n], err_msg=n)
+    assert np.ptp(first["x"]) > 0  # the steps did change the state
+
+
+@pytest.mark.parametrize("name", PLANTS)
+def test_handover_latch(plant, name):
+    start, profile = PLANTS[name]
+    p = plant(name, active=0.0, **start)
+    before = p.get()
+    held = run(p, lambda t: dict(profile(t), active=0, x0=9, y0=9, yaw0=1), 0.3, 0.01)
+    for n in ("x", "y", "z", "vx", "yaw", "qw", "wz"):
+        assert np.all(held[n] == before[n]), n            # inactive: state held
+    hand = dict(x0=10.0, y0=-3.0, z0=0.0, vx0=0.4 * math.cos(1.2), vy0=0.4 * math.sin(1.2),
+                vz0=0.0, yaw0=1.2)
+    got = p.step(1e-9, active=1.0, **hand)  # latches; a 1 ns step barely moves
+    for n, v in (("x", 10.0), ("y", -3.0), ("z", 0.0), ("yaw", 1.2), ("roll", 0.0),
+                 ("pitch", 0.0), ("wz", 0.0)):
+        assert abs(got[n] - v) < 1e-6, n
+    assert abs(math.hypot(got["vx"], got["vy"]) - 0.4) < 1e-8
+    # latched once: later hand-over inputs are ignored while active stays 1
+    moved = run(p, lambda t: dict(profile(t), active=1, x0=-50, y0=-50, yaw0=-2), 0.5, 0.01)
+    assert abs(moved["x"][-1] - 10.0) < 1.0 and abs(moved["x"][-1] - 10.0) > 1e-4
+    # falls inactive, holds, then a second rising edge latches again
+    off = run(p, lambda t: dict(profile(t), active=0), 0.1, 0.01)
+    assert np.all(off["x"][1:] == off["x"][1])
+    p.step(0.01, active=1, x0=1.0, y0=2.0, yaw0=-0.5)
+    got = p.get()
+    assert abs(got["x"] - 1.0) < 0.1 and abs(got["y"] - 2.0) < 0.1
