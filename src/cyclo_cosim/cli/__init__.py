@@ -8,6 +8,12 @@ from ..errors import CliError
 # Each module defines register(subparsers); its parser sets func(args) -> exit code.
 COMMANDS = [
     "build",
+    "run",
+    "plan",
+    "validate",
+    "inspect",
+    "export_ssp",
+    "compare",
 ]
 
 

@@ -85,6 +85,8 @@ class SimResult:
     fmus: dict = field(default_factory=dict)  # instance -> {"path", "sha256", "fmi"}
     failure: dict | None = None  # {"time", "instance", "reason"}
     warnings: list = field(default_factory=list)
+    types: list = field(default_factory=list)  # per column: Real | Integer | Boolean
+    decimation: int = 1
 
     def column(self, name):
         return self.data[:, self.columns.index(name)]
@@ -204,7 +206,9 @@ def simulate(system: System, progress=False, kernel="auto", models=None) -> SimR
     return SimResult(status, list(r.record), row_times, recorder.table().copy(),
                      system.algorithm, system.step, system.start, system.stop, wall, done,
                      r.plan, {n: {"path": str(m.path), "sha256": m.sha256, "fmi": m.fmi}
-                              for n, m in r.models.items()}, failure, list(r.warnings))
+                              for n, m in r.models.items()}, failure, list(r.warnings),
+                     [r.models[k.split(".")[0]].variables[k.split(".", 1)[1]].type
+                      for k in r.record], system.decimation)
 
 
 def _initialize(r, instances, by_name, prog, ext_table):

@@ -1,0 +1,22 @@
+"""``cyclo-cosim plan SCENARIO``: the stepping schedule and every one-step delay."""
+
+
+def register(sub):
+    from .run import add_scenario_options
+    p = sub.add_parser("plan", help="print the schedule and the connections with a delay",
+                       description=__doc__)
+    add_scenario_options(p)
+    p.set_defaults(func=run)
+
+
+def run(args):
+    from .run import load
+    sc = load(args)
+    plan = sc.resolved.plan
+    print(f"scenario: {sc.path}")
+    print(plan.describe())
+    print("initialization order (outputs read, inputs set):")
+    print("  " + (", ".join(plan.init_order) or "(no connections)"))
+    for w in sc.resolved.warnings:
+        print(f"warning: {w}")
+    return 0

@@ -1,0 +1,31 @@
+"""``cyclo-cosim validate SCENARIO``: every check of ``run`` (and fmpy's FMU validation),
+without instantiating anything or writing files."""
+
+
+def register(sub):
+    from .run import add_scenario_options
+    p = sub.add_parser("validate", help="check a scenario and its FMUs without running",
+                       description=__doc__)
+    add_scenario_options(p)
+    p.set_defaults(func=run)
+
+
+def run(args):
+    from fmpy.validation import validate_fmu
+
+    from ..errors import CliError
+    from .run import load
+    sc = load(args)
+    problems = []
+    for name, model in sc.resolved.models.items():
+        for prob in validate_fmu(str(model.path)):
+            problems.append(f"instances.{name} ({model.path}): {prob}")
+    if problems:
+        raise CliError(f"{sc.path}: FMU validation failed:\n  " + "\n  ".join(problems))
+    r = sc.resolved
+    for w in r.warnings:
+        print(f"warning: {w}")
+    print(f"{sc.path}: ok: {len(r.models)} instances, {len(sc.system.connections)} "
+          f"connections, {len(r.record)} recorded signals, {r.nsteps} steps of "
+          f"{sc.system.step!r} s, {r.plan.algorithm} ({len(r.plan.delayed)} one-step delays)")
+    return 0

@@ -1,0 +1,121 @@
+"""Result files: one wide CSV plus a JSON sidecar, written atomically and reproducibly.
+
+CSV: first column ``time``, then one column per recorded signal named ``instance.variable``.
+Real values are written with ``repr`` (the shortest text that reads back to the same double),
+Integer and Boolean values as integers, so ``read`` returns exactly what the master saw and the
+same scenario gives the same bytes on every run. The sidecar (``out.csv`` -> ``out.json``)
+records how the table was made: scenario hash, sha256 of every FMU, package versions, algorithm,
+step, wall time and status. If an FMU failed, the CSV holds every row up to the last good
+communication point and the sidecar says ``"status": "failed"`` with time, instance and reason.
+
+Both files go to a temporary file in the target directory first and are renamed into place, so
+a reader never sees half a file and a crash never leaves one behind.
+"""
+from __future__ import annotations
+
+import json
+import os
+import platform
+import sys
+import tempfile
+from importlib import metadata
+from pathlib import Path
+
+import numpy as np
+
+FORMAT = "cyclo-cosim-results/1"
+
+
+def sidecar_path(csv_path) -> Path:
+    return Path(csv_path).with_suffix(".json")
+
+
+def csv_text(result) -> str:
+    cols = [list(map(repr, np.asarray(result.times, dtype=float).tolist()))]
+    types = result.types or ["Real"] * len(result.columns)
+    for j, t in enumerate(types):
+        col = result.data[:, j]
+        if t == "Real":
+            cols.append(list(map(repr, col.tolist())))
+        else:
+            cols.append(list(map(str, col.astype(np.int64).tolist())))
+    lines = [",".join(["time"] + list(result.columns))]
+    lines += map(",".join, zip(*cols)) if result.data.shape[0] else []
+    return "\n".join(lines) + "\n"
+
+
+def versions() -> dict:
+    out = {"python": sys.version.split()[0], "platform": platform.platform()}
+    for pkg in ("cyclo-cosim", "fmpy", "numpy", "casadi"):
+        try:
+            out[pkg] = metadata.version(pkg)
+        except metadata.PackageNotFoundError:
+            out[pkg] = None
+    return out
+
+
+def sidecar(result, scenario=None) -> dict:
+    plan = result.plan
+    meta = {
+        "format": FORMAT,
+        "status": result.status,
+        "failure": result.failure,
+        "scenario": str(scenario.path) if scenario is not None else None,
+        "scenario_name": scenario.name if scenario is not None else None,
+        "scenario_hash": scenario.hash if scenario is not None else None,
+        "algorithm": result.algorithm,
+        "start": result.start,
+        "stop": result.stop,
+        "step": result.step,
+        "decimation": result.decimation,
+        "steps_done": result.steps,
+        "rows": int(result.data.shape[0]),
+        "columns": list(result.columns),
+        "wall_time_s": round(result.wall_time, 6),
+        "fmus": result.fmus,
+        "order": list(plan.order) if plan is not None else None,
+        "delayed_connections": [str(c) for c in plan.delayed] if plan is not None else None,
+        "warnings": list(result.warnings),
+        "versions": versions(),
+    }
+    return meta
+
+
+def _atomic_write(path: Path, text: str):
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "w", newline="\n") as f:
+            f.write(text)
+        os.replace(tmp, path)
+    except BaseException:
+        try:
+            os.unlink(tmp)
+        except FileNotFoundError:
+            pass
+        raise
+
+
+def write(csv_path, result, scenario=None):
+    """Write ``csv_path`` and its sidecar; returns (csv_path, sidecar_path)."""
+    csv_path = Path(csv_path)
+    _atomic_write(csv_path, csv_text(result))
+    side = sidecar_path(csv_path)
+    _atomic_write(side, json.dumps(sidecar(result, scenario), indent=2) + "\n")
+    return csv_path, side
+
+
+def read(csv_path):
+    """(columns, times, data) from a result CSV, values exactly as written."""
+    with open(csv_path) as f:
+        header = f.readline().strip().split(",")
+        rows = [[float(x) for x in line.split(",")] for line in f if line.strip()]
+    arr = np.array(rows, dtype=float).reshape(-1, len(header))
+    return header[1:], arr[:, 0], arr[:, 1:]
+
+
+def read_frame(csv_path):
+    """The result CSV as a pandas DataFrame indexed by time (exact round trip)."""
+    import pandas as pd
+
+    return pd.read_csv(csv_path, float_precision="round_trip").set_index("time")

@@ -1,0 +1,285 @@
+"""Scenario files: TOML (or SSP) -> a checked ``master.System``; overrides and FMU swaps.
+
+The file format is documented in ``docs/scenarios.md``. Every error names the file and the key
+(``scenarios/x.toml: instances.ctrl.fmu: ...``) and is a ``CliError`` (exit 2); nothing is
+instantiated or written before the whole scenario has been checked against the FMUs'
+modelDescriptions. Relative paths are relative to the scenario file. FMUs under the project's
+``fmus/`` directory that name a model in ``models_src/`` are built first when missing or stale.
+"""
+from __future__ import annotations
+
+import copy
+import csv
+import hashlib
+import json
+import tomllib
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from .errors import CliError
+from .master.algorithm import ExternalInputs, InstanceSpec, Resolved, System
+from .master.fmu_instance import FmuModel
+from .master.graph import parse_connection
+
+TOP_KEYS = {"name", "description", "run", "instances", "connections", "record", "inputs"}
+RUN_KEYS = {"start", "stop", "step", "algorithm"}
+INSTANCE_KEYS = {"fmu", "parameters", "description"}
+RECORD_KEYS = {"signals", "decimation"}
+INPUT_KEYS = {"csv", "interpolation"}
+DEFAULT_RUN = {"start": 0.0, "stop": 1.0, "step": 1e-3, "algorithm": "gauss-seidel"}
+
+
+@dataclass
+class Scenario:
+    path: Path
+    data: dict  # effective scenario after overrides (what the hash covers)
+    system: System
+    resolved: Resolved
+
+    @property
+    def hash(self):
+        return scenario_hash(self.data)
+
+    @property
+    def name(self):
+        return self.data.get("name") or self.path.stem
+
+
+def scenario_hash(data) -> str:
+    text = json.dumps(data, sort_keys=True, separators=(",", ":"), default=str)
+    return hashlib.sha256(text.encode()).hexdigest()
+
+
+def read_file(path) -> dict:
+    """The raw scenario dict of a .toml, .ssp or .ssd file (not yet checked)."""
+    path = Path(path)
+    if not path.is_file():
+        raise CliError(f"{path}: scenario file not found")
+    if path.suffix.lower() in (".ssp", ".ssd"):
+        from . import ssp
+        return ssp.read(path)
+    try:
+        with open(path, "rb") as f:
+            return tomllib.load(f)
+    except tomllib.TOMLDecodeError as err:
+        raise CliError(f"{path}: invalid TOML: {err}") from None
+
+
+def load(path, sets=(), swaps=(), algorithm=None, start=None, stop=None, step=None,
+         build=True) -> Scenario:
+    """Read, override, check and resolve a scenario; see module docstring."""
+    path = Path(path)
+    data = copy.deepcopy(read_file(path))
+    where = str(path)
+    _check_keys(data, TOP_KEYS, where, "")
+    run = data.setdefault("run", {})
+    if not isinstance(run, dict):
+        raise CliError(f"{where}: run: expected a table")
+    _check_keys(run, RUN_KEYS, where, "run.")
+    for key, value in (("algorithm", algorithm), ("start", start), ("stop", stop),
+                       ("step", step)):
+        if value is not None:
+            run[key] = value
+    instances = data.get("instances")
+    if not isinstance(instances, dict) or not instances:
+        raise CliError(f"{where}: instances: at least one [instances.NAME] table is required")
+    for name, inst in instances.items():
+        if not isinstance(inst, dict):
+            raise CliError(f"{where}: instances.{name}: expected a table")
+        _check_keys(inst, INSTANCE_KEYS, where, f"instances.{name}.")
+        if "fmu" not in inst or not isinstance(inst["fmu"], str):
+            raise CliError(f"{where}: instances.{name}.fmu: missing (path of the FMU file)")
+        params = inst.setdefault("parameters", {})
+        if not isinstance(params, dict):
+            raise CliError(f"{where}: instances.{name}.parameters: expected a table")
+    for item in sets:
+        _apply_set(data, item, where)
+    connections = _connections(data.get("connections", []), where)
+    base = path.parent
+    fmu_paths = {}
+    for name, inst in instances.items():
+        fmu_paths[name] = _fmu_path(base / inst["fmu"], f"{where}: instances.{name}.fmu", build)
+    models = {n: FmuModel(p) for n, p in fmu_paths.items()}
+    for item in swaps:
+        name, new_path = _parse_swap(item, instances, where)
+        new_path = _fmu_path(Path(new_path), f"--swap {item}", build)
+        new_model = FmuModel(new_path)
+        _check_swap(name, models[name], new_model, connections, instances[name]["parameters"],
+                    item)
+        models[name] = new_model
+        fmu_paths[name] = new_path
+        instances[name]["fmu"] = str(new_path)
+    rec = data.get("record", {})
+    if not isinstance(rec, dict):
+        raise CliError(f"{where}: record: expected a table")
+    _check_keys(rec, RECORD_KEYS, where, "record.")
+    signals = rec.get("signals")
+    if signals is not None and (not isinstance(signals, list)
+                                or not all(isinstance(s, str) for s in signals)):
+        raise CliError(f"{where}: record.signals: expected a list of 'instance.variable' "
+                       "strings")
+    decimation = rec.get("decimation", 1)
+    if isinstance(decimation, bool) or not isinstance(decimation, int) or decimation < 1:
+        raise CliError(f"{where}: record.decimation: expected a positive integer, "
+                       f"got {decimation!r}")
+    run_v = {**DEFAULT_RUN, **run}
+    for key in ("start", "stop", "step"):
+        if isinstance(run_v[key], bool) or not isinstance(run_v[key], (int, float)):
+            raise CliError(f"{where}: run.{key}: expected a number, got {run_v[key]!r}")
+    if not isinstance(run_v["algorithm"], str):
+        raise CliError(f"{where}: run.algorithm: expected a string")
+    external = _external(data.get("inputs"), base, where)
+    system = System(
+        instances=[InstanceSpec(n, fmu_paths[n], dict(instances[n]["parameters"]))
+                   for n in instances],
+        connections=connections, start=float(run_v["start"]), stop=float(run_v["stop"]),
+        step=float(run_v["step"]), algorithm=run_v["algorithm"], record=signals,
+        decimation=decimation, external=external, where=where)
+    resolved = Resolved(system, models)
+    data["run"] = run_v
+    return Scenario(path, data, system, resolved)
+
+
+# -- pieces ------------------------------------------------------------------------------------
+def _check_keys(table, allowed, where, prefix):
+    unknown = [k for k in table if k not in allowed]
+    if unknown:
+        raise CliError(f"{where}: unknown key {prefix}{unknown[0]} "
+                       f"(allowed: {', '.join(sorted(prefix + a for a in allowed))})")
+
+
+def _connections(raw, where):
+    if not isinstance(raw, list):
+        raise CliError(f"{where}: connections: expected a list")
+    out = []
+    for i, item in enumerate(raw):
+        key = f"{where}: connections[{i}]"
+        try:
+            if isinstance(item, str):
+                out.append(parse_connection(item))
+            elif isinstance(item, dict):
+                _check_keys(item, {"from", "to"}, where, f"connections[{i}].")
+                if "from" not in item or "to" not in item:
+                    raise ValueError("needs both 'from' and 'to'")
+                out.append(parse_connection(f"{item['from']} -> {item['to']}"))
+            else:
+                raise ValueError("expected 'a.y -> b.u' or {from = 'a.y', to = 'b.u'}")
+        except (ValueError, TypeError) as err:
+            raise CliError(f"{key}: {err}") from None
+    return out
+
+
+def _parse_value(text, key):
+    try:
+        return tomllib.loads(f"v = {text}")["v"]
+    except tomllib.TOMLDecodeError:
+        raise CliError(f"{key}: cannot read value '{text}' (a number, true/false)") from None
+
+
+def _apply_set(data, item, where):
+    key = f"--set {item}"
+    target, eq, text = item.partition("=")
+    target = target.strip()
+    inst, dot, var = target.partition(".")
+    if not eq or not dot or not var:
+        raise CliError(f"{key}: expected inst.var=value or run.KEY=value")
+    value = _parse_value(text.strip(), key)
+    if inst == "run":
+        if var not in RUN_KEYS:
+            raise CliError(f"{key}: unknown run key '{var}' (allowed: {', '.join(RUN_KEYS)})")
+        data["run"][var] = value
+        return
+    if inst not in data["instances"]:
+        raise CliError(f"{key}: unknown instance '{inst}' in {where} "
+                       f"(instances: {', '.join(data['instances'])})")
+    data["instances"][inst]["parameters"][var] = value
+
+
+def _parse_swap(item, instances, where):
+    name, eq, new = item.partition("=")
+    if not eq or not name or not new:
+        raise CliError(f"--swap {item}: expected inst=path.fmu")
+    if name not in instances:
+        raise CliError(f"--swap {item}: unknown instance '{name}' in {where} "
+                       f"(instances: {', '.join(instances)})")
+    return name, new
+
+
+def _check_swap(name, old, new, connections, params, item):
+    """The new FMU must offer every connected variable with the same type and causality."""
+    needed = {}
+    for c in connections:
+        if c.src == name:
+            needed[c.src_var] = old.variables.get(c.src_var)
+        if c.dst == name:
+            needed[c.dst_var] = old.variables.get(c.dst_var)
+    problems = []
+    for var, v in needed.items():
+        if v is None:
+            continue  # reported by the connection check of the scenario itself
+        nv = new.variables.get(var)
+        if nv is None:
+            problems.append(f"{var}: missing ({v.causality} {v.type})")
+        elif nv.causality != v.causality or nv.type != v.type:
+            problems.append(f"{var}: is {nv.causality} {nv.type}, connection needs "
+                            f"{v.causality} {v.type}")
+    for var in params:
+        if var not in new.variables:
+            problems.append(f"{var}: missing (set as a parameter)")
+    if problems:
+        raise CliError(f"--swap {item}: {new.path} does not fit instance '{name}':\n  "
+                       + "\n  ".join(problems))
+
+
+def _fmu_path(path: Path, key, build):
+    path = Path(path).resolve()
+    if build:
+        try:
+            from .fmu_build.build import ensure_built
+        except ImportError:  # toolchain not available: use the file as it is
+            ensure_built = None
+        if ensure_built is not None:
+            try:
+                ensure_built(path)
+            except Exception as err:  # BuildError, ModelError, CompileError
+                raise CliError(f"{key}: building {path.name} failed: {err}") from None
+    if not path.is_file():
+        raise CliError(f"{key}: FMU file not found: {path}")
+    return path
+
+
+def _external(raw, base, where):
+    if raw is None:
+        return None
+    if not isinstance(raw, dict):
+        raise CliError(f"{where}: inputs: expected a table")
+    _check_keys(raw, INPUT_KEYS, where, "inputs.")
+    if "csv" not in raw:
+        raise CliError(f"{where}: inputs.csv: missing (path of the time table)")
+    interp = raw.get("interpolation", "hold")
+    if interp not in ("hold", "linear"):
+        raise CliError(f"{where}: inputs.interpolation: '{interp}' (expected hold or linear)")
+    csv_path = base / raw["csv"]
+    if not csv_path.is_file():
+        raise CliError(f"{where}: inputs.csv: file not found: {csv_path}")
+    with open(csv_path, newline="") as f:
+        rows = list(csv.reader(f))
+    if not rows or rows[0][0].strip() != "time" or len(rows[0]) < 2:
+        raise CliError(f"{csv_path}: first row must be 'time,inst.var,...'")
+    header = [h.strip() for h in rows[0]]
+    try:
+        table = np.array([[float(x) for x in r] for r in rows[1:] if r], dtype=float)
+    except ValueError as err:
+        raise CliError(f"{csv_path}: {err}") from None
+    if table.ndim != 2 or table.shape[0] == 0 or table.shape[1] != len(header):
+        raise CliError(f"{csv_path}: every row needs {len(header)} numbers")
+    if np.any(np.diff(table[:, 0]) <= 0):
+        raise CliError(f"{csv_path}: time must be strictly increasing")
+    for h in header[1:]:
+        inst, dot, var = h.partition(".")
+        if not dot:
+            raise CliError(f"{csv_path}: column '{h}' is not 'instance.variable'")
+    return ExternalInputs(table[:, 0], {h: table[:, j + 1] for j, h in enumerate(header[1:])},
+                          interp, source=f"inputs.csv ({csv_path})")

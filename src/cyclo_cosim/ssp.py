@@ -1,0 +1,198 @@
+"""SSP 1.0 export and import: a scenario as ``SystemStructure.ssd`` + ``resources/*.fmu``.
+
+The archive is what other SSP tools expect: one ``ssd:System`` whose ``ssd:Component``s point at
+the FMUs in ``resources/``, ``ssd:Connector``s for every connected variable, ``ssd:Connection``s,
+parameter values inline in ``ssd:ParameterBindings``, and ``ssd:DefaultExperiment`` with start
+and stop. SSP has no field for the communication step, so it is written twice in annotations:
+libcosim's ``com.opensimulationplatform`` FixedStepAlgorithm (so ``cosim`` runs it as is) and
+``org.cyclo-cosim`` (step, algorithm, recorded signals, decimation), which ``read`` uses to turn
+the archive back into the same scenario.
+"""
+from __future__ import annotations
+
+import atexit
+import os
+import shutil
+import tempfile
+import zipfile
+from pathlib import Path
+from xml.etree import ElementTree as ET
+
+from .errors import CliError
+
+NS = {
+    "ssd": "http://ssp-standard.org/SSP1/SystemStructureDescription",
+    "ssc": "http://ssp-standard.org/SSP1/SystemStructureCommon",
+    "ssv": "http://ssp-standard.org/SSP1/SystemStructureParameterValues",
+    "osp": "https://opensimulationplatform.com/SSP/1.0",
+    "cc": "https://cyclo-cosim.invalid/ssp/1",
+}
+for _p, _u in NS.items():
+    ET.register_namespace(_p, _u)
+
+
+def _q(tag):
+    p, t = tag.split(":")
+    return f"{{{NS[p]}}}{t}"
+
+
+def _fmt(x):
+    return repr(float(x)) if isinstance(x, float) else str(x).lower() if isinstance(x, bool) \
+        else str(x)
+
+
+def ssd_xml(sc) -> tuple[bytes, dict]:
+    """The SystemStructure.ssd of scenario ``sc`` and {resource name: FMU path}."""
+    r = sc.resolved
+    system = sc.system
+    root = ET.Element(_q("ssd:SystemStructureDescription"), version="1.0", name=sc.name)
+    sysel = ET.SubElement(root, _q("ssd:System"), name=sc.name)
+    elements = ET.SubElement(sysel, _q("ssd:Elements"))
+    resources = {}
+    used = {}
+    for c in system.connections:
+        for inst, var in ((c.src, c.src_var), (c.dst, c.dst_var)):
+            if var not in used.setdefault(inst, []):
+                used[inst].append(var)
+    for spec in system.instances:
+        model = r.models[spec.name]
+        res = f"resources/{spec.name}.fmu"
+        resources[res] = model.path
+        comp = ET.SubElement(elements, _q("ssd:Component"), name=spec.name,
+                             type="application/x-fmu-sharedlibrary", source=res)
+        names = used.get(spec.name, [])
+        if names:
+            conns = ET.SubElement(comp, _q("ssd:Connectors"))
+            for var in names:
+                v = model.variables[var]
+                cn = ET.SubElement(conns, _q("ssd:Connector"), name=var, kind=v.causality)
+                ET.SubElement(cn, _q(f"ssc:{v.type}"))
+        if spec.values:
+            pb = ET.SubElement(ET.SubElement(comp, _q("ssd:ParameterBindings")),
+                               _q("ssd:ParameterBinding"))
+            pset = ET.SubElement(ET.SubElement(pb, _q("ssd:ParameterValues")),
+                                 _q("ssv:ParameterSet"), version="1.0", name="parameters")
+            params = ET.SubElement(pset, _q("ssv:Parameters"))
+            for var, value in spec.values.items():
+                v = model.variables[var]
+                p = ET.SubElement(params, _q("ssv:Parameter"), name=var)
+                ET.SubElement(p, _q(f"ssv:{v.type}"), value=_fmt(
+                    float(value) if v.type == "Real" else
+                    bool(value) if v.type == "Boolean" else int(value)))
+    if system.connections:
+        cons = ET.SubElement(sysel, _q("ssd:Connections"))
+        for c in system.connections:
+            ET.SubElement(cons, _q("ssd:Connection"), startElement=c.src,
+                          startConnector=c.src_var, endElement=c.dst, endConnector=c.dst_var)
+    exp = ET.SubElement(root, _q("ssd:DefaultExperiment"), startTime=_fmt(system.start),
+                        stopTime=_fmt(system.stop))
+    anns = ET.SubElement(exp, _q("ssc:Annotations"))
+    a1 = ET.SubElement(anns, _q("ssc:Annotation"), type="com.opensimulationplatform")
+    ET.SubElement(ET.SubElement(a1, _q("osp:Algorithm")), _q("osp:FixedStepAlgorithm"),
+                  baseStepSize=_fmt(system.step))
+    a2 = ET.SubElement(anns, _q("ssc:Annotation"), type="org.cyclo-cosim")
+    run = ET.SubElement(a2, _q("cc:Run"), step=_fmt(system.step), algorithm=system.algorithm,
+                        decimation=str(system.decimation))
+    for s in system.record or []:
+        ET.SubElement(run, _q("cc:Record"), signal=s)
+    xml = ET.tostring(root, encoding="UTF-8", xml_declaration=True)
+    return xml, resources
+
+
+def export(sc, out_path):
+    """Write ``out_path`` (.ssp archive, deterministic, atomic). External CSV inputs are not
+    part of SSP 1.0 and are refused rather than dropped."""
+    if sc.system.external is not None:
+        raise CliError(f"{sc.path}: inputs: external CSV inputs cannot be exported to SSP")
+    out_path = Path(out_path)
+    xml, resources = ssd_xml(sc)
+    out_path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=out_path.parent, suffix=".ssp.tmp")
+    os.close(fd)
+    try:
+        with zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as zf:
+            _add(zf, "SystemStructure.ssd", xml)
+            for name, path in sorted(resources.items()):
+                _add(zf, name, Path(path).read_bytes())
+        os.replace(tmp, out_path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+    return out_path
+
+
+def _add(zf, name, data):
+    info = zipfile.ZipInfo(name, date_time=(1980, 1, 1, 0, 0, 0))
+    info.compress_type = zipfile.ZIP_DEFLATED
+    zf.writestr(info, data)
+
+
+_TMP_DIRS = []
+
+
+@atexit.register
+def _cleanup():
+    for d in _TMP_DIRS:
+        shutil.rmtree(d, ignore_errors=True)
+
+
+def read(path) -> dict:
+    """A scenario dict (same shape as the TOML) from an .ssp archive or an .ssd file."""
+    path = Path(path)
+    if path.suffix.lower() == ".ssp":
+        if not zipfile.is_zipfile(path):
+            raise CliError(f"{path}: not an SSP archive (not a zip file)")
+        tmp = tempfile.mkdtemp(prefix="cosim-ssp-")
+        _TMP_DIRS.append(tmp)
+        with zipfile.ZipFile(path) as zf:
+            zf.extractall(tmp)
+        ssd = Path(tmp) / "SystemStructure.ssd"
+        if not ssd.is_file():
+            raise CliError(f"{path}: no SystemStructure.ssd in the archive")
+        base = Path(tmp)
+    else:
+        ssd, base = path, None
+    try:
+        root = ET.parse(ssd).getroot()
+    except ET.ParseError as err:
+        raise CliError(f"{path}: invalid XML in SystemStructure.ssd: {err}") from None
+    sysel = root.find("ssd:System", NS)
+    if sysel is None:
+        raise CliError(f"{path}: no ssd:System element")
+    data = {"name": root.get("name") or path.stem, "run": {}, "instances": {},
+            "connections": []}
+    for comp in sysel.findall("ssd:Elements/ssd:Component", NS):
+        name, source = comp.get("name"), comp.get("source")
+        if not source:
+            raise CliError(f"{path}: component '{name}' has no source")
+        fmu = str(base / source) if base is not None else source
+        params = {}
+        for p in comp.findall("ssd:ParameterBindings/ssd:ParameterBinding/ssd:ParameterValues/"
+                              "ssv:ParameterSet/ssv:Parameters/ssv:Parameter", NS):
+            for child in p:
+                tag = child.tag.split("}")[1]
+                val = child.get("value")
+                params[p.get("name")] = (float(val) if tag == "Real" else
+                                         val in ("true", "1") if tag == "Boolean" else int(val))
+        data["instances"][name] = {"fmu": fmu, "parameters": params}
+    for c in sysel.findall("ssd:Connections/ssd:Connection", NS):
+        data["connections"].append(f"{c.get('startElement')}.{c.get('startConnector')} -> "
+                                   f"{c.get('endElement')}.{c.get('endConnector')}")
+    exp = root.find("ssd:DefaultExperiment", NS)
+    if exp is not None:
+        if exp.get("startTime"):
+            data["run"]["start"] = float(exp.get("startTime"))
+        if exp.get("stopTime"):
+            data["run"]["stop"] = float(exp.get("stopTime"))
+        fs = exp.find(".//osp:FixedStepAlgorithm", NS)
+        if fs is not None and fs.get("baseStepSize"):
+            data["run"]["step"] = float(fs.get("baseStepSize"))
+        run = exp.find(".//cc:Run", NS)
+        if run is not None:
+            data["run"]["step"] = float(run.get("step"))
+            data["run"]["algorithm"] = run.get("algorithm")
+            rec = [r.get("signal") for r in run.findall("cc:Record", NS)]
+            data["record"] = {"decimation": int(run.get("decimation", "1"))}
+            if rec:
+                data["record"]["signals"] = rec
+    return data
