@@ -1,0 +1,163 @@
+"""Aerial cascade PID (paper eqs. 6-7): position -> attitude -> body rate -> thrust, torques.
+
+Why a cascade: the vehicle is under-actuated; horizontal motion is only reachable by tilting the
+thrust, so the outer loop turns position error into a desired acceleration, that into roll/pitch
+set-points (paper eq. 6), those into body-rate set-points and the rate loop into torques (eq. 7).
+
+- position loop (per axis): a = Kp e + Ki int(e) + Kd (v_ff - v). The D term acts on the measured
+  velocity (derivative on measurement: no kick when the reference jumps); ``v_ff`` is the
+  reference velocity, estimated from the change of the reference between steps (bounded by
+  ``v_ff_max``), because the interface carries positions only (the NMPC gets the same inputs);
+  the drag the vehicle meets at that velocity is fed forward too (``drag_lin``, ``drag_quad``
+  from the parameter table), so cruising needs no standing error or wound-up integrator;
+- limits (paper eq. 10-11): the vertical demand is clamped first, then the horizontal demand is
+  scaled so the tilt stays within ``tilt_max``; roll/pitch set-points are clamped to
+  +-``tilt_max`` (pi/6) and thrust/mass to [acc_min, acc_max] (-5..15 m/s2);
+- attitude loop: P on roll/pitch/yaw error (yaw wrapped), Euler-rate set-points converted to
+  body rates, clamped to +-``rate_max``;
+- rate loop: PI on the rate error, D on the measured rate (finite difference), scaled by the
+  inertia, plus the gyroscopic term w x J w;
+- anti-windup: every integrator is clamped and frozen while its output saturates in the
+  direction of the error; all integrators reset while ``active`` is 0 (outputs are then 0).
+
+Interface (docs/controllers.md, shared with the NMPC FMU): inputs = the plants' state outputs
+(x y z vx vy vz roll pitch yaw qw qx qy qz wx wy wz), x_ref y_ref z_ref yaw_ref, active;
+outputs thrust (N), tau_x tau_y tau_z (N.m). Outputs are discrete states (no feedthrough).
+"""
+import math
+
+import casadi as ca
+
+from cyclo_cosim.fmu_build.model import Model
+from models_src.ctrl_util import declare_gains, integrate, sat, saturating, wrap
+from models_src.parameters import params
+
+STATE_INPUTS = [("x", "m"), ("y", "m"), ("z", "m"), ("vx", "m/s"), ("vy", "m/s"),
+                ("vz", "m/s"), ("roll", "rad"), ("pitch", "rad"), ("yaw", "rad"), ("qw", "1"),
+                ("qx", "1"), ("qy", "1"), ("qz", "1"), ("wx", "rad/s"), ("wy", "rad/s"),
+                ("wz", "rad/s")]
+REF_INPUTS = [("x_ref", "m"), ("y_ref", "m"), ("z_ref", "m"), ("yaw_ref", "rad")]
+OUTPUTS = [("thrust", "N"), ("tau_x", "N.m"), ("tau_y", "N.m"), ("tau_z", "N.m")]
+
+GAINS = {
+    "kp_xy": (1.2, "1/s2", "horizontal position P gain"),
+    "ki_xy": (0.05, "1/s3", "horizontal position I gain"),
+    "kd_xy": (1.8, "1/s", "horizontal velocity (D on measurement) gain"),
+    "kp_z": (2.0, "1/s2", "vertical position P gain"),
+    "ki_z": (0.5, "1/s3", "vertical position I gain"),
+    "kd_z": (2.5, "1/s", "vertical velocity (D on measurement) gain"),
+    "a_int_max": (1.0, "m/s2", "clamp of the position integral term Ki int(e)"),
+    "kp_att": (5.0, "1/s", "roll/pitch angle P gain"),
+    "kp_yaw": (2.0, "1/s", "yaw angle P gain"),
+    "kp_rate": (14.0, "1/s", "body-rate P gain (per unit inertia)"),
+    "ki_rate": (5.0, "1/s2", "body-rate I gain"),
+    "kd_rate": (0.1, "1", "body-rate D gain (on measurement)"),
+    "i_rate_max": (0.5, "rad", "rate integrator clamp"),
+    "rate_max": (4.0, "rad/s", "roll/pitch body-rate set-point limit"),
+    "yaw_rate_max": (1.0, "rad/s", "yaw-rate set-point limit"),
+    "v_ff_max": (8.0, "m/s", "bound on the reference-velocity feed-forward"),
+    "acc_min": (-5.0, "m/s2", "thrust/mass lower limit (paper eq. 10)"),
+    "acc_max": (15.0, "m/s2", "thrust/mass upper limit (paper eq. 10)"),
+    "fz_min": (2.0, "m/s2", "lowest vertical thrust demand kept for attitude authority"),
+    "tilt_max": (math.pi / 6, "rad", "roll/pitch set-point limit (paper eq. 11)"),
+}
+
+
+def define():
+    m = Model("pid_aerial", description="aerial cascade PID: position -> attitude -> rate")
+    P = params("aerial")
+    mass = m.parameter("mass", P["mass"], "kg", "vehicle mass (model of the controller)")
+    g = m.parameter("g", P["g"], "m/s2", "gravity")
+    J = [m.parameter(n, P[n], "kg.m2", f"inertia {n}") for n in ("Ixx", "Iyy", "Izz")]
+    drag_lin = m.parameter("drag_lin", P["kd_x"], "N.s/m", "linear drag (feed-forward model)")
+    drag_quad = m.parameter("drag_quad", P["c_body"], "N.s2/m2",
+                            "quadratic drag (feed-forward model)")
+    G = declare_gains(m, GAINS)
+    u = {n: m.input(n, 1.0 if n == "qw" else 0.0, unit, f"measured {n}")
+         for n, unit in STATE_INPUTS}
+    r = {n: m.input(n, 0.0, unit, f"reference {n[:-4]}") for n, unit in REF_INPUTS}
+    active = m.input("active", 0.0, "1", "1: controller engaged, 0: outputs 0, integrators reset")
+    h = m.h
+    on = active > 0.5
+
+    def dstate(name, unit, desc, start=0.0):
+        return m.state(name, start, unit, desc, discrete=True)
+
+    I = [dstate(f"i_{a}", None, f"integral of {a} error (m.s)") for a in "xyz"]
+    Iw = [dstate(f"i_w{a}", "rad", f"integral of body-rate {a} error") for a in "xyz"]
+    ref_prev = [dstate(f"{a}_ref_prev", "m", f"{a}_ref one step earlier") for a in "xyz"]
+    w_prev = [dstate(f"w{a}_prev", "rad/s", f"measured w{a} one step earlier") for a in "xyz"]
+    was_on = dstate("was_active", "1", "active one step earlier")
+    cmd = {n: dstate(f"{n}_cmd", unit, f"{n} command") for n, unit in OUTPUTS}
+
+    pos = [u["x"], u["y"], u["z"]]
+    vel = [u["vx"], u["vy"], u["vz"]]
+    ref = [r["x_ref"], r["y_ref"], r["z_ref"]]
+    fresh = was_on < 0.5  # first engaged step: no history for differences
+    e = [ref[i] - pos[i] for i in range(3)]
+    vff = [ca.if_else(fresh, 0, sat((ref[i] - ref_prev[i]) / h, -G["v_ff_max"], G["v_ff_max"]))
+           for i in range(3)]
+    kp = [G["kp_xy"], G["kp_xy"], G["kp_z"]]
+    ki = [G["ki_xy"], G["ki_xy"], G["ki_z"]]
+    kd = [G["kd_xy"], G["kd_xy"], G["kd_z"]]
+    speed_ff = ca.sqrt(vff[0] ** 2 + vff[1] ** 2 + vff[2] ** 2 + 1e-12)
+    drag_ff = [(drag_lin + drag_quad * speed_ff) * vff[i] / mass for i in range(3)]
+    a = [kp[i] * e[i] + ki[i] * I[i] + kd[i] * (vff[i] - vel[i]) + drag_ff[i] for i in range(3)]
+
+    # limits: vertical first, then horizontal within the tilt cone
+    fz_max = G["acc_max"] * ca.cos(G["tilt_max"])
+    fz_raw = a[2] + g
+    fz = sat(fz_raw, G["fz_min"], fz_max)
+    a_h = ca.sqrt(a[0] ** 2 + a[1] ** 2 + 1e-12)
+    a_h_max = fz * ca.tan(G["tilt_max"])
+    scale = ca.fmin(1, a_h_max / a_h)
+    ax, ay = a[0] * scale, a[1] * scale
+    yaw = u["yaw"]
+    a_fwd = ca.cos(yaw) * ax + ca.sin(yaw) * ay
+    a_left = -ca.sin(yaw) * ax + ca.cos(yaw) * ay
+    pitch_sp = sat(ca.atan2(a_fwd, fz), -G["tilt_max"], G["tilt_max"])
+    roll_sp = sat(ca.atan2(-a_left * ca.cos(pitch_sp), fz), -G["tilt_max"], G["tilt_max"])
+
+    # collective: desired acceleration projected on the measured body z axis
+    qw, qx, qy, qz = u["qw"], u["qx"], u["qy"], u["qz"]
+    b3 = [2 * (qx * qz + qw * qy), 2 * (qy * qz - qw * qx), 1 - 2 * (qx ** 2 + qy ** 2)]
+    c_raw = (ax * b3[0] + ay * b3[1] + fz * b3[2])
+    c = sat(c_raw, ca.fmax(G["acc_min"], G["fz_min"] * 0.5), G["acc_max"])
+
+    # attitude loop -> Euler-rate set-points -> body rates
+    roll, pitch = u["roll"], u["pitch"]
+    droll = G["kp_att"] * (roll_sp - roll)
+    dpitch = G["kp_att"] * (pitch_sp - pitch)
+    dyaw = sat(G["kp_yaw"] * wrap(r["yaw_ref"] - yaw), -G["yaw_rate_max"], G["yaw_rate_max"])
+    w_sp = [droll - ca.sin(pitch) * dyaw,
+            ca.cos(roll) * dpitch + ca.sin(roll) * ca.cos(pitch) * dyaw,
+            -ca.sin(roll) * dpitch + ca.cos(roll) * ca.cos(pitch) * dyaw]
+    w_sp = [sat(w_sp[0], -G["rate_max"], G["rate_max"]),
+            sat(w_sp[1], -G["rate_max"], G["rate_max"]), w_sp[2]]
+
+    # rate loop
+    w = [u["wx"], u["wy"], u["wz"]]
+    ew = [w_sp[i] - w[i] for i in range(3)]
+    wdot = [ca.if_else(fresh, 0, (w[i] - w_prev[i]) / h) for i in range(3)]
+    alpha = [G["kp_rate"] * ew[i] + G["ki_rate"] * Iw[i] - G["kd_rate"] * wdot[i]
+             for i in range(3)]
+    Jw = [J[i] * w[i] for i in range(3)]
+    gyro = [w[1] * Jw[2] - w[2] * Jw[1], w[2] * Jw[0] - w[0] * Jw[2], w[0] * Jw[1] - w[1] * Jw[0]]
+    tau = [J[i] * alpha[i] + gyro[i] for i in range(3)]
+
+    # integrators with anti-windup (freeze while the limited quantity saturates)
+    z_sat = saturating(fz_raw, G["fz_min"], fz_max, e[2])
+    h_sat = scale < 1 - 1e-9
+    frozen = [ca.logic_and(h_sat, e[0] * a[0] > 0), ca.logic_and(h_sat, e[1] * a[1] > 0), z_sat]
+    for i in range(3):
+        m.update(f"i_{'xyz'[i]}", integrate(I[i], e[i], h, G["a_int_max"] / ca.fmax(ki[i], 1e-9),
+                                                          active, frozen[i]))
+        m.update(f"i_w{'xyz'[i]}", integrate(Iw[i], ew[i], h, G["i_rate_max"], active))
+        m.update(f"{'xyz'[i]}_ref_prev", ref[i])
+        m.update(f"w{'xyz'[i]}_prev", w[i])
+    m.update("was_active", ca.if_else(on, 1, 0))
+    values = {"thrust": mass * c, "tau_x": tau[0], "tau_y": tau[1], "tau_z": tau[2]}
+    for name, unit in OUTPUTS:
+        m.update(f"{name}_cmd", ca.if_else(on, values[name], 0))
+        m.output(name, cmd[name], unit, f"commanded {name}")
+    return m
