@@ -15,6 +15,7 @@ import pytest
 from fmpy import extract, read_model_description
 from fmpy.fmi2 import FMU2Slave
 from fmpy.fmi3 import FMU3Slave
+from fmpy.validation import validate_fmu
 from scipy.integrate import solve_ivp
 from scipy.spatial.transform import Rotation
 
@@ -333,6 +334,23 @@ def test_aquatic_front_rotors_do_not_drive(plant):
 
 
 # -- FMI mechanics -----------------------------------------------------------------------------
+
+@pytest.mark.parametrize("fmi", FMIS)
+@pytest.mark.parametrize("name", ["aerial", "terrestrial", "aquatic", "mixer_aerial"])
+def test_fmu_validates_and_has_the_vehicle_interface(built_fmus, name, fmi):
+    path = built_fmus(name, fmi)
+    assert validate_fmu(str(path)) == []
+    if name == "mixer_aerial":
+        return
+    md = read_model_description(str(path))
+    by = {v.name: v.causality for v in md.modelVariables}
+    for n in ("omega1", "omega2", "omega3", "omega4", "servo", "active", "x0", "y0", "z0", "vx0",
+              "vy0", "vz0", "yaw0"):
+        assert by[n] == "input", n
+    for n in ("x", "y", "z", "vx", "vy", "vz", "roll", "pitch", "yaw", "qw", "qx", "qy", "qz",
+              "wx", "wy", "wz"):
+        assert by[n] == "output", n
+
 
 PLANTS = {"aerial": (dict(z_init=5.0, omega_init=W_HOVER), aerial_profile),
           "terrestrial": ({}, terrestrial_profile), "aquatic": ({}, aquatic_profile)}
