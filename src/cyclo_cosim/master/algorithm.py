@@ -312,7 +312,8 @@ def _describe(fail, r, prog, instances):
             instances[inst].state = "error"
     elif fail.kind == 2:
         var = prog.op_vars[fail.op][fail.detail]
-        reason = f"output {var.split('.', 1)[1]} is not finite after the step from t={t!r}"
+        t1 = (r.start_tick + (fail.step + 1) * r.step_tick) / TICKS_PER_SECOND
+        reason = f"output {var.split('.', 1)[1]} is not finite after the step {t!r} -> {t1!r}"
     else:
         reason = "the FMU requested termination (terminateSimulation)"
     return {"time": t, "instance": name, "reason": reason}

@@ -1,0 +1,48 @@
+"""Fixtures for the master tests: only the small demo models are built (incrementally)."""
+import textwrap
+from pathlib import Path
+
+import pytest
+
+from cyclo_cosim import paths
+
+DEMO = ["demo_gain", "demo_lag", "demo_integrator", "demo_oscillator", "demo_threshold",
+        "demo_nan", "demo_error"]
+
+
+@pytest.fixture(scope="session")
+def demo():
+    """Build the demo FMUs (FMI 2 and 3) once; returns path(name, fmi=2)."""
+    from cyclo_cosim.fmu_build.build import build
+
+    build(DEMO, (2, 3))
+    return lambda name, fmi=2: paths.fmu_path(name, fmi)
+
+
+def write_scenario(tmp_path: Path, text: str, name="s.toml") -> Path:
+    """A scenario file in tmp_path; '{fmus}' in the text becomes the project's fmus/ dir."""
+    p = tmp_path / name
+    p.write_text(textwrap.dedent(text).replace("{fmus}", str(paths.FMU_DIR)))
+    return p
+
+
+CHAIN = """
+    connections = ["osc.x -> gain.u", "gain.y -> lag.u", "lag.y -> integ.u"]
+    [run]
+    stop = 0.5
+    step = 0.01
+    [instances.osc]
+    fmu = "{fmus}/fmi{v}/demo_oscillator.fmu"
+    [instances.gain]
+    fmu = "{fmus}/fmi{v}/demo_gain.fmu"
+    parameters = { k = 2.0 }
+    [instances.lag]
+    fmu = "{fmus}/fmi{v}/demo_lag.fmu"
+    [instances.integ]
+    fmu = "{fmus}/fmi{v}/demo_integrator.fmu"
+"""
+
+
+def chain(tmp_path, fmi=2, extra="", name="chain.toml"):
+    return write_scenario(tmp_path, CHAIN.replace("{v}", str(fmi)) + textwrap.dedent(extra),
+                          name)

@@ -1,0 +1,115 @@
+"""Connection graph, schedule, delays, algebraic loops and ticks: no FMU needed."""
+import pytest
+
+from cyclo_cosim.errors import CliError
+from cyclo_cosim.master.algorithm import to_ticks
+from cyclo_cosim.master.fmu_instance import Var
+from cyclo_cosim.master.graph import (AlgebraicLoopError, check_connections, make_plan,
+                                      parse_connection)
+
+
+def iface(inputs=(), outputs=None, types=None, units=None):
+    """outputs: {name: depends tuple or None (= all inputs)}."""
+    types, units = types or {}, units or {}
+    vs, vr = {}, 0
+    for u in inputs:
+        vr += 1
+        vs[u] = Var(u, vr, types.get(u, "Real"), "input", "continuous", units.get(u, "1"), 0.0)
+    for y, dep in (outputs or {}).items():
+        vr += 1
+        vs[y] = Var(y, vr, types.get(y, "Real"), "output", "continuous", units.get(y, "1"),
+                    None, tuple(inputs) if dep is None else tuple(dep))
+    return vs
+
+
+def conns(*texts):
+    return [parse_connection(t) for t in texts]
+
+
+def test_feedback_loop_steps_plant_first_whatever_the_declaration_order():
+    # ctrl has feedthrough (u depends on y_meas); plant output is a state (no feedthrough)
+    interfaces = {"ctrl": iface(["y_meas"], {"u": ("y_meas",)}),
+                  "plant": iface(["u"], {"y": ()})}
+    plan = make_plan(interfaces, conns("plant.y -> ctrl.y_meas", "ctrl.u -> plant.u"))
+    assert plan.order == ["plant", "ctrl"]
+    assert [str(c) for c in plan.delayed] == ["ctrl.u -> plant.u"]
+    assert "ctrl.u -> plant.u" in plan.describe()
+
+
+def test_chain_order_follows_connections_not_declaration():
+    interfaces = {"c": iface(["u"], {"y": ()}), "b": iface(["u"], {"y": ()}),
+                  "a": iface([], {"y": ()})}
+    plan = make_plan(interfaces, conns("a.y -> b.u", "b.y -> c.u"))
+    assert plan.order == ["a", "b", "c"] and plan.delayed == []
+
+
+def test_jacobi_delays_every_connection():
+    interfaces = {"a": iface([], {"y": ()}), "b": iface(["u"], {"y": ()})}
+    plan = make_plan(interfaces, conns("a.y -> b.u"), "jacobi")
+    assert [str(c) for c in plan.delayed] == ["a.y -> b.u"]
+
+
+def test_algebraic_loop_names_instances_and_variables():
+    interfaces = {"g1": iface(["u"], {"y": ("u",)}), "g2": iface(["u"], {"y": ("u",)})}
+    with pytest.raises(AlgebraicLoopError) as err:
+        make_plan(interfaces, conns("g1.y -> g2.u", "g2.y -> g1.u"))
+    msg = str(err.value)
+    assert "g1, g2" in msg
+    for node in ("g1.u", "g1.y", "g2.u", "g2.y"):
+        assert node in msg
+
+
+def test_undeclared_dependencies_mean_all_inputs():
+    # an output without a 'dependencies' attribute depends on every input (FMI rule)
+    interfaces = {"a": iface(["u"], {"y": None}), "b": iface(["u"], {"y": None})}
+    with pytest.raises(AlgebraicLoopError):
+        make_plan(interfaces, conns("a.y -> b.u", "b.y -> a.u"))
+
+
+def test_feedthrough_on_an_unrelated_input_is_no_loop():
+    # a.y depends on a.w only; the cycle a.y -> b.u -> b.y -> a.u has no feedthrough in a
+    interfaces = {"a": iface(["u", "w"], {"y": ("w",)}), "b": iface(["u"], {"y": ("u",)})}
+    plan = make_plan(interfaces, conns("a.y -> b.u", "b.y -> a.u"))
+    assert plan.order == ["a", "b"]
+    assert [str(c) for c in plan.delayed] == ["b.y -> a.u"]
+
+
+def test_connection_checks_report_every_problem():
+    interfaces = {"a": iface(["u"], {"y": (), "n": ()}, types={"n": "Integer"}, units={"y": "m"}),
+                  "b": iface(["u", "v"], {"z": ()}, units={"u": "s"})}
+    errors, warnings = check_connections(interfaces, conns(
+        "a.y -> b.u", "a.y -> b.u", "a.y -> b.z", "a.n -> b.v", "x.y -> b.v", "a.q -> b.v"))
+    text = "\n".join(errors)
+    assert "already connected" in text
+    assert "b.z is output, not an input" in text
+    assert "type mismatch, a.n is Integer but b.v is Real" in text
+    assert "unknown instance 'x'" in text
+    assert "instance 'a' has no variable 'q'" in text
+    assert any("unit mismatch, a.y [m] -> b.u [s]" in w for w in warnings)
+
+
+def test_bad_connection_syntax():
+    with pytest.raises(ValueError, match="not of the form"):
+        parse_connection("a.y > b.u")
+    with pytest.raises(ValueError, match="instance.variable"):
+        parse_connection("a -> b.u")
+
+
+def test_ticks_are_exact_decimal_nanoseconds():
+    assert to_ticks(0.01, "run.step") == 10_000_000
+    assert to_ticks(1e-3, "run.step") == 1_000_000
+    with pytest.raises(CliError, match="whole number of nanoseconds"):
+        to_ticks(0.1 + 0.2, "run.stop")
+    with pytest.raises(CliError, match="run.step"):
+        to_ticks(1e-10, "run.step")
+
+
+def test_time_from_ticks_does_not_drift_over_a_million_steps():
+    step = to_ticks(1e-3, "step")
+    k = 10**6
+    assert (k * step) / 10**9 == 1000.0
+    # what accumulation would give instead:
+    t = 0.0
+    for _ in range(k):
+        t += 1e-3
+    assert t != 1000.0
