@@ -3,9 +3,10 @@
 Every test drives the BUILT FMUs through fmpy. The reference dynamics below are written again
 in numpy from the equations in docs/plants.md (rotor geometry by cross products, rotation via
 scipy's Rotation, quaternion product by hand), not imported from models_src.vehicle, and
-integrated with scipy's solve_ivp (RK45/DOP853 at rtol 1e-10) piecewise over each communication
+integrated with scipy's solve_ivp (DOP853 at rtol 1e-10) piecewise over each communication
 step with the inputs held, as the FMU's zero-order hold does.
 """
+import functools
 import math
 import sys
 from pathlib import Path
@@ -102,8 +103,8 @@ def run(p, profile, T, h):
     return {n: np.array([r[n] for r in rows]) for n in rows[0]}
 
 
-def reference(rhs, s0, profile, T, h):
-    """solve_ivp of rhs(s, u) over [0, T], restarted at every communication step (ZOH inputs)."""
+@functools.cache
+def _reference(rhs, s0, profile, T, h):
     s, out = np.asarray(s0, float), [np.asarray(s0, float)]
     for k in range(round(T / h)):
         u = profile(k * h)
@@ -112,6 +113,12 @@ def reference(rhs, s0, profile, T, h):
         s = sol.y[:, -1]
         out.append(s)
     return np.array(out)
+
+
+def reference(rhs, s0, profile, T, h):
+    """solve_ivp of rhs(s, u) over [0, T], restarted at every communication step (ZOH inputs);
+    computed once per session and shared by the FMI 2 and FMI 3 tests."""
+    return _reference(rhs, tuple(np.asarray(s0, float)), profile, T, h)
 
 
 # -- independent numpy physics ------------------------------------------------------------------
