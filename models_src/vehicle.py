@@ -100,7 +100,7 @@ def quat_rate_matrix(w):
 
 
 def rigid_body_rhs(x, thrust, tau, P, f_body=None):
-    """xdot of the 13-state rigid body (see module docstring) under collective thrust and torques."""
+    """xdot of the 13-state rigid body (module docstring) under collective thrust and torques."""
     v, q, w = x[3:6], x[6:10], x[10:13]
     m, g = P["mass"], P["g"]
     R = quat_to_rot(q)
@@ -219,6 +219,7 @@ def planar_outputs(model, x, y, v, theta, r):
                           ("yaw", wrap_angle(theta), "rad", "heading, wrapped to (-pi, pi]"),
                           ("qw", q[0], "1", "attitude quaternion w"), ("qx", zero, "1", "x"),
                           ("qy", zero, "1", "y"), ("qz", q[3], "1", "z"),
-                          ("wx", zero, "rad/s", "body rate x"), ("wy", zero, "rad/s", "body rate y"),
+                          ("wx", zero, "rad/s", "body rate x"),
+                          ("wy", zero, "rad/s", "body rate y"),
                           ("wz", r, "rad/s", "body rate z (yaw rate)")):
         model.output(n, e, unit, d)

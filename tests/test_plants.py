@@ -180,7 +180,8 @@ def aquatic_rhs(s, u, P=PW):
     return np.array([v * math.cos(th), v * math.sin(th), r, vdot,
                      (v * math.tan(phi) / P["W"] - r) / P["tau_yaw"],
                      servo(u.get("servo", 0.0), phi, P),
-                     lag(u.get("omega3", 0.0), O3, lim, tm), lag(u.get("omega4", 0.0), O4, lim, tm)])
+                     lag(u.get("omega3", 0.0), O3, lim, tm),
+                     lag(u.get("omega4", 0.0), O4, lim, tm)])
 
 
 # -- input profiles (smooth, no saturation or contact events) ----------------------------------
