@@ -14,6 +14,8 @@ COMMANDS = [
     "inspect",
     "export_ssp",
     "compare",
+    "report",
+    "mission",
 ]
 
 

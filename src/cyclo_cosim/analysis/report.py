@@ -1,0 +1,124 @@
+"""Per-phase and per-mode tables of a result, written as Markdown and CSV.
+
+A phase is a contiguous run of the FSM's phase code (or of the mode, if the CSV has no phase
+column). Per phase: duration, position RMSE per axis and in 3-D, maximum 3-D error, overshoot
+and 2 % settling time of the phase's reference step, rise time, control effort. The step of a
+phase is its reference displacement on the dominant axis; its response window runs to the next
+phase in which the reference moves again (so a hover after a transit counts toward the transit's
+overshoot and settling). Phases whose reference does not move have no step (NaN).
+"""
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from . import metrics
+from .columns import MODE_NAMES, Columns
+
+BAND_MIN = 0.05  # m: settling band floor, below the controllers' steady ripple
+
+
+def _moves(df, cols, first, last):
+    ref = df[list(cols.reference)].to_numpy(dtype=float)
+    return float(np.abs(ref[last] - ref[first]).max()) > 1e-6
+
+
+def phase_table(df: pd.DataFrame, cols: Columns) -> pd.DataFrame:
+    key = cols.phase if cols.phase in df.columns else cols.mode
+    seg = metrics.segments(df, key, cols.time)
+    err = metrics.tracking_errors(df, {a: (m, r) for a, m, r in
+                                       zip("xyz", cols.position, cols.reference)})
+    t = df[cols.time].to_numpy(dtype=float)
+    act = [c for c in cols.actuators if c.startswith("switch.omega") and c in df.columns]
+    thrust = cols.aerial_commands[0] if cols.aerial_commands[0] in df.columns else None
+    rows = []
+    seg_list = list(seg.itertuples())
+    for k, s in enumerate(seg_list):
+        sl = slice(s.first, s.last + 1)
+        e = err.iloc[sl]
+        mode = int(df[cols.mode].iloc[s.first])
+        row = {"phase": cols.phase_name(s.value) if key == cols.phase else MODE_NAMES.get(mode),
+               "mode": MODE_NAMES.get(mode, str(mode)), "start": s.start, "duration":
+               s.stop - s.start, "rmse_x": metrics.rmse(e["x"]), "rmse_y": metrics.rmse(e["y"]),
+               "rmse_z": metrics.rmse(e["z"]), "rmse_3d": metrics.rmse(e["norm"]),
+               "max_error": metrics.max_error(e["norm"])}
+        row.update(_step_metrics(df, cols, seg_list, k))
+        tt = t[sl]
+        row["effort_omega"] = sum(metrics.control_effort(tt, df[c].to_numpy()[sl]) for c in act)
+        row["effort_thrust"] = (metrics.control_effort(tt, df[thrust].to_numpy()[sl])
+                                if thrust and mode == 2 else math.nan)
+        rows.append(row)
+    return pd.DataFrame(rows)
+
+
+def _step_metrics(df, cols, seg_list, k):
+    s = seg_list[k]
+    nan = {"axis": "", "step": math.nan, "overshoot_pct": math.nan, "rise_time": math.nan,
+           "settling_time": math.nan}
+    if not _moves(df, cols, s.first, s.last):
+        return nan
+    last = s.last
+    for nxt in seg_list[k + 1:]:
+        if _moves(df, cols, nxt.first, nxt.last):
+            break
+        last = nxt.last
+    ref = df[list(cols.reference)].to_numpy(dtype=float)
+    delta = ref[s.last] - ref[s.first]
+    ax = int(np.argmax(np.abs(delta)))
+    sl = slice(s.first, last + 1)
+    t = df[cols.time].to_numpy(dtype=float)[sl]
+    y = df[cols.position[ax]].to_numpy(dtype=float)[sl]
+    y0, y1 = ref[s.first, ax], ref[s.last, ax]
+    out = metrics.step_response(t, y, y0, y1, band_min=BAND_MIN)
+    return {"axis": "xyz"[ax], "step": y1 - y0, **out}
+
+
+def mode_table(df: pd.DataFrame, cols: Columns) -> pd.DataFrame:
+    times = metrics.time_per_value(df, cols.mode, cols.time)
+    total = sum(times.values()) or 1.0
+    return pd.DataFrame([{"mode": MODE_NAMES.get(int(m), str(m)), "time": v,
+                          "share_pct": 100 * v / total} for m, v in sorted(times.items())])
+
+
+def _md_table(table: pd.DataFrame, floatfmt="{:.3g}") -> str:
+    def fmt(v):
+        if isinstance(v, (bool, np.bool_)):
+            return "yes" if v else "**NO**"
+        if isinstance(v, (float, np.floating)):
+            return "–" if math.isnan(v) else floatfmt.format(v)
+        return str(v).replace("|", "\\|")
+    head = "| " + " | ".join(table.columns) + " |"
+    sep = "|" + "|".join("---" for _ in table.columns) + "|"
+    body = ["| " + " | ".join(fmt(v) for v in row) + " |" for row in table.itertuples(index=False)]
+    return "\n".join([head, sep, *body])
+
+
+def write_report(df: pd.DataFrame, out_dir, cols: Columns, title="Result report",
+                 checks: pd.DataFrame | None = None, source="") -> dict:
+    """Write ``report.md``, ``phases.csv``, ``modes.csv`` (and ``criteria.csv``) into
+    ``out_dir``; returns {name: path}."""
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    phases, modes = phase_table(df, cols), mode_table(df, cols)
+    paths = {"phases": out / "phases.csv", "modes": out / "modes.csv", "report": out / "report.md"}
+    phases.to_csv(paths["phases"], index=False, float_format="%.6g")
+    modes.to_csv(paths["modes"], index=False, float_format="%.6g")
+    md = [f"# {title}", ""]
+    if source:
+        md += [f"Source: `{source}`", ""]
+    if checks is not None:
+        paths["criteria"] = out / "criteria.csv"
+        checks.to_csv(paths["criteria"], index=False, float_format="%.6g")
+        verdict = "PASS" if bool(checks["passed"].all()) else "FAIL"
+        md += [f"## Pass criteria: {verdict}", "", _md_table(checks, "{:.4g}"), ""]
+    md += ["## Phases", "",
+           "Errors are vehicle position minus reference (m); overshoot/settling refer to the "
+           "phase's reference step on `axis` (2 % band, at least "
+           f"{BAND_MIN} m); effort_omega = sum of the integral of omega_i^2 dt (rad^2/s), "
+           "effort_thrust = integral of thrust^2 dt (N^2 s).", "", _md_table(phases), "",
+           "## Time per mode", "", _md_table(modes), ""]
+    paths["report"].write_text("\n".join(md))
+    return paths

@@ -1,0 +1,66 @@
+"""``cyclo-cosim mission [-o DIR]``: the paper's multimodal mission, end to end.
+
+Builds the FMUs that are missing or stale, runs ``scenarios/mission.toml`` (drive, fly, swim
+under the FSM with the PID controllers), writes DIR/mission.csv (+ .json sidecar), the report
+(DIR/report.md, phases.csv, modes.csv, criteria.csv) and the plots (DIR/*.png), checks the pass
+criteria (docs/mission.md) and prints where everything is. Exit 0 when every criterion passes,
+1 otherwise. ``--swap ctrl_aerial=OTHER.fmu`` flies the aerial part with another controller.
+"""
+import sys
+
+
+def register(sub):
+    p = sub.add_parser("mission", help="run the multimodal mission: CSV, report, plots, "
+                       "pass/fail", description=__doc__)
+    p.add_argument("-o", "--output", default="results/mission", help="output directory "
+                   "(default: results/mission)")
+    p.add_argument("--scenario", help="scenario file (default: scenarios/mission.toml)")
+    p.add_argument("--set", dest="sets", action="append", default=[], metavar="INST.VAR=VALUE",
+                   help="override a parameter (e.g. fsm.v_air=4) or run.step")
+    p.add_argument("--swap", dest="swaps", action="append", default=[], metavar="INST=FMU",
+                   help="replace an instance's FMU, e.g. ctrl_aerial=fmus/fmi2/nmpc.fmu")
+    p.add_argument("--step", type=float, help="communication step (s)")
+    p.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
+    p.set_defaults(func=run)
+
+
+def run(args):
+    import time
+    from pathlib import Path
+
+    import pandas as pd
+
+    from .. import results, scenario
+    from ..analysis import criteria
+    from ..analysis.columns import mission_columns
+    from ..master import simulate
+    from ..paths import SCENARIO_DIR
+    from .report import make_report
+
+    t0 = time.perf_counter()
+    sc = scenario.load(args.scenario or SCENARIO_DIR / "mission.toml", sets=args.sets,
+                       swaps=args.swaps, step=args.step)
+    out = Path(args.output)
+    result = simulate(sc.system, progress=sys.stderr.isatty(), models=sc.resolved.models)
+    csv_path, side = results.write(out / "mission.csv", result, sc)
+    if result.status != "ok":
+        f = result.failure or {}
+        print(f"cyclo-cosim mission: run {result.status} at t={f.get('time')!r} in "
+              f"'{f.get('instance')}': {f.get('reason')} (partial results: {csv_path})",
+              file=sys.stderr)
+        return 1
+    df = pd.read_csv(csv_path)
+    paths, checks = make_report(df, mission_columns(), out, csv_path, True, not args.no_plots)
+    sim_t = result.stop - result.start
+    print(f"mission: {result.steps} steps of {result.step:g} s ({sim_t:g} s simulated) in "
+          f"{result.wall_time:.2f} s ({sim_t / max(result.wall_time, 1e-9):.0f}x real time); "
+          f"total {time.perf_counter() - t0:.1f} s with build, report and plots")
+    for _, row in checks.iterrows():
+        print(f"  [{'ok' if row.passed else 'FAIL'}] {row.criterion}: {row.value:.4g} "
+              f"(limit {row.limit:g})")
+    print(f"result     {csv_path}\nsidecar    {side}")
+    for name, p in paths.items():
+        print(f"{name:10s} {p}")
+    ok = criteria.passed(checks)
+    print("PASS" if ok else "FAIL")
+    return 0 if ok else 1

@@ -1,0 +1,72 @@
+"""``cyclo-cosim report RESULT.csv [-o DIR]``: per-phase tables (Markdown + CSV) and PNG plots.
+
+The CSV must hold the mission columns of docs/mission.md (time, fsm.mode, bus.x/y/z,
+fsm.x_ref/y_ref/z_ref; phase, attitude and actuator columns are used when present). With
+``--criteria`` the mission's pass criteria are checked too (exit 1 if any fails).
+"""
+
+
+def register(sub):
+    p = sub.add_parser("report", help="per-phase metrics (Markdown + CSV) and plots of a result",
+                       description=__doc__)
+    p.add_argument("result", help="result CSV (from `cyclo-cosim run` or `mission`)")
+    p.add_argument("-o", "--output", help="output directory (default: RESULT_report/ beside "
+                   "the CSV)")
+    p.add_argument("--criteria", action="store_true", help="also check the mission's pass "
+                   "criteria (docs/mission.md)")
+    p.add_argument("--no-plots", action="store_true", help="tables only")
+    p.set_defaults(func=run)
+
+
+def load_result(path):
+    """The result CSV as a DataFrame; CliError naming the file when unreadable or incomplete."""
+    from pathlib import Path
+
+    import pandas as pd
+
+    from ..analysis.columns import mission_columns
+    from ..errors import CliError
+
+    path = Path(path)
+    if not path.is_file():
+        raise CliError(f"{path}: result file not found")
+    try:
+        df = pd.read_csv(path)
+    except (pd.errors.ParserError, pd.errors.EmptyDataError, UnicodeDecodeError) as err:
+        raise CliError(f"{path}: not a readable CSV ({err})") from None
+    cols = mission_columns()
+    missing = cols.missing(df)
+    if missing:
+        raise CliError(f"{path}: missing column(s) {', '.join(missing)} (a mission result "
+                       "needs them; see docs/mission.md)")
+    if len(df) < 2:
+        raise CliError(f"{path}: needs at least two rows, has {len(df)}")
+    return df, cols
+
+
+def make_report(df, cols, out_dir, source, with_criteria, plots=True):
+    """Tables, plots and (optionally) criteria; returns (paths dict, criteria table or None)."""
+    from ..analysis import criteria, plots as plotting, report
+
+    checks = criteria.check(df, cols) if with_criteria else None
+    paths = report.write_report(df, out_dir, cols, title=f"Report: {source}", checks=checks,
+                                source=str(source))
+    if plots:
+        paths.update(plotting.plot_all(df, cols, out_dir, criteria.mission_waypoints()[0]))
+    return paths, checks
+
+
+def run(args):
+    from pathlib import Path
+
+    df, cols = load_result(args.result)
+    res = Path(args.result)
+    out = Path(args.output) if args.output else res.with_name(f"{res.stem}_report")
+    paths, checks = make_report(df, cols, out, res, args.criteria, not args.no_plots)
+    for name, p in paths.items():
+        print(f"{name:10s} {p}")
+    if checks is not None:
+        ok = bool(checks["passed"].all())
+        print(f"criteria   {'PASS' if ok else 'FAIL'}")
+        return 0 if ok else 1
+    return 0
