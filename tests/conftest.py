@@ -1,8 +1,14 @@
 """Shared fixtures: the project's FMUs are built once per test session (incrementally)."""
+import sys
+
 import pytest
 
 from cyclo_cosim import paths
 from cyclo_cosim.fmu_build.build import build, discover
+
+# Tests import the symbolic models (models_src.vehicle, ...) as the build does.
+if str(paths.ROOT) not in sys.path:
+    sys.path.insert(0, str(paths.ROOT))
 
 
 @pytest.fixture(scope="session")
