@@ -86,7 +86,7 @@ def ssd_xml(sc) -> tuple[bytes, dict]:
                           startConnector=c.src_var, endElement=c.dst, endConnector=c.dst_var)
     exp = ET.SubElement(root, _q("ssd:DefaultExperiment"), startTime=_fmt(system.start),
                         stopTime=_fmt(system.stop))
-    anns = ET.SubElement(exp, _q("ssc:Annotations"))
+    anns = ET.SubElement(exp, _q("ssd:Annotations"))
     a1 = ET.SubElement(anns, _q("ssc:Annotation"), type="com.opensimulationplatform")
     ET.SubElement(ET.SubElement(a1, _q("osp:Algorithm")), _q("osp:FixedStepAlgorithm"),
                   baseStepSize=_fmt(system.step))

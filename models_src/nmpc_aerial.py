@@ -1,0 +1,58 @@
+"""Aerial NMPC FMU: the interface of ``pid_aerial`` around the RTI solver of nmpc_formulation.
+
+Same inputs (x y z vx vy vz roll pitch yaw qw qx qy qz wx wy wz, x_ref y_ref z_ref yaw_ref,
+active) and outputs (thrust, tau_x, tau_y, tau_z) as the PID, so ``--swap`` exchanges them.
+Extra outputs: ``solve_time`` (wall time of the last doStep's update = the solve, s),
+``iterations`` (SQP iterations of the last solve; real-time iteration: 1), ``status``
+(0 solved, 1 fallback, 2 inactive, 3 holding between solves), ``fallback_count`` (rejected
+iterates so far; the shifted previous plan was applied instead) and ``solved`` (1 when this
+step ran the solver, so solve-time statistics can skip the holding steps).
+
+Timing: the solver runs at its own sample period ``Config.dt`` (40 ms, the shooting interval).
+With a shorter communication step the FMU holds its outputs in between (zero-order hold, like
+the PID's outputs within one step) and solves again once ``dt`` has elapsed; with
+communication step = dt it solves every step. Like the PID, the command computed in
+``doStep(t, h)`` from the inputs at t is output from then on (no direct feedthrough).
+
+All of the update (warm-start shift, reference handling, the SQP/QP solver, the acceptance test
+and the fallback) is one CasADi MX Function generated to C; the discrete state holds the
+previous primal/dual solution.
+"""
+import casadi as ca
+
+from cyclo_cosim.fmu_build.model import Model
+from models_src.nmpc_formulation import INPUTS, Config, Nmpc
+
+UNITS = dict(x="m", y="m", z="m", vx="m/s", vy="m/s", vz="m/s", roll="rad", pitch="rad",
+             yaw="rad", qw="1", qx="1", qy="1", qz="1", wx="rad/s", wy="rad/s", wz="rad/s",
+             x_ref="m", y_ref="m", z_ref="m", yaw_ref="rad", active="1")
+
+
+def define(cfg: Config = Config()) -> Model:
+    nmpc = Nmpc(cfg)
+    m = Model("nmpc_aerial", description=f"aerial NMPC (multiple shooting, N={cfg.N}, "
+              f"dt={cfg.dt} s, RTI with sqpmethod+qrqp, generated C)")
+    for n in INPUTS:
+        if n == "active":
+            m.input(n, 0.0, "1", "1: controller engaged, 0: outputs 0, warm start dropped")
+        elif n.endswith("_ref"):
+            m.input(n, 0.0, UNITS[n], f"reference {n[:-4]}")
+        else:
+            m.input(n, 1.0 if n == "qw" else 0.0, UNITS[n], f"measured {n}")
+    L, nxd = nmpc.layout()
+    xd = [m.state(f"xd{i}", 0.0, discrete=True) for i in range(nxd)]
+    at = lambda name, k=0: xd[L[name].start + k]
+    for k, (name, unit, desc) in enumerate(Nmpc.OUTPUTS):
+        m.output(name, at("u_cmd", k), unit, desc)
+    m.output("iterations", at("iterations"), description="SQP iterations of the last solve",
+             type="Integer")
+    m.output("status", at("status"), description="0 solved, 1 fallback to the shifted plan, "
+             "2 inactive, 3 holding between solves", type="Integer")
+    m.output("fallback_count", at("fallback_count"),
+             description="number of rejected solver iterates so far", type="Integer")
+    m.output("solved", at("solved"), description="1 if this step ran the solver", type="Integer")
+    m.timer_output("solve_time", "wall time of the last update call (the NMPC solve), s")
+    m.update_function = nmpc.update_function()
+    m.output_function = nmpc.output_function()
+    m.feedthrough = {}  # outputs are discrete states set in doStep: no direct feedthrough
+    return m

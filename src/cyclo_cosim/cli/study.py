@@ -1,0 +1,37 @@
+"""``cyclo-cosim study SCENARIO -o DIR``: PID vs NMPC on one scenario.
+
+Runs SCENARIO as written (instance ``ctrl_aerial`` = the PID) and with
+``--swap ctrl_aerial=NMPC_FMU`` (default fmus/fmi2/nmpc_aerial.fmu, built if missing or stale),
+then writes DIR/pid.csv, DIR/nmpc.csv (+ sidecars), DIR/comparison.md, DIR/comparison.csv and
+DIR/tracking_xyz.png (x, y, z against time, both controllers and the reference). Metric
+definitions: ``cyclo_cosim.study``. Example:
+
+    cyclo-cosim study scenarios/aerial_pid_vs_nmpc.toml -o results/study
+"""
+
+
+def register(sub):
+    p = sub.add_parser("study", help="PID vs NMPC comparison on a scenario", description=__doc__)
+    p.add_argument("scenario", help="scenario file with an instance 'ctrl_aerial'")
+    p.add_argument("-o", "--output", default="results/study", metavar="DIR",
+                   help="output directory (default: results/study)")
+    p.add_argument("--nmpc", metavar="FMU", help="NMPC FMU to swap in (default: "
+                   "fmus/fmi2/nmpc_aerial.fmu)")
+    p.set_defaults(func=run)
+
+
+def run(args):
+    from pathlib import Path
+
+    from ..errors import CliError
+    from ..study import _markdown, run_study
+    if not Path(args.scenario).exists():
+        raise CliError(f"{args.scenario}: no such scenario file")
+    try:
+        table = run_study(args.scenario, args.output, args.nmpc)
+    except RuntimeError as err:
+        raise CliError(str(err)) from None
+    print(_markdown(table))
+    print(f"\nwritten to {args.output}/ (comparison.md, comparison.csv, tracking_xyz.png, "
+          "pid.csv, nmpc.csv)")
+    return 0
