@@ -193,10 +193,13 @@ def compile_fsm(m, table: Table) -> Compiled:
 
     # 1) reference generator: trapezoid, exact stop at the end when stop=1
     acc, vmax, stop = _select(st, accels), _select(st, speeds), _select(st, stops)
-    brake = ca.sqrt(2 * acc * ca.fmax(L - s, 0))
+    # discrete braking curve: the largest speed from which steps of -acc*h stop exactly within
+    # the remaining distance d (d = acc h^2 n (n+1) / 2 for v = n acc h); it reaches the end in
+    # finitely many steps without exceeding acc
+    dist = ca.fmax(L - s, 0)
+    brake = acc * h * (ca.sqrt(0.25 + 2 * dist / (acc * h * h)) - 0.5)
     sd1 = ca.fmin(ca.fmin(sd + acc * h, vmax), ca.if_else(stop > 0.5, brake, vmax))
     s1 = ca.fmin(s + sd1 * h, L)
-    s1 = ca.if_else(ca.logic_and(stop > 0.5, L - s1 < 2 * acc * h * h), L, s1)
     sd1 = ca.if_else(s1 >= L, 0, sd1)
     tau1 = tau + h
 
