@@ -16,6 +16,7 @@ COMMANDS = [
     "compare",
     "report",
     "mission",
+    "sweep",
     "study",
 ]
 

@@ -1,0 +1,80 @@
+"""``cyclo-cosim sweep SCENARIO --param INST.VAR=START:STOP:N [...]``: parameter sweeps on Dask.
+
+Grid (cartesian product of every --param's values) or, with --samples N, Monte Carlo (each
+parameter uniform in [START, STOP], numpy Generator seeded with --seed). Each run is one Dask
+task that starts `cyclo-cosim run` as a subprocess, so a crashing or hanging FMU fails only its
+run (status ok / failed / crashed / timeout, with the reason). Output directory: runs/run_NNNN.csv
+(+ sidecar, task record, log), summary.csv and summary.parquet. Rerunning the same sweep skips
+runs already complete. Exit code 0 when every run is ok, 1 when some run is not, 2 on bad input.
+See docs/sweeps.md.
+"""
+
+
+def register(sub):
+    from ..sweep import DEFAULT_TIMEOUT, STATS
+    p = sub.add_parser("sweep", help="grid / Monte Carlo parameter sweep on dask.distributed",
+                       description=__doc__)
+    p.add_argument("scenario", help="scenario file (.toml, .ssp or .ssd)")
+    p.add_argument("--param", action="append", default=[], metavar="INST.VAR=START:STOP:N",
+                   help="swept parameter; START:STOP:N (grid, N values inclusive), START:STOP "
+                        "(Monte Carlo range) or V1,V2,... (explicit values); repeatable")
+    p.add_argument("--samples", type=int, help="Monte Carlo: number of runs")
+    p.add_argument("--seed", type=int, default=0, help="Monte Carlo seed (default 0)")
+    p.add_argument("--set", dest="sets", action="append", default=[], metavar="INST.VAR=VALUE",
+                   help="fixed override for every run")
+    p.add_argument("--swap", dest="swaps", action="append", default=[], metavar="INST=FMU",
+                   help="replace an instance's FMU in every run")
+    p.add_argument("--start", type=float)
+    p.add_argument("--stop", type=float)
+    p.add_argument("--step", type=float)
+    p.add_argument("--scheduler", metavar="ADDRESS",
+                   help="run on an existing Dask scheduler (e.g. tcp://host:8786); the output "
+                        "directory must be on a file system the workers share")
+    p.add_argument("--workers", type=int, default=2,
+                   help="worker processes of the local cluster (default 2)")
+    p.add_argument("--timeout", type=float, default=DEFAULT_TIMEOUT,
+                   help=f"per-run wall-clock limit in s (default {DEFAULT_TIMEOUT:g}); the run "
+                        "is killed with its process group")
+    p.add_argument("--metric", action="append", default=[], metavar="STAT",
+                   help=f"per-run metric: {', '.join(STATS)} of every selected signal, or "
+                        "rmse:A:B (RMS of column A - column B); repeatable or comma-separated "
+                        "(default final,min,max)")
+    p.add_argument("--metric-signals", nargs="+", metavar="PATTERN",
+                   help="signals (glob patterns) the statistics cover (default: all recorded)")
+    p.add_argument("-o", "--output", metavar="DIR",
+                   help="output directory (default: results/sweep_<scenario>)")
+    p.add_argument("-q", "--quiet", action="store_true", help="no progress bar, no table")
+    p.set_defaults(func=run)
+
+
+def run(args):
+    from pathlib import Path
+
+    from ..errors import CliError
+    from ..sweep import Sweep, parse_metrics, parse_params, run_sweep
+
+    params = parse_params(args.param)
+    if args.samples is not None and args.samples < 1:
+        raise CliError(f"--samples must be >= 1, got {args.samples}")
+    if args.samples is None:
+        for p in params:
+            p.grid()  # raises for START:STOP without N
+    sweep = Sweep(Path(args.scenario), params, samples=args.samples, seed=args.seed,
+                  sets=args.sets, swaps=args.swaps, start=args.start, stop=args.stop,
+                  step=args.step, timeout=args.timeout, metrics=parse_metrics(args.metric),
+                  metric_signals=args.metric_signals)
+    out = Path(args.output) if args.output else Path("results") / f"sweep_{sweep.scenario.stem}"
+    df = run_sweep(sweep, out, scheduler=args.scheduler, workers=args.workers,
+                   progress=not args.quiet)
+    counts = df["status"].value_counts().to_dict()
+    skipped = int(df["skipped"].sum())
+    if not args.quiet:
+        cols = ["run", "status"] + [p.target for p in params] + ["wall_time_s", "reason"]
+        with __import__("pandas").option_context("display.max_colwidth", 70,
+                                                 "display.width", 200):
+            print(df[cols].to_string(index=False))
+    print(f"{len(df)} runs ({skipped} skipped as complete, {df.attrs['executed']} executed in "
+          f"{df.attrs['elapsed_s']:.2f} s): "
+          + ", ".join(f"{n} {k}" for k, n in sorted(counts.items()))
+          + f" -> {out / 'summary.csv'}, {out / 'summary.parquet'}")
+    return 0 if (df["status"] == "ok").all() else 1

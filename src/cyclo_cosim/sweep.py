@@ -1,0 +1,543 @@
+"""Parameter sweeps (grid or Monte Carlo) of ``cyclo-cosim run`` on dask.distributed.
+
+One run per task. A task does not simulate inside the Dask worker: it starts ``cyclo-cosim run``
+as a **subprocess** in its own process group, so an FMU that aborts, segfaults or loops forever
+takes down only that subprocess. The task records what happened:
+
+=========  ==================================================================================
+status     meaning
+=========  ==================================================================================
+ok         exit code 0 and the sidecar says ``ok``
+failed     exit code 1 (FMU Error/Fatal status or a NaN/Inf output: the master stopped the run,
+           kept the partial CSV and wrote the reason into the sidecar) or 2 (bad input)
+crashed    the subprocess died from a signal (SIGSEGV, SIGABRT, ...)
+timeout    still running after ``timeout`` seconds: its process group is killed (SIGKILL)
+=========  ==================================================================================
+
+Output directory::
+
+    DIR/sweep.json              the sweep specification (scenario, parameters, points, options)
+    DIR/runs/run_0007.csv       the run's result CSV (partial for failed runs) ...
+    DIR/runs/run_0007.json      ... and the master's sidecar
+    DIR/runs/run_0007.task.json parameters, parameter hash, status, reason, wall time, metrics
+    DIR/runs/run_0007.log       the subprocess's stdout + stderr
+    DIR/summary.csv, summary.parquet  one row per run: run, status, reason, wall_time_s,
+                                      returncode, <parameters>, <metrics>
+
+The parameter hash covers the scenario file's bytes, the sha256 of every FMU the scenario uses,
+the fixed overrides (``--set``/``--swap``/start/stop/step) and the run's parameter values.
+Rerunning the same sweep skips every run whose ``task.json`` has status ``ok`` and the same hash
+(and whose CSV and sidecar exist with status ok); everything else runs again.
+
+Metrics per run are generic statistics of recorded signals, computed from the run's CSV
+(``final``, ``min``, ``max``, ``mean``, ``rms`` of each signal selected by glob patterns) and
+``rmse:A:B`` = RMS of (column A - column B) over the run (e.g. a plant output against the
+reference its controller tracks). Nothing here knows the cyclocopter.
+
+The single-run timeout is implemented here (``cyclo-cosim run`` has no ``--timeout`` option):
+the subprocess is killed with its whole process group after ``timeout`` seconds.
+"""
+from __future__ import annotations
+
+import fnmatch
+import hashlib
+import itertools
+import json
+import math
+import os
+import signal
+import subprocess
+import sys
+import tempfile
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from .errors import CliError
+
+STATS = ("final", "min", "max", "mean", "rms")
+DEFAULT_METRICS = ("final", "min", "max")
+DEFAULT_TIMEOUT = 600.0
+RUN_CMD = [sys.executable, "-c",
+           "import sys; from cyclo_cosim.cli import main; sys.exit(main())", "run"]
+
+
+# -- parameter specifications ----------------------------------------------------------------
+
+@dataclass
+class Param:
+    """``inst.var=start:stop:n`` (grid: n values from start to stop, inclusive),
+    ``inst.var=start:stop`` (Monte Carlo range), or ``inst.var=v1,v2,...`` (explicit values)."""
+    target: str
+    start: float | None = None
+    stop: float | None = None
+    n: int | None = None
+    values: list | None = None
+
+    def grid(self):
+        if self.values is not None:
+            return list(self.values)
+        if self.n is None:
+            raise CliError(f"--param {self.target}: a grid sweep needs start:stop:n "
+                           "(or --samples N for Monte Carlo)")
+        return np.linspace(self.start, self.stop, self.n).tolist() if self.n > 1 \
+            else [self.start]
+
+    def spec(self):
+        if self.values is not None:
+            return {"target": self.target, "values": self.values}
+        return {"target": self.target, "start": self.start, "stop": self.stop, "n": self.n}
+
+
+def _num(text, what):
+    try:
+        v = float(text)
+    except ValueError:
+        raise CliError(f"{what}: '{text}' is not a number") from None
+    if not math.isfinite(v):
+        raise CliError(f"{what}: '{text}' is not finite")
+    return v
+
+
+def parse_param(text: str) -> Param:
+    what = f"--param {text}"
+    if "=" not in text:
+        raise CliError(f"{what}: expected INST.VAR=START:STOP:N")
+    target, rng = (s.strip() for s in text.split("=", 1))
+    inst, dot, var = target.partition(".")
+    if not (inst and dot and var):
+        raise CliError(f"{what}: '{target}' is not INST.VAR")
+    if "," in rng:
+        return Param(target, values=[_num(v, what) for v in rng.split(",")])
+    parts = rng.split(":")
+    if len(parts) not in (2, 3):
+        raise CliError(f"{what}: expected START:STOP:N, START:STOP or V1,V2,...")
+    start, stop = _num(parts[0], what), _num(parts[1], what)
+    n = None
+    if len(parts) == 3:
+        try:
+            n = int(parts[2])
+        except ValueError:
+            raise CliError(f"{what}: N '{parts[2]}' is not an integer") from None
+        if n < 1:
+            raise CliError(f"{what}: N must be >= 1, got {n}")
+    return Param(target, start, stop, n)
+
+
+def parse_params(texts) -> list[Param]:
+    if not texts:
+        raise CliError("no --param given")
+    params = [parse_param(t) for t in texts]
+    seen = set()
+    for p in params:
+        if p.target in seen:
+            raise CliError(f"--param {p.target}: given twice")
+        seen.add(p.target)
+    return params
+
+
+def points(params: list[Param], samples: int | None = None, seed: int = 0) -> list[dict]:
+    """The runs' parameter values. Grid: cartesian product, first parameter slowest.
+    Monte Carlo (``samples``): ``samples`` draws, each parameter uniform in [start, stop)
+    (explicit value lists: uniform choice), from ``numpy.random.default_rng(seed).random``."""
+    if samples is None:
+        grids = [p.grid() for p in params]
+        return [dict(zip((p.target for p in params), combo))
+                for combo in itertools.product(*grids)]
+    if samples < 1:
+        raise CliError(f"--samples must be >= 1, got {samples}")
+    # one row of uniforms per run (row-major), so the first k runs do not depend on N and a
+    # larger --samples extends a finished sweep (whose runs are then skipped)
+    u = np.random.default_rng(seed).random((samples, len(params)))
+    out = []
+    for row in u:
+        pt = {}
+        for p, ui in zip(params, row):
+            if p.values is not None:
+                pt[p.target] = float(p.values[min(int(ui * len(p.values)), len(p.values) - 1)])
+            else:
+                pt[p.target] = float(p.start + (p.stop - p.start) * ui)
+        out.append(pt)
+    return out
+
+
+# -- metrics ---------------------------------------------------------------------------------
+
+def parse_metrics(texts) -> list:
+    """``final``/``min``/``max``/``mean``/``rms`` or ``rmse:A:B``; comma-separated allowed."""
+    out = []
+    for t in texts or DEFAULT_METRICS:
+        for item in t.split(","):
+            item = item.strip()
+            if not item:
+                continue
+            if item.startswith("rmse:"):
+                parts = item.split(":")
+                if len(parts) != 3 or not parts[1] or not parts[2]:
+                    raise CliError(f"--metric {item}: expected rmse:SIGNAL:REFERENCE_SIGNAL")
+            elif item not in STATS:
+                raise CliError(f"--metric {item}: unknown (known: {', '.join(STATS)}, "
+                               "rmse:A:B)")
+            if item not in out:
+                out.append(item)
+    return out
+
+
+def compute_metrics(csv_path, metrics, signals=None) -> dict:
+    """Metrics of one result CSV; missing CSV or rows -> {} ; unknown columns -> NaN."""
+    import pandas as pd
+
+    try:
+        df = pd.read_csv(csv_path)
+    except (FileNotFoundError, pd.errors.EmptyDataError):
+        return {}
+    cols = [c for c in df.columns if c != "time"]
+    if signals:
+        cols = [c for c in cols if any(fnmatch.fnmatchcase(c, p) for p in signals)]
+    out = {}
+    for m in metrics:
+        if m.startswith("rmse:"):
+            _, a, b = m.split(":")
+            if a in df.columns and b in df.columns and len(df):
+                d = df[a].to_numpy(float) - df[b].to_numpy(float)
+                out[f"rmse({a},{b})"] = float(np.sqrt(np.mean(d * d)))
+            else:
+                out[f"rmse({a},{b})"] = float("nan")
+            continue
+        for c in cols:
+            x = df[c].to_numpy(float)
+            if not len(x):
+                out[f"{c}.{m}"] = float("nan")
+                continue
+            with np.errstate(all="ignore"):
+                out[f"{c}.{m}"] = float({"final": lambda: x[-1], "min": lambda: np.min(x),
+                                         "max": lambda: np.max(x), "mean": lambda: np.mean(x),
+                                         "rms": lambda: np.sqrt(np.mean(x * x))}[m]())
+    return out
+
+
+# -- one run (executed inside a Dask worker) -------------------------------------------------
+
+def _atomic_write(path: Path, text: str):
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "w") as f:
+            f.write(text)
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+
+
+def _tail(text: str, n=5) -> str:
+    lines = [ln for ln in text.strip().splitlines() if ln.strip()]
+    return " | ".join(lines[-n:])
+
+
+def _signal_name(rc):
+    try:
+        return signal.Signals(-rc).name
+    except ValueError:
+        return f"signal {-rc}"
+
+
+def run_task(task: dict) -> dict:
+    """Run one simulation as a subprocess; write and return its record (see module doc).
+    ``task``: run, csv, scenario, sets (fixed + this run's), swaps, extra args, timeout,
+    metrics, metric_signals, hash, params."""
+    csv = Path(task["csv"])
+    side = csv.with_suffix(".json")
+    rec_path = csv.with_suffix(".task.json")
+    log = csv.with_suffix(".log")
+    for p in (csv, side, rec_path):
+        p.unlink(missing_ok=True)  # never leave an old run's files beside a new record
+    cmd = list(task.get("command") or RUN_CMD) + [task["scenario"], "-o", str(csv), "-q"]
+    for s in task["sets"]:
+        cmd += ["--set", s]
+    for s in task.get("swaps", ()):
+        cmd += ["--swap", s]
+    cmd += task.get("extra", [])
+    env = dict(os.environ, OMP_NUM_THREADS="1", OPENBLAS_NUM_THREADS="1", MKL_NUM_THREADS="1")
+    timeout = task.get("timeout") or None
+    t0 = time.perf_counter()
+    with open(log, "w") as logf:
+        proc = subprocess.Popen(cmd, stdout=logf, stderr=subprocess.STDOUT, env=env,
+                                start_new_session=True, stdin=subprocess.DEVNULL)
+        try:
+            rc = proc.wait(timeout=timeout)
+            timed_out = False
+        except subprocess.TimeoutExpired:
+            timed_out = True
+            try:
+                os.killpg(proc.pid, signal.SIGKILL)
+            except ProcessLookupError:
+                pass
+            rc = proc.wait()
+    wall = time.perf_counter() - t0
+    out_text = log.read_text(errors="replace")
+    meta = None
+    if side.exists():
+        try:
+            meta = json.loads(side.read_text())
+        except ValueError:
+            meta = None
+    failure = (meta or {}).get("failure")
+    if timed_out:
+        status, reason = "timeout", f"killed after {timeout:g} s timeout (process group SIGKILL)"
+    elif rc < 0:
+        status = "crashed"
+        reason = f"killed by {_signal_name(rc)}" + (f": {_tail(out_text, 3)}" if out_text.strip()
+                                                    else "")
+    elif rc == 0 and meta and meta.get("status") == "ok":
+        status, reason = "ok", ""
+    elif rc == 1 and failure:
+        status = "failed"
+        reason = (f"{failure.get('reason')} (instance '{failure.get('instance')}', "
+                  f"t={failure.get('time')!r})")
+    else:
+        status = "failed"
+        reason = f"exit code {rc}" + (f": {_tail(out_text, 3)}" if out_text.strip() else "")
+    record = {
+        "run": task["run"], "status": status, "reason": reason, "returncode": rc,
+        "wall_time_s": round(wall, 6), "hash": task["hash"], "params": task["params"],
+        "csv": csv.name if csv.exists() else None,
+        "metrics": compute_metrics(csv, task["metrics"], task.get("metric_signals"))
+        if csv.exists() else {},
+    }
+    _atomic_write(rec_path, json.dumps(record, indent=1, allow_nan=True) + "\n")
+    return record
+
+
+# -- the sweep -------------------------------------------------------------------------------
+
+def _sha256(path):
+    h = hashlib.sha256()
+    with open(path, "rb") as f:
+        for chunk in iter(lambda: f.read(1 << 20), b""):
+            h.update(chunk)
+    return h.hexdigest()
+
+
+def _fmt(v):
+    return repr(float(v))
+
+
+@dataclass
+class Sweep:
+    scenario: Path
+    params: list
+    samples: int | None = None
+    seed: int = 0
+    sets: list = field(default_factory=list)
+    swaps: list = field(default_factory=list)
+    start: float | None = None
+    stop: float | None = None
+    step: float | None = None
+    timeout: float | None = DEFAULT_TIMEOUT
+    metrics: list = field(default_factory=lambda: list(DEFAULT_METRICS))
+    metric_signals: list | None = None
+    command: list | None = None  # replaces ``cyclo-cosim run`` (benchmarks, tests)
+
+    def extra_args(self):
+        out = []
+        for name in ("start", "stop", "step"):
+            v = getattr(self, name)
+            if v is not None:
+                out += [f"--{name}", _fmt(v)]
+        return out
+
+    def points(self):
+        return points(self.params, self.samples, self.seed)
+
+    def check(self):
+        """Validate the scenario with every parameter at its lowest and at its highest value
+        (unknown instance/variable, values the scenario rejects, missing FMUs: CliError naming
+        file and key); return the sha256 of every FMU and of external input tables."""
+        from . import scenario as S
+
+        if not self.scenario.is_file():
+            raise CliError(f"{self.scenario}: scenario file not found")
+        if self.timeout is not None and not self.timeout > 0:
+            raise CliError(f"--timeout must be > 0, got {self.timeout}")
+        pts = self.points()
+        lo = {k: min(p[k] for p in pts) for k in pts[0]}
+        hi = {k: max(p[k] for p in pts) for k in pts[0]}
+        hashes = {}
+        for corner in ([lo, hi] if lo != hi else [lo]):
+            sc = S.load(self.scenario, sets=list(self.sets) + [f"{k}={_fmt(v)}"
+                                                               for k, v in corner.items()],
+                        swaps=self.swaps, start=self.start, stop=self.stop, step=self.step)
+            for spec in sc.system.instances:
+                hashes[spec.name] = _sha256(spec.fmu)
+            ext = sc.system.external
+            if ext is not None and Path(str(ext.source)).is_file():
+                hashes["<inputs>"] = _sha256(ext.source)
+        return hashes
+
+    def spec(self, fmu_hashes):
+        return {
+            "scenario": str(self.scenario), "scenario_sha256": _sha256(self.scenario),
+            "fmus": fmu_hashes, "mode": "monte-carlo" if self.samples else "grid",
+            "samples": self.samples, "seed": self.seed if self.samples else None,
+            "params": [p.spec() for p in self.params], "sets": list(self.sets),
+            "swaps": list(self.swaps), "extra": self.extra_args(), "timeout": self.timeout,
+            "metrics": list(self.metrics), "metric_signals": self.metric_signals,
+        }
+
+
+def task_hash(spec: dict, params: dict) -> str:
+    base = {k: spec[k] for k in ("scenario_sha256", "fmus", "sets", "swaps", "extra")}
+    base["params"] = {k: _fmt(v) for k, v in sorted(params.items())}
+    if spec.get("command"):
+        base["command"] = spec["command"]
+    text = json.dumps(base, sort_keys=True, separators=(",", ":"))
+    return hashlib.sha256(text.encode()).hexdigest()[:16]
+
+
+def _is_complete(csv: Path, h: str) -> dict | None:
+    rec_path = csv.with_suffix(".task.json")
+    try:
+        rec = json.loads(rec_path.read_text())
+        meta = json.loads(csv.with_suffix(".json").read_text())
+    except (FileNotFoundError, ValueError):
+        return None
+    if rec.get("status") == "ok" and rec.get("hash") == h and meta.get("status") == "ok" \
+            and csv.exists():
+        return rec
+    return None
+
+
+def make_client(scheduler=None, workers=2):
+    """A dask.distributed Client: connected to ``scheduler`` or on a new LocalCluster of
+    ``workers`` single-threaded worker processes. Returns (client, cluster_or_None)."""
+    from distributed import Client, LocalCluster
+
+    if scheduler:
+        try:
+            return Client(scheduler, timeout="10s"), None
+        except (OSError, TimeoutError) as err:
+            raise CliError(f"--scheduler {scheduler}: cannot connect ({err})") from None
+    if workers < 1:
+        raise CliError(f"--workers must be >= 1, got {workers}")
+    cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
+                           dashboard_address=":0", memory_limit=0, silence_logs=40)
+    return Client(cluster), cluster
+
+
+def run_sweep(sweep: Sweep, out_dir, scheduler=None, workers=2, progress=True, client=None):
+    """Run (or resume) the sweep into ``out_dir``; returns the summary DataFrame."""
+    import pandas as pd
+
+    sweep.scenario = Path(sweep.scenario).resolve()
+    fmu_hashes = sweep.check()  # everything that can be wrong with the input, before writing
+    spec = sweep.spec(fmu_hashes)
+    if sweep.command:
+        spec["command"] = list(sweep.command)
+    pts = sweep.points()
+    out = Path(out_dir).resolve()
+    runs = out / "runs"
+    runs.mkdir(parents=True, exist_ok=True)
+    _atomic_write(out / "sweep.json", json.dumps({**spec, "points": pts}, indent=1) + "\n")
+
+    width = max(4, len(str(len(pts) - 1)))
+    _remove_stale(runs, len(pts), width)
+    tasks, records = [], {}
+    for i, p in enumerate(pts):
+        csv = runs / f"run_{i:0{width}d}.csv"
+        h = task_hash(spec, p)
+        done = _is_complete(csv, h)
+        if done is not None:
+            records[i] = {**done, "skipped": True}
+            continue
+        tasks.append({
+            "run": i, "csv": str(csv), "scenario": str(sweep.scenario), "hash": h, "params": p,
+            "sets": list(sweep.sets) + [f"{k}={_fmt(v)}" for k, v in p.items()],
+            "swaps": list(sweep.swaps), "extra": sweep.extra_args(), "timeout": sweep.timeout,
+            "metrics": list(sweep.metrics), "metric_signals": sweep.metric_signals,
+            "command": sweep.command,
+        })
+
+    t0 = time.perf_counter()
+    if tasks:
+        own = client is None
+        cluster = None
+        if own:
+            client, cluster = make_client(scheduler, workers)
+        try:
+            _execute(client, tasks, records, len(pts), len(records), progress)
+        finally:
+            if own:
+                client.close()
+                if cluster is not None:
+                    cluster.close()
+    elapsed = time.perf_counter() - t0
+
+    rows = []
+    for i in range(len(pts)):
+        r = records[i]
+        row = {"run": i, "status": r["status"], "reason": r["reason"],
+               "wall_time_s": r["wall_time_s"], "returncode": r["returncode"],
+               "skipped": bool(r.get("skipped", False)), "csv": r.get("csv")}
+        row.update({k: float(v) for k, v in pts[i].items()})
+        row.update(r.get("metrics", {}))
+        rows.append(row)
+    df = pd.DataFrame(rows)
+    _write_summary(df, out)
+    df.attrs["elapsed_s"] = elapsed
+    df.attrs["executed"] = len(tasks)
+    return df
+
+
+def _remove_stale(runs: Path, n: int, width: int):
+    """Delete run files of an earlier sweep in the same directory that this one does not have
+    (index >= n, or another zero-padding width), so the directory matches the summary."""
+    import re
+    pat = re.compile(r"run_(\d+)\.(csv|json|log|task\.json)$")
+    for f in runs.iterdir():
+        m = pat.match(f.name)
+        if m and (int(m.group(1)) >= n or len(m.group(1)) != width):
+            f.unlink(missing_ok=True)
+
+
+def _execute(client, tasks, records, total, skipped, progress):
+    from distributed import as_completed
+    from tqdm import tqdm
+
+    futures = client.map(run_task, tasks, pure=False,
+                         key=[f"sweep-run-{t['run']}-{t['hash']}" for t in tasks])
+    by_key = {f.key: t for f, t in zip(futures, tasks)}
+    bar = tqdm(total=total, initial=skipped, unit="run", disable=not progress, file=sys.stderr,
+               desc="sweep")
+    try:
+        for fut in as_completed(futures):
+            t = by_key[fut.key]
+            try:
+                rec = fut.result()
+            except Exception as err:  # the task itself failed (worker lost, disk full, ...)
+                rec = {"run": t["run"], "status": "failed", "returncode": None,
+                       "reason": f"task error: {type(err).__name__}: {err}",
+                       "wall_time_s": float("nan"), "hash": t["hash"], "params": t["params"],
+                       "metrics": {}, "csv": None}
+            records[t["run"]] = rec
+            bar.update(1)
+            bar.set_postfix_str(f"failed {sum(r['status'] != 'ok' for r in records.values())}")
+    finally:
+        bar.close()
+
+
+def _write_summary(df, out: Path):
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    _atomic_write(out / "summary.csv", df.to_csv(index=False, float_format="%.17g"))
+    fd, tmp = tempfile.mkstemp(dir=out, prefix=".summary.parquet.", suffix=".tmp")
+    os.close(fd)
+    try:
+        pq.write_table(pa.Table.from_pandas(df, preserve_index=False), tmp)
+        os.replace(tmp, out / "summary.parquet")
+    finally:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
