@@ -87,6 +87,7 @@ class SimResult:
     warnings: list = field(default_factory=list)
     types: list = field(default_factory=list)  # per column: Real | Integer | Boolean
     decimation: int = 1
+    step_time: float = 0.0  # wall time (s) of the stepping loop alone (no init, no teardown)
 
     def column(self, name):
         return self.data[:, self.columns.index(name)]
@@ -182,6 +183,7 @@ def simulate(system: System, progress=False, kernel="auto", models=None) -> SimR
     instances = [FmuInstance(n, m) for n, m in r.models.items()]
     by_name = {i.name: i for i in instances}
     status, failure = "ok", None
+    step_time = 0.0
     t0 = _time.perf_counter()
     done = 0
     try:
@@ -195,7 +197,9 @@ def simulate(system: System, progress=False, kernel="auto", models=None) -> SimR
             ex = Executor(prog, instances, r.start_tick, r.step_tick, ext_table, recorder,
                           system.decimation, use_c=use_c)
             ex.vals[:] = prog.init_vals
+            t_loop = _time.perf_counter()
             status, failure, done = _step(ex, r, prog, instances, progress)
+            step_time = _time.perf_counter() - t_loop
     finally:
         for inst in instances:
             inst.close()
@@ -208,7 +212,7 @@ def simulate(system: System, progress=False, kernel="auto", models=None) -> SimR
                      r.plan, {n: {"path": str(m.path), "sha256": m.sha256, "fmi": m.fmi}
                               for n, m in r.models.items()}, failure, list(r.warnings),
                      [r.models[k.split(".")[0]].variables[k.split(".", 1)[1]].type
-                      for k in r.record], system.decimation)
+                      for k in r.record], system.decimation, step_time)
 
 
 def _initialize(r, instances, by_name, prog, ext_table):
