@@ -163,3 +163,14 @@ def test_fmu_failure_keeps_partial_results(demo, tmp_path, capsys, fmi, model, t
     assert t[-1] == pytest.approx(t_fail, abs=1e-12)
     assert len(t) == round(t_fail / 0.01) + 1
     assert "bad" in capsys.readouterr().err
+
+
+def test_run_scenario_api_with_overrides(demo, tmp_path):
+    from cyclo_cosim.master import run_scenario
+
+    out = tmp_path / "api.csv"
+    r = run_scenario(chain(tmp_path), sets=["gain.k=-1.0"], output=out, stop=0.1,
+                     algorithm="jacobi")
+    assert r.status == "ok" and r.algorithm == "jacobi" and r.times[-1] == 0.1
+    assert np.array_equal(r.column("gain.y")[1:], -r.column("osc.x")[:-1])
+    assert json.loads(out.with_suffix(".json").read_text())["algorithm"] == "jacobi"

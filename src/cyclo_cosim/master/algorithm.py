@@ -203,6 +203,8 @@ def simulate(system: System, progress=False, kernel="auto", models=None) -> SimR
     finally:
         for inst in instances:
             inst.close()
+        for m in r.models.values():
+            m.cleanup()  # extracted again (lazily) if the model is run once more
     wall = _time.perf_counter() - t0
     steps = recorder.row_steps()
     row_times = times[steps] if times is not None else \
