@@ -12,13 +12,15 @@ set-points (paper eq. 6), those into body-rate set-points and the rate loop into
   from the parameter table), so cruising needs no standing error or wound-up integrator;
 - limits (paper eq. 10-11): the vertical demand is clamped first, then the horizontal demand is
   scaled so the tilt stays within ``tilt_max``; roll/pitch set-points are clamped to
-  +-``tilt_max`` (pi/6) and thrust/mass to [acc_min, acc_max] (-5..15 m/s2);
+  +-``tilt_max`` (0.45 rad, inside the paper's pi/6 so the measured attitude stays within it)
+  and thrust/mass to [acc_min, acc_max] (-5..15 m/s2);
 - attitude loop: P on roll/pitch/yaw error (yaw wrapped), Euler-rate set-points converted to
   body rates, clamped to +-``rate_max``;
 - rate loop: PI on the rate error, D on the measured rate (finite difference), scaled by the
   inertia, plus the gyroscopic term w x J w;
 - anti-windup: every integrator is clamped and frozen while its output saturates in the
-  direction of the error; all integrators reset while ``active`` is 0 (outputs are then 0).
+  direction of the error; the position integrators also only run while |e| < ``i_band``
+  (conditional integration: large transients do not charge them); all integrators reset while ``active`` is 0 (outputs are then 0).
 
 Interface (docs/controllers.md, shared with the NMPC FMU): inputs = the plants' state outputs
 (x y z vx vy vz roll pitch yaw qw qx qy qz wx wy wz), x_ref y_ref z_ref yaw_ref, active;
@@ -41,12 +43,13 @@ OUTPUTS = [("thrust", "N"), ("tau_x", "N.m"), ("tau_y", "N.m"), ("tau_z", "N.m")
 
 GAINS = {
     "kp_xy": (1.2, "1/s2", "horizontal position P gain"),
-    "ki_xy": (0.05, "1/s3", "horizontal position I gain"),
+    "ki_xy": (0.1, "1/s3", "horizontal position I gain"),
     "kd_xy": (1.8, "1/s", "horizontal velocity (D on measurement) gain"),
-    "kp_z": (2.0, "1/s2", "vertical position P gain"),
-    "ki_z": (0.5, "1/s3", "vertical position I gain"),
-    "kd_z": (2.5, "1/s", "vertical velocity (D on measurement) gain"),
+    "kp_z": (2.5, "1/s2", "vertical position P gain"),
+    "ki_z": (1.0, "1/s3", "vertical position I gain"),
+    "kd_z": (3.0, "1/s", "vertical velocity (D on measurement) gain"),
     "a_int_max": (1.0, "m/s2", "clamp of the position integral term Ki int(e)"),
+    "i_band": (0.5, "m", "position error integrated only while |e| is below this"),
     "kp_att": (5.0, "1/s", "roll/pitch angle P gain"),
     "kp_yaw": (2.0, "1/s", "yaw angle P gain"),
     "kp_rate": (14.0, "1/s", "body-rate P gain (per unit inertia)"),
@@ -59,7 +62,8 @@ GAINS = {
     "acc_min": (-5.0, "m/s2", "thrust/mass lower limit (paper eq. 10)"),
     "acc_max": (15.0, "m/s2", "thrust/mass upper limit (paper eq. 10)"),
     "fz_min": (2.0, "m/s2", "lowest vertical thrust demand kept for attitude authority"),
-    "tilt_max": (math.pi / 6, "rad", "roll/pitch set-point limit (paper eq. 11)"),
+    "tilt_max": (0.45, "rad", "roll/pitch set-point limit, below the paper's pi/6 (eq. 11) "
+                 "so that the attitude overshoot stays inside it"),
 }
 
 
@@ -149,6 +153,7 @@ def define():
     z_sat = saturating(fz_raw, G["fz_min"], fz_max, e[2])
     h_sat = scale < 1 - 1e-9
     frozen = [ca.logic_and(h_sat, e[0] * a[0] > 0), ca.logic_and(h_sat, e[1] * a[1] > 0), z_sat]
+    frozen = [ca.logic_or(frozen[i], ca.fabs(e[i]) > G["i_band"]) for i in range(3)]
     for i in range(3):
         m.update(f"i_{'xyz'[i]}", integrate(I[i], e[i], h, G["a_int_max"] / ca.fmax(ki[i], 1e-9),
                                                           active, frozen[i]))
