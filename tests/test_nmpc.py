@@ -1,0 +1,155 @@
+"""NMPC FMU: generated C = CasADi in Python, constraints on the aerial mission, swap checks."""
+import math
+
+import numpy as np
+import pytest
+
+from cyclo_cosim import paths
+from cyclo_cosim.errors import CliError
+from cyclo_cosim.fmu_build.build import build
+
+SCENARIO = paths.SCENARIO_DIR / "aerial_pid_vs_nmpc.toml"
+REALS = ("thrust", "tau_x", "tau_y", "tau_z")
+INTS = ("iterations", "status", "fallback_count", "solved")
+
+
+@pytest.fixture(scope="module")
+def nmpc_fmu():
+    build(["nmpc_aerial"], (2,))
+    return paths.fmu_path("nmpc_aerial", 2)
+
+
+@pytest.fixture(scope="module")
+def nmpc():
+    from models_src.nmpc_formulation import Config, Nmpc
+    return Nmpc(Config())
+
+
+class Slave:
+    def __init__(self, path, tmp):
+        from fmpy import extract, read_model_description
+        from fmpy.fmi2 import FMU2Slave
+        md = read_model_description(str(path))
+        self.vr = {v.name: v.valueReference for v in md.modelVariables}
+        self.s = FMU2Slave(guid=md.guid, unzipDirectory=extract(str(path), str(tmp)),
+                           modelIdentifier=md.coSimulation.modelIdentifier, instanceName="nmpc")
+        self.s.instantiate()
+        self.s.setupExperiment(startTime=0.0)
+        self.s.enterInitializationMode()
+        self.s.exitInitializationMode()
+        self.t = 0.0
+
+    def step(self, names, values, h):
+        self.s.setReal([self.vr[n] for n in names], [float(v) for v in values])
+        self.s.doStep(self.t, h)
+        self.t += h
+        return (np.array(self.s.getReal([self.vr[n] for n in REALS])),
+                np.array(self.s.getInteger([self.vr[n] for n in INTS])))
+
+    def close(self):
+        self.s.terminate()
+        self.s.freeInstance()
+
+
+def _inputs(x, ref, active=1.0):
+    from models_src.nmpc_formulation import INPUTS
+    d = dict(zip(("x", "y", "z", "vx", "vy", "vz", "qw", "qx", "qy", "qz", "wx", "wy", "wz"), x))
+    d.update(x_ref=ref[0], y_ref=ref[1], z_ref=ref[2], yaw_ref=ref[3], active=active)
+    return INPUTS, np.array([d.get(k, 0.0) for k in INPUTS])
+
+
+def test_first_move_equals_casadi_python(nmpc_fmu, nmpc, tmp_path):
+    """The FMU's first command = nlpsol (CasADi C++ sqpmethod/qrqp, called from Python) on the
+    same problem, and later warm-started moves = nmpc_update evaluated by CasADi in Python."""
+    import casadi as ca
+    x0 = np.r_[0.3, -0.2, 1.0, 0.5, 0.0, -0.2, math.cos(0.1), 0.0, 0.0, math.sin(0.1),
+               0.1, -0.2, 0.05]
+    ref = np.r_[2.0, 1.0, 2.0, 0.6]  # within the carrot radius: the reference is used as is
+    names, u = _inputs(x0, ref)
+    fmu = Slave(nmpc_fmu, tmp_path)
+    try:
+        cmd, ints = fmu.step(names, u, nmpc.cfg.dt)
+        # the same problem solved directly: cold start at hover, last command = hover
+        q = x0[6:10] / np.linalg.norm(x0[6:10])
+        xs = np.r_[x0[:6], q, x0[10:]]
+        w, *_ = nmpc.solve(xs, ref, nmpc.u_hover, nmpc.cold_guess(xs), 0, 0)
+        expected = np.clip(np.array(w[:4]).ravel(), nmpc.lbu, nmpc.ubu)
+        assert ints[1] == 0 and ints[3] == 1, "first solve accepted and run"
+        np.testing.assert_allclose(cmd, expected, rtol=0, atol=1e-6)
+        assert abs(cmd[0] - nmpc.u_hover[0]) > 1e-3, "the move is not trivially hover"
+        # closed loop on the prediction model: FMU vs the update Function in CasADi's VM
+        upd, out = nmpc.update_function(), nmpc.output_function()
+        L, nxd = nmpc.layout()
+        xd = np.zeros(nxd)
+        _, xd = upd([], xd, u, [], nmpc.cfg.dt)
+        x = np.array(nmpc.F(xs, cmd)).ravel()
+        worst = 0.0
+        for _ in range(15):
+            names, u = _inputs(x, ref)
+            cmd, ints = fmu.step(names, u, nmpc.cfg.dt)
+            _, xd = upd([], xd, u, [], nmpc.cfg.dt)
+            y = np.array(out([], xd, [], [])).ravel()
+            worst = max(worst, float(np.abs(cmd - y[:4]).max()))
+            x = np.array(nmpc.F(x, cmd)).ravel()
+        assert worst <= 1e-6
+        assert np.linalg.norm(x[:3] - xs[:3]) > 0.05, "the vehicle moved toward the reference"
+    finally:
+        fmu.close()
+
+
+def test_holds_between_solves_and_idles_when_inactive(nmpc_fmu, nmpc, tmp_path):
+    fmu = Slave(nmpc_fmu, tmp_path)
+    try:
+        x0 = np.r_[0, 0, 1.0, 0, 0, 0, 1, 0, 0, 0, 0, 0, 0]
+        names, u = _inputs(x0, [1.0, 0.0, 1.5, 0.0])
+        h = nmpc.cfg.dt / 2
+        c1, i1 = fmu.step(names, u, h)
+        c2, i2 = fmu.step(names, u, h)
+        c3, i3 = fmu.step(names, u, h)
+        assert (i1[3], i2[3], i3[3]) == (1, 0, 1) and i2[1] == 3
+        np.testing.assert_array_equal(c1, c2)
+        names, u = _inputs(x0, [1.0, 0.0, 1.5, 0.0], active=0.0)
+        c4, i4 = fmu.step(names, u, h)
+        assert np.all(c4 == 0) and i4[1] == 2
+    finally:
+        fmu.close()
+
+
+@pytest.fixture(scope="module")
+def nmpc_mission(nmpc_fmu, tmp_path_factory):
+    from cyclo_cosim.study import CTRL, NMPC_EXTRA, _run
+    out = tmp_path_factory.mktemp("nmpc_mission") / "nmpc.csv"
+    return _run(SCENARIO, (f"{CTRL}={nmpc_fmu}",), [f"{CTRL}.{v}" for v in NMPC_EXTRA], out)
+
+
+def test_constraints_hold_over_aerial_mission(nmpc_mission, nmpc):
+    d = nmpc_mission
+    on = d["fsm.engage_aerial"].to_numpy() > 0.5
+    assert on.sum() * 0.02 > 100.0, "the aerial part ran with the NMPC engaged"
+    thrust = d["ctrl_aerial.thrust"].to_numpy()[on]
+    acc = thrust / nmpc.m
+    assert acc.min() >= -5.0 - 1e-9 and acc.max() <= 15.0 + 1e-9 and thrust.min() >= 0.0
+    # commanded wrench within the rotor limits the OCP imposes (allocation at delta = 0)
+    U = d[[f"ctrl_aerial.{n}" for n in REALS]].to_numpy()[on]
+    T = np.array([np.array(nmpc.rotor_rows(u)).ravel() for u in U[::10]])
+    assert T.min() >= -1e-6 and T.max() <= nmpc.t_rotor + 1e-6
+    # the plant's attitude (motor lag and servo not predicted) stays within the paper's bound
+    tilt = np.maximum(np.abs(d["bus.roll"].to_numpy()[on]), np.abs(d["bus.pitch"].to_numpy()[on]))
+    assert tilt.max() <= math.pi / 6 + 0.01
+    assert d["ctrl_aerial.fallback_count"].max() == 0
+    # the mission's aerial part completed: landed near (200, 0, 0), then switched to aquatic
+    aquatic = np.nonzero(d["fsm.mode"].to_numpy() == 3)[0]
+    assert aquatic.size, "the FSM never reached the aquatic mode"
+    first = d.iloc[aquatic[0]]
+    assert abs(first["bus.x"] - 200) < 1.0 and abs(first["bus.y"]) < 1.0 and first["bus.z"] < 0.05
+
+
+def test_swap_refuses_incompatible_fmu(nmpc_fmu):
+    from cyclo_cosim import scenario
+    build(["mixer_aerial"], (2,))
+    with pytest.raises(CliError) as err:
+        scenario.load(SCENARIO, swaps=[f"ctrl_aerial={paths.fmu_path('mixer_aerial', 2)}"])
+    msg = str(err.value)
+    assert "does not fit instance 'ctrl_aerial'" in msg and "x_ref: missing" in msg
+    # the NMPC itself fits
+    scenario.load(SCENARIO, swaps=[f"ctrl_aerial={nmpc_fmu}"])
