@@ -308,12 +308,22 @@ def format_report(cmp: Comparison) -> str:
     return "\n".join(lines) + "\n"
 
 
+def _umask_mode():
+    mask = os.umask(0o022)
+    os.umask(mask)
+    return 0o666 & ~mask
+
+
 def _atomic_write(path: Path, data: bytes):
+    """Write ``data`` to a temp file beside ``path`` and rename it into place (mode as for
+    ``open``: 0666 minus umask, unlike mkstemp's 0600)."""
+    path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
     try:
         with os.fdopen(fd, "wb") as f:
             f.write(data)
+        os.chmod(tmp, _umask_mode())
         os.replace(tmp, path)
     except BaseException:
         if os.path.exists(tmp):
@@ -361,6 +371,7 @@ def plot_signal(cmp: Comparison, signal: str, path, result=None, reference=None)
     os.close(fd)
     try:
         fig.savefig(tmp, dpi=90)
+        os.chmod(tmp, _umask_mode())
         os.replace(tmp, path)
     finally:
         plt.close(fig)

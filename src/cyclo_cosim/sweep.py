@@ -221,15 +221,8 @@ def compute_metrics(csv_path, metrics, signals=None) -> dict:
 # -- one run (executed inside a Dask worker) -------------------------------------------------
 
 def _atomic_write(path: Path, text: str):
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "w") as f:
-            f.write(text)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
+    from .compare import _atomic_write as write
+    write(path, text.encode())
 
 
 def _tail(text: str, n=5) -> str:
@@ -532,11 +525,14 @@ def _write_summary(df, out: Path):
     import pyarrow as pa
     import pyarrow.parquet as pq
 
+    from .compare import _umask_mode
+
     _atomic_write(out / "summary.csv", df.to_csv(index=False, float_format="%.17g"))
     fd, tmp = tempfile.mkstemp(dir=out, prefix=".summary.parquet.", suffix=".tmp")
     os.close(fd)
     try:
         pq.write_table(pa.Table.from_pandas(df, preserve_index=False), tmp)
+        os.chmod(tmp, _umask_mode())
         os.replace(tmp, out / "summary.parquet")
     finally:
         if os.path.exists(tmp):

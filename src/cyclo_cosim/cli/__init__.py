@@ -17,6 +17,7 @@ COMMANDS = [
     "report",
     "mission",
     "sweep",
+    "golden",
     "study",
 ]
 

@@ -1,0 +1,193 @@
+"""Golden reference tables for regression tests on FMU outputs (``tests/golden/``).
+
+A reference is a named, deliberately regenerated result table: ``REFERENCES[name]`` says which
+scenario runs (with which ``--set``/``--swap`` overrides), which signals are kept, how much the
+table is decimated and the tolerance band regression tests use. ``cyclo-cosim golden update
+[NAME...]`` runs them and writes
+
+    tests/golden/NAME.csv    time + the kept signals, every ``decimate``-th row (and the last),
+                             floats as repr (exact), small enough to review in a diff
+    tests/golden/NAME.json   how it was made: scenario, overrides, FMU sha256s, scenario hash,
+                             tolerances, package versions (no timestamps: same inputs, same bytes)
+
+``cyclo-cosim golden check [NAME...]`` reruns and compares (what the pytest helper
+``tests/regression.py`` does). A reference whose scenario file does not exist (yet) is skipped by
+``update`` with a note, so the table can list references other work will provide.
+"""
+from __future__ import annotations
+
+import json
+import tempfile
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+from . import paths
+from .compare import _atomic_write, compare_files, write_report
+from .errors import CliError
+
+GOLDEN_DIR = paths.ROOT / "tests" / "golden"
+
+_BUS = ["bus.x", "bus.y", "bus.z", "bus.roll", "bus.pitch", "bus.yaw"]
+
+
+@dataclass
+class Reference:
+    scenario: str  # relative to the repository root
+    signals: list  # kept columns (exact names)
+    decimate: int = 1  # keep every n-th row (+ the last row)
+    rtol: float = 1e-6
+    atol: float = 1e-6
+    sets: list = field(default_factory=list)
+    swaps: list = field(default_factory=list)
+    description: str = ""
+
+    @property
+    def scenario_path(self) -> Path:
+        return paths.ROOT / self.scenario
+
+
+REFERENCES = {
+    "aerial": Reference(
+        "scenarios/golden/aerial.toml",
+        ["aerial.x", "aerial.y", "aerial.z", "aerial.vz", "aerial.roll", "aerial.pitch",
+         "aerial.yaw", "aerial.thrust"], decimate=2,
+        description="aerial plant, open-loop rotor profile (climb, roll pulse, yaw pulse, descent)"),
+    "terrestrial": Reference(
+        "scenarios/golden/terrestrial.toml",
+        ["terrestrial.x", "terrestrial.y", "terrestrial.yaw", "terrestrial.v"], decimate=2,
+        description="terrestrial plant, wheel-drive profile (straight, left turn, stop)"),
+    "aquatic": Reference(
+        "scenarios/golden/aquatic.toml",
+        ["aquatic.x", "aquatic.y", "aquatic.yaw", "aquatic.v", "aquatic.servo_act"], decimate=2,
+        description="aquatic plant, rear-rotor + steering profile"),
+    # closed loop with discrete mode switches: a transition moved by one step shows up as a large
+    # local deviation, so the band is wider than for the plants
+    "mission": Reference(
+        "scenarios/mission.toml", ["fsm.mode", "fsm.phase"] + _BUS, decimate=50,
+        rtol=1e-4, atol=1e-4,
+        description="the paper's multimodal mission under PID control (1 s samples)"),
+    "nmpc_study": Reference(
+        "scenarios/aerial_pid_vs_nmpc.toml", ["fsm.mode", "fsm.phase"] + _BUS, decimate=50,
+        rtol=1e-4, atol=1e-4, swaps=["ctrl_aerial=fmus/fmi2/nmpc_aerial.fmu"],
+        sets=["run.stop=75"],
+        description="PID-vs-NMPC study scenario with the NMPC swapped in, first 75 s: drive, "
+                    "take-off, climb to (100,0,100) and the turn towards (200,100,150) (the full "
+                    "250 s take ~25 s; 1 s samples)"),
+}
+
+
+def names(selected=None) -> list[str]:
+    if not selected:
+        return list(REFERENCES)
+    unknown = [n for n in selected if n not in REFERENCES]
+    if unknown:
+        raise CliError(f"golden: unknown reference '{unknown[0]}' (known: "
+                       f"{', '.join(REFERENCES)})")
+    return list(selected)
+
+
+def golden_csv(name, golden_dir=None) -> Path:
+    return Path(golden_dir or GOLDEN_DIR) / f"{name}.csv"
+
+
+def run_reference(name, out_csv, sets=(), swaps=(), quiet=True):
+    """Run reference ``name``'s scenario (its overrides + ``sets``/``swaps``) to ``out_csv``
+    (full resolution) in this process; returns the master's ``SimResult``."""
+    from .master import run_scenario
+
+    ref = REFERENCES[name]
+    if not ref.scenario_path.is_file():
+        raise CliError(f"golden {name}: scenario {ref.scenario} does not exist")
+    swaps_abs = [_abs_swap(s) for s in list(ref.swaps) + list(swaps)]
+    return run_scenario(ref.scenario_path, sets=list(ref.sets) + list(sets), swaps=swaps_abs,
+                        output=out_csv, progress=not quiet)
+
+
+def _abs_swap(s):
+    inst, _, path = s.partition("=")
+    p = Path(path)
+    return f"{inst}={p if p.is_absolute() else paths.ROOT / p}"
+
+
+def _decimated_text(csv_path: Path, ref: Reference) -> str:
+    lines = csv_path.read_text().splitlines()
+    header = lines[0].split(",")
+    missing = [s for s in ref.signals if s not in header]
+    if missing:
+        raise CliError(f"{csv_path}: no signal '{missing[0]}' (reference columns "
+                       f"{', '.join(ref.signals)})")
+    idx = [0] + [header.index(s) for s in ref.signals]
+    rows = lines[1:]
+    keep = list(range(0, len(rows), ref.decimate))
+    if rows and keep[-1] != len(rows) - 1:
+        keep.append(len(rows) - 1)
+    out = [",".join(header[i] for i in idx)]
+    for k in keep:
+        cells = rows[k].split(",")
+        out.append(",".join(cells[i] for i in idx))
+    return "\n".join(out) + "\n"
+
+
+def update(selected=None, golden_dir=None, log=print) -> dict:
+    """Regenerate the selected references. Returns name -> path, or a note why it was skipped.
+    A run that fails (FMU error) is an error: no reference is written from a failed run."""
+    out_dir = Path(golden_dir or GOLDEN_DIR)
+    done = {}
+    for name in names(selected):
+        ref = REFERENCES[name]
+        if not ref.scenario_path.is_file():
+            done[name] = f"skipped: scenario {ref.scenario} does not exist"
+            log(f"{name}: {done[name]}")
+            continue
+        with tempfile.TemporaryDirectory() as tmp:
+            csv = Path(tmp) / f"{name}.csv"
+            result = run_reference(name, csv)
+            if result.status != "ok":
+                f = result.failure or {}
+                raise CliError(f"golden {name}: the run failed at t={f.get('time')!r} in "
+                               f"'{f.get('instance')}': {f.get('reason')}; no reference written")
+            text = _decimated_text(csv, ref)
+            side = json.loads(csv.with_suffix(".json").read_text())
+        meta = {
+            "name": name, **asdict(ref),
+            "scenario_hash": side.get("scenario_hash"),
+            "fmus": {k: v.get("sha256") if isinstance(v, dict) else v
+                     for k, v in (side.get("fmus") or {}).items()},
+            "step": side.get("step"), "stop": side.get("stop"),
+            "rows": text.count("\n") - 1, "versions": side.get("versions"),
+        }
+        meta["versions"] = {k: v for k, v in (meta["versions"] or {}).items()
+                            if k != "platform"}
+        out_dir.mkdir(parents=True, exist_ok=True)
+        _atomic_write(golden_csv(name, out_dir), text.encode())
+        _atomic_write(out_dir / f"{name}.json", (json.dumps(meta, indent=1) + "\n").encode())
+        done[name] = str(golden_csv(name, out_dir))
+        log(f"{name}: {meta['rows']} rows x {len(ref.signals)} signals -> {done[name]}")
+    return done
+
+
+def tolerances(name, golden_dir=None):
+    """(rtol, atol) stored with the reference (falls back to the table above)."""
+    meta = Path(golden_dir or GOLDEN_DIR) / f"{name}.json"
+    if meta.is_file():
+        d = json.loads(meta.read_text())
+        return d["rtol"], d["atol"]
+    return REFERENCES[name].rtol, REFERENCES[name].atol
+
+
+def check(name, work_dir, sets=(), swaps=(), rtol=None, atol=None, golden_dir=None,
+          plot=True):
+    """Rerun reference ``name`` into ``work_dir`` and compare it against its golden table.
+    Returns the ``Comparison`` (report files in ``work_dir/NAME.compare``)."""
+    ref_csv = golden_csv(name, golden_dir)
+    if not ref_csv.is_file():
+        raise CliError(f"{ref_csv}: no golden reference; run `cyclo-cosim golden update "
+                       f"{name}`")
+    r0, a0 = tolerances(name, golden_dir)
+    work = Path(work_dir)
+    work.mkdir(parents=True, exist_ok=True)
+    csv = work / f"{name}.csv"
+    run_reference(name, csv, sets=sets, swaps=swaps)
+    cmp = compare_files(csv, ref_csv, r0 if rtol is None else rtol, a0 if atol is None else atol)
+    write_report(cmp, work / f"{name}.compare", plot=plot)
+    return cmp

@@ -1,0 +1,65 @@
+"""Regression tests on FMU outputs against the golden tables in tests/golden/
+(regenerate deliberately with `cyclo-cosim golden update [NAME...]`)."""
+import json
+
+import pandas as pd
+import pytest
+from regression import assert_matches_golden, compare_with_golden, run_golden
+
+from cyclo_cosim import golden
+from cyclo_cosim.cli import main
+
+
+@pytest.mark.parametrize("name", ["aerial", "terrestrial", "aquatic"])
+def test_plant_matches_golden(tmp_path, name):
+    assert_matches_golden(run_golden(name, tmp_path), name)
+
+
+def test_pid_mission_matches_golden(tmp_path):
+    assert_matches_golden(run_golden("mission", tmp_path), "mission")
+
+
+def test_nmpc_study_matches_golden(tmp_path):
+    assert_matches_golden(run_golden("nmpc_study", tmp_path), "nmpc_study")
+
+
+def test_changed_model_moves_output_out_of_band(tmp_path, capsys):
+    """A heavier vehicle (+5 % mass) climbs less under the same rotor profile: the golden
+    comparison must fail, first on the vertical motion, and `cyclo-cosim compare` exits 1."""
+    csv = run_golden("aerial", tmp_path, sets=["aerial.mass=0.0735"])
+    cmp = compare_with_golden(csv, "aerial")
+    assert not cmp.passed
+    by = {s.signal: s for s in cmp.signals}
+    assert not by["aerial.z"].passed and not by["aerial.vz"].passed
+    first = min((s for s in cmp.signals if not s.passed), key=lambda s: s.first_violation["time"])
+    assert first.signal in ("aerial.vz", "aerial.z")
+    assert 0 < first.first_violation["time"] < 0.2         # the climb diverges right away
+    assert by["aerial.z"].first_violation["value"] < by["aerial.z"].first_violation["reference"]
+    # the CLI on the same files: exit 1 and a report naming the signal
+    out = tmp_path / "rep"
+    assert main(["compare", str(csv), str(golden.golden_csv("aerial")), "--rtol", "1e-6",
+                 "--atol", "1e-6", "-o", str(out)]) == 1
+    assert "aerial.z" in (out / "report.md").read_text()
+    assert json.loads((out / "summary.json").read_text())["passed"] is False
+    # ...and the helper turns it into a failed test
+    with pytest.raises(pytest.fail.Exception, match="does not match golden 'aerial'"):
+        assert_matches_golden(csv, "aerial")
+
+
+def test_golden_files_are_small_text_and_consistent():
+    for name, ref in golden.REFERENCES.items():
+        csv = golden.golden_csv(name)
+        assert csv.is_file(), f"missing {csv}: run `cyclo-cosim golden update {name}`"
+        assert csv.stat().st_size < 100_000
+        df = pd.read_csv(csv)
+        assert list(df.columns) == ["time"] + ref.signals
+        meta = json.loads(csv.with_suffix(".json").read_text())
+        assert meta["rows"] == len(df) and meta["rtol"] == ref.rtol and meta["atol"] == ref.atol
+
+
+def test_golden_update_is_reproducible(tmp_path):
+    """Regenerating a reference from unchanged models gives the same bytes."""
+    golden.update(["terrestrial"], golden_dir=tmp_path, log=lambda *a: None)
+    for ext in ("csv", "json"):
+        assert (tmp_path / f"terrestrial.{ext}").read_bytes() == \
+            golden.golden_csv("terrestrial").with_suffix(f".{ext}").read_bytes()
