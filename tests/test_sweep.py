@@ -148,3 +148,28 @@ def test_monte_carlo_sweep_cli_deterministic(tmp_path, capsys):
     spec = json.loads((tmp_path / "a" / "sweep.json").read_text())
     assert spec["mode"] == "monte-carlo" and spec["seed"] == 42
     assert [p["fault.gain"] for p in spec["points"]] == expected.tolist()
+
+
+def test_sweep_file_on_existing_scheduler(tmp_path, client, capsys):
+    """A [sweep] TOML file run on an existing cluster (--scheduler ADDRESS); command-line
+    --param values extend the file's list; a bad key in the file is named (exit 2)."""
+    f = tmp_path / "s.toml"
+    f.write_text(f'''[sweep]
+scenario = "{SCENARIO.as_posix()}"
+param = ["fault.gain=1,2"]
+stop = 0.3
+metric = ["final"]
+metric_signals = ["fault.y"]
+output = "out"
+''')
+    args = ["sweep", str(f), "--param", "lag.tau=0.1,0.2", "--scheduler",
+            client.scheduler.address, "-q"]
+    assert main(args) == 0
+    df = pd.read_csv(tmp_path / "out" / "summary.csv")
+    assert len(df) == 4 and list(df["fault.gain"]) == [1, 1, 2, 2]
+    assert list(df.filter(like=".final").columns) == ["fault.y.final"]
+    assert pd.read_csv(tmp_path / "out" / "runs" / "run_0000.csv")["time"].iloc[-1] == 0.3
+    capsys.readouterr()
+    f.write_text(f.read_text().replace("stop = 0.3", "stopp = 0.3"))
+    assert main(args) == 2
+    assert "s.toml: sweep.stopp: unknown key" in capsys.readouterr().err

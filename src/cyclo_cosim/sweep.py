@@ -1,8 +1,9 @@
 """Parameter sweeps (grid or Monte Carlo) of ``cyclo-cosim run`` on dask.distributed.
 
-One run per task. A task does not simulate inside the Dask worker: it starts ``cyclo-cosim run``
-as a **subprocess** in its own process group, so an FMU that aborts, segfaults or loops forever
-takes down only that subprocess. The task records what happened:
+One run per task. A task does not simulate inside the Dask worker: it starts the run as a
+**subprocess** in its own process group (``run_main``: ``cyclo-cosim run`` without the FMU
+staleness check, which the sweep does once up front), so an FMU that aborts, segfaults or loops
+forever takes down only that subprocess. The task records what happened:
 
 =========  ==================================================================================
 status     meaning
@@ -60,8 +61,47 @@ from .errors import CliError
 STATS = ("final", "min", "max", "mean", "rms")
 DEFAULT_METRICS = ("final", "min", "max")
 DEFAULT_TIMEOUT = 600.0
-RUN_CMD = [sys.executable, "-c",
-           "import sys; from cyclo_cosim.cli import main; sys.exit(main())", "run"]
+# What a task runs: ``cyclo-cosim run`` minus the FMU staleness check (the sweep has checked and
+# built every FMU once before starting; re-hashing the model sources costs ~0.8 s per run).
+RUN_CMD = [sys.executable, "-c", "import sys; from cyclo_cosim.sweep import run_main; "
+           "sys.exit(run_main())"]
+CLI_RUN_CMD = [sys.executable, "-c",
+               "import sys; from cyclo_cosim.cli import main; sys.exit(main())", "run"]
+
+
+def run_main(argv=None) -> int:
+    """``cyclo-cosim run SCENARIO -o CSV [--set/--swap/--start/--stop/--step] [-q]`` as a sweep
+    task runs it: the same scenario loading, master and result files, exit codes 0 / 1 (FMU
+    failure, partial CSV + failed sidecar) / 2 (bad input), but FMUs are used as they are
+    (``scenario.load(build=False)``)."""
+    import argparse
+
+    from . import results, scenario
+    from .cli.run import add_scenario_options
+    from .master import simulate
+
+    p = argparse.ArgumentParser(prog="cyclo-cosim sweep-run")
+    add_scenario_options(p)
+    p.add_argument("-o", "--output", required=True)
+    p.add_argument("-q", "--quiet", action="store_true")
+    args = p.parse_args(argv)
+    try:
+        sc = scenario.load(args.scenario, sets=args.sets, swaps=args.swaps,
+                           algorithm=args.algorithm, start=args.start, stop=args.stop,
+                           step=args.step, build=False)
+        for w in sc.resolved.warnings:
+            print(f"warning: {w}", file=sys.stderr)
+        result = simulate(sc.system, progress=False, models=sc.resolved.models)
+        csv_path, side = results.write(args.output, result, sc)
+    except CliError as err:
+        print(f"cyclo-cosim run: error: {err}", file=sys.stderr)
+        return 2
+    if result.status == "failed":
+        f = result.failure
+        print(f"cyclo-cosim run: FMU failure at t={f['time']!r} in instance '{f['instance']}': "
+              f"{f['reason']} (partial results: {csv_path}, {side})", file=sys.stderr)
+        return 1
+    return 0
 
 
 # -- parameter specifications ----------------------------------------------------------------
@@ -189,6 +229,8 @@ def compute_metrics(csv_path, metrics, signals=None) -> dict:
     """Metrics of one result CSV; missing CSV or rows -> {} ; unknown columns -> NaN."""
     import pandas as pd
 
+    from .analysis.metrics import rmse
+
     try:
         df = pd.read_csv(csv_path)
     except (FileNotFoundError, pd.errors.EmptyDataError):
@@ -201,8 +243,7 @@ def compute_metrics(csv_path, metrics, signals=None) -> dict:
         if m.startswith("rmse:"):
             _, a, b = m.split(":")
             if a in df.columns and b in df.columns and len(df):
-                d = df[a].to_numpy(float) - df[b].to_numpy(float)
-                out[f"rmse({a},{b})"] = float(np.sqrt(np.mean(d * d)))
+                out[f"rmse({a},{b})"] = rmse(df[a].to_numpy(float) - df[b].to_numpy(float))
             else:
                 out[f"rmse({a},{b})"] = float("nan")
             continue
@@ -365,9 +406,11 @@ class Sweep:
                         swaps=self.swaps, start=self.start, stop=self.stop, step=self.step)
             for spec in sc.system.instances:
                 hashes[spec.name] = _sha256(spec.fmu)
-            ext = sc.system.external
-            if ext is not None and Path(str(ext.source)).is_file():
-                hashes["<inputs>"] = _sha256(ext.source)
+            inputs = sc.data.get("inputs")
+            if isinstance(inputs, dict) and isinstance(inputs.get("csv"), str):
+                table = self.scenario.parent / inputs["csv"]
+                if table.is_file():
+                    hashes["<inputs>"] = _sha256(table)  # the external input time table
         return hashes
 
     def spec(self, fmu_hashes):
@@ -432,11 +475,7 @@ def run_sweep(sweep: Sweep, out_dir, scheduler=None, workers=2, progress=True, c
     pts = sweep.points()
     out = Path(out_dir).resolve()
     runs = out / "runs"
-    runs.mkdir(parents=True, exist_ok=True)
-    _atomic_write(out / "sweep.json", json.dumps({**spec, "points": pts}, indent=1) + "\n")
-
     width = max(4, len(str(len(pts) - 1)))
-    _remove_stale(runs, len(pts), width)
     tasks, records = [], {}
     for i, p in enumerate(pts):
         csv = runs / f"run_{i:0{width}d}.csv"
@@ -454,18 +493,21 @@ def run_sweep(sweep: Sweep, out_dir, scheduler=None, workers=2, progress=True, c
         })
 
     t0 = time.perf_counter()
-    if tasks:
-        own = client is None
-        cluster = None
-        if own:
-            client, cluster = make_client(scheduler, workers)
-        try:
+    own = client is None and bool(tasks)
+    cluster = None
+    if own:  # connect before writing anything: an unreachable scheduler leaves no output
+        client, cluster = make_client(scheduler, workers)
+    try:
+        runs.mkdir(parents=True, exist_ok=True)
+        _atomic_write(out / "sweep.json", json.dumps({**spec, "points": pts}, indent=1) + "\n")
+        _remove_stale(runs, len(pts), width)
+        if tasks:
             _execute(client, tasks, records, len(pts), len(records), progress)
-        finally:
-            if own:
-                client.close()
-                if cluster is not None:
-                    cluster.close()
+    finally:
+        if own:
+            client.close()
+            if cluster is not None:
+                cluster.close()
     elapsed = time.perf_counter() - t0
 
     rows = []

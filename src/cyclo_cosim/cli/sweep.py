@@ -6,8 +6,14 @@ task that starts `cyclo-cosim run` as a subprocess, so a crashing or hanging FMU
 run (status ok / failed / crashed / timeout, with the reason). Output directory: runs/run_NNNN.csv
 (+ sidecar, task record, log), summary.csv and summary.parquet. Rerunning the same sweep skips
 runs already complete. Exit code 0 when every run is ok, 1 when some run is not, 2 on bad input.
-See docs/sweeps.md.
+
+SCENARIO may also be a sweep file: a TOML with a [sweep] table (scenario, param, samples, seed,
+set, swap, start, stop, step, timeout, metric, metric_signals, workers, output); options given
+on the command line are added to its lists and override its values. See docs/sweeps.md.
 """
+
+SWEEP_KEYS = {"scenario", "param", "samples", "seed", "set", "swap", "start", "stop", "step",
+              "timeout", "metric", "metric_signals", "workers", "output", "description"}
 
 
 def register(sub):
@@ -19,7 +25,7 @@ def register(sub):
                    help="swept parameter; START:STOP:N (grid, N values inclusive), START:STOP "
                         "(Monte Carlo range) or V1,V2,... (explicit values); repeatable")
     p.add_argument("--samples", type=int, help="Monte Carlo: number of runs")
-    p.add_argument("--seed", type=int, default=0, help="Monte Carlo seed (default 0)")
+    p.add_argument("--seed", type=int, help="Monte Carlo seed (default 0)")
     p.add_argument("--set", dest="sets", action="append", default=[], metavar="INST.VAR=VALUE",
                    help="fixed override for every run")
     p.add_argument("--swap", dest="swaps", action="append", default=[], metavar="INST=FMU",
@@ -30,9 +36,9 @@ def register(sub):
     p.add_argument("--scheduler", metavar="ADDRESS",
                    help="run on an existing Dask scheduler (e.g. tcp://host:8786); the output "
                         "directory must be on a file system the workers share")
-    p.add_argument("--workers", type=int, default=2,
+    p.add_argument("--workers", type=int,
                    help="worker processes of the local cluster (default 2)")
-    p.add_argument("--timeout", type=float, default=DEFAULT_TIMEOUT,
+    p.add_argument("--timeout", type=float,
                    help=f"per-run wall-clock limit in s (default {DEFAULT_TIMEOUT:g}); the run "
                         "is killed with its process group")
     p.add_argument("--metric", action="append", default=[], metavar="STAT",
@@ -47,12 +53,79 @@ def register(sub):
     p.set_defaults(func=run)
 
 
+def _sweep_file(args):
+    """Merge a sweep file's [sweep] table into ``args`` (command line wins / extends)."""
+    import tomllib
+    from pathlib import Path
+
+    from ..errors import CliError
+    path = Path(args.scenario)
+    if path.suffix.lower() != ".toml" or not path.is_file():
+        return
+    try:
+        data = tomllib.loads(path.read_text())
+    except tomllib.TOMLDecodeError:
+        return  # the scenario loader reports it
+    if "sweep" not in data:
+        return
+    sw = data["sweep"]
+    where = f"{path}: sweep"
+    if not isinstance(sw, dict):
+        raise CliError(f"{where}: expected a table")
+    extra = set(data) - {"sweep"}
+    if extra:
+        raise CliError(f"{path}: unknown key '{sorted(extra)[0]}' in a sweep file "
+                       "(only [sweep])")
+    unknown = set(sw) - SWEEP_KEYS
+    if unknown:
+        raise CliError(f"{where}.{sorted(unknown)[0]}: unknown key (known: "
+                       f"{', '.join(sorted(SWEEP_KEYS))})")
+    if "scenario" not in sw or not isinstance(sw["scenario"], str):
+        raise CliError(f"{where}.scenario: missing (path of the scenario, relative to "
+                       "the sweep file)")
+    args.scenario = str(path.parent / sw["scenario"])
+    for key, attr in (("param", "param"), ("set", "sets"), ("swap", "swaps"),
+                      ("metric", "metric")):
+        vals = sw.get(key, [])
+        if isinstance(vals, str):
+            vals = [vals]
+        if not isinstance(vals, list) or not all(isinstance(v, str) for v in vals):
+            raise CliError(f"{where}.{key}: expected a list of strings")
+        if key == "swap":
+            vals = [_rel_swap(v, path.parent) for v in vals]
+        setattr(args, attr, list(vals) + list(getattr(args, attr)))
+    if "metric_signals" in sw and args.metric_signals is None:
+        args.metric_signals = list(sw["metric_signals"])
+    for key, typ in (("samples", int), ("seed", int), ("start", float), ("stop", float),
+                     ("step", float), ("timeout", float), ("workers", int)):
+        if key in sw and getattr(args, key) is None:
+            v = sw[key]
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or \
+                    (typ is int and not float(v).is_integer()):
+                raise CliError(f"{where}.{key}: expected a{'n integer' if typ is int else ' number'}"
+                               f", got {v!r}")
+            setattr(args, key, typ(v))
+    if args.output is None:
+        args.output = str(path.parent / sw["output"]) if "output" in sw else \
+            f"results/sweep_{path.stem}"
+
+
+def _rel_swap(text, base):
+    from pathlib import Path
+    inst, eq, fmu = text.partition("=")
+    return f"{inst}={base / fmu}" if eq and not Path(fmu).is_absolute() else text
+
+
 def run(args):
     from pathlib import Path
 
     from ..errors import CliError
-    from ..sweep import Sweep, parse_metrics, parse_params, run_sweep
+    from ..sweep import DEFAULT_TIMEOUT, Sweep, parse_metrics, parse_params, run_sweep
 
+    _sweep_file(args)
+    args.seed = 0 if args.seed is None else args.seed
+    args.workers = 2 if args.workers is None else args.workers
+    args.timeout = DEFAULT_TIMEOUT if args.timeout is None else args.timeout
     params = parse_params(args.param)
     if args.samples is not None and args.samples < 1:
         raise CliError(f"--samples must be >= 1, got {args.samples}")
