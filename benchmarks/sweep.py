@@ -63,17 +63,18 @@ def main():
                               .read_text())["wall_time_s"] for c in df["csv"]]
             rows[workers] = dict(start=start, elapsed=df.attrs["elapsed_s"],
                                  task=statistics.median(df["wall_time_s"]),
+                                 cpu=statistics.median(df["cpu_time_s"]),
                                  sim=statistics.median(sim))
     load = os.getloadavg()[0]
     t1, t2 = rows[1]["elapsed"], rows[2]["elapsed"]
     plain, sim = statistics.median(walls), statistics.median(sims)
     print()
-    print("| workers | cluster start s | sweep s | runs/s | speed-up | median task s | "
-          "median simulate s |")
-    print("|---|---|---|---|---|---|---|")
+    print("| workers | cluster start s | sweep s | runs/s | speed-up | median task wall s | "
+          "median task CPU s | median simulate s |")
+    print("|---|---|---|---|---|---|---|---|")
     for w, r in rows.items():
         print(f"| {w} | {r['start']:.2f} | {r['elapsed']:.2f} | {args.runs / r['elapsed']:.2f} | "
-              f"{t1 / r['elapsed']:.2f}x | {r['task']:.3f} | {r['sim']:.3f} |")
+              f"{t1 / r['elapsed']:.2f}x | {r['task']:.3f} | {r['cpu']:.3f} | {r['sim']:.3f} |")
     print()
     print("| per run (median) | s |")
     print("|---|---|")
@@ -88,6 +89,11 @@ def main():
           f"{rows[1]['task'] - plain:+.3f} |")
     print()
     speedup = t1 / t2
+    cores1 = rows[1]["cpu"] / rows[1]["task"]
+    cores2 = 2 * rows[2]["cpu"] / rows[2]["task"]
+    print(f"cores the runs got (task CPU / task wall x workers): 1 worker {cores1:.2f}, "
+          f"2 workers {cores2:.2f} -> expected speed-up {cores2 / cores1:.2f}x; the goal "
+          "needs two cores free of other work")
     print(f"speed-up 2 vs 1 workers: {speedup:.2f}x (goal >= 1.8x: "
           f"{'met' if speedup >= 1.8 else 'NOT met'}); load average at end {load:.2f} "
           "(other processes on the 2 cores lower the speed-up)")

@@ -63,3 +63,13 @@ def test_golden_update_is_reproducible(tmp_path):
     for ext in ("csv", "json"):
         assert (tmp_path / f"terrestrial.{ext}").read_bytes() == \
             golden.golden_csv("terrestrial").with_suffix(f".{ext}").read_bytes()
+
+
+def test_golden_update_refuses_a_failed_run(tmp_path, monkeypatch):
+    """No reference is written from a run that an FMU failed (Error status at t = 0.5)."""
+    from cyclo_cosim.errors import CliError
+    monkeypatch.setitem(golden.REFERENCES, "faulty", golden.Reference(
+        "scenarios/sweeps/faults.toml", ["fault.y"], sets=["fault.mode=3"]))
+    with pytest.raises(CliError, match=r"golden faulty: the run failed at t=0.5 in 'fault'"):
+        golden.update(["faulty"], golden_dir=tmp_path, log=lambda *a: None)
+    assert list(tmp_path.iterdir()) == []

@@ -23,7 +23,8 @@ Output directory::
     DIR/runs/run_0007.task.json parameters, parameter hash, status, reason, wall time, metrics
     DIR/runs/run_0007.log       the subprocess's stdout + stderr
     DIR/summary.csv, summary.parquet  one row per run: run, status, reason, wall_time_s,
-                                      returncode, <parameters>, <metrics>
+                                      cpu_time_s (user+sys of the run's process), returncode,
+                                      skipped, csv, <parameters>, <metrics>
 
 The parameter hash covers the scenario file's bytes, the sha256 of every FMU the scenario uses,
 the fixed overrides (``--set``/``--swap``/start/stop/step) and the run's parameter values.
@@ -296,6 +297,8 @@ def run_task(task: dict) -> dict:
     cmd += task.get("extra", [])
     env = dict(os.environ, OMP_NUM_THREADS="1", OPENBLAS_NUM_THREADS="1", MKL_NUM_THREADS="1")
     timeout = task.get("timeout") or None
+    import resource
+    ru0 = resource.getrusage(resource.RUSAGE_CHILDREN)  # one run at a time per worker process
     t0 = time.perf_counter()
     with open(log, "w") as logf:
         proc = subprocess.Popen(cmd, stdout=logf, stderr=subprocess.STDOUT, env=env,
@@ -311,6 +314,8 @@ def run_task(task: dict) -> dict:
                 pass
             rc = proc.wait()
     wall = time.perf_counter() - t0
+    ru1 = resource.getrusage(resource.RUSAGE_CHILDREN)
+    cpu = (ru1.ru_utime - ru0.ru_utime) + (ru1.ru_stime - ru0.ru_stime)
     out_text = log.read_text(errors="replace")
     meta = None
     if side.exists():
@@ -336,7 +341,8 @@ def run_task(task: dict) -> dict:
         reason = f"exit code {rc}" + (f": {_tail(out_text, 3)}" if out_text.strip() else "")
     record = {
         "run": task["run"], "status": status, "reason": reason, "returncode": rc,
-        "wall_time_s": round(wall, 6), "hash": task["hash"], "params": task["params"],
+        "wall_time_s": round(wall, 6), "cpu_time_s": round(cpu, 6), "hash": task["hash"],
+        "params": task["params"],
         "csv": csv.name if csv.exists() else None,
         "metrics": compute_metrics(csv, task["metrics"], task.get("metric_signals"))
         if csv.exists() else {},
@@ -514,7 +520,8 @@ def run_sweep(sweep: Sweep, out_dir, scheduler=None, workers=2, progress=True, c
     for i in range(len(pts)):
         r = records[i]
         row = {"run": i, "status": r["status"], "reason": r["reason"],
-               "wall_time_s": r["wall_time_s"], "returncode": r["returncode"],
+               "wall_time_s": r["wall_time_s"], "cpu_time_s": r.get("cpu_time_s", float("nan")),
+               "returncode": r["returncode"],
                "skipped": bool(r.get("skipped", False)), "csv": r.get("csv")}
         row.update({k: float(v) for k, v in pts[i].items()})
         row.update(r.get("metrics", {}))
