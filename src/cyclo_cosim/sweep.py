@@ -70,6 +70,22 @@ CLI_RUN_CMD = [sys.executable, "-c",
                "import sys; from cyclo_cosim.cli import main; sys.exit(main())", "run"]
 
 
+def _die_with_parent():
+    """Linux: get SIGKILL when the worker that started this run dies (a sweep interrupted or a
+    worker lost), so no orphaned run -- least of all a hung one -- keeps a core busy. The run is
+    in its own session, so a Ctrl-C in the terminal does not reach it directly."""
+    parent = os.environ.get("CYCLO_COSIM_SWEEP_PARENT")
+    if not parent or not sys.platform.startswith("linux"):
+        return
+    try:
+        import ctypes
+        ctypes.CDLL(None, use_errno=True).prctl(1, signal.SIGKILL)  # PR_SET_PDEATHSIG
+    except (OSError, AttributeError):
+        return
+    if os.getppid() != int(parent):  # the parent died before prctl
+        os._exit(128 + signal.SIGKILL)
+
+
 def run_main(argv=None) -> int:
     """``cyclo-cosim run SCENARIO -o CSV [--set/--swap/--start/--stop/--step] [-q]`` as a sweep
     task runs it: the same scenario loading, master and result files, exit codes 0 / 1 (FMU
@@ -81,6 +97,7 @@ def run_main(argv=None) -> int:
     from .cli.run import add_scenario_options
     from .master import simulate
 
+    _die_with_parent()
     p = argparse.ArgumentParser(prog="cyclo-cosim sweep-run")
     add_scenario_options(p)
     p.add_argument("-o", "--output", required=True)
@@ -295,7 +312,8 @@ def run_task(task: dict) -> dict:
     for s in task.get("swaps", ()):
         cmd += ["--swap", s]
     cmd += task.get("extra", [])
-    env = dict(os.environ, OMP_NUM_THREADS="1", OPENBLAS_NUM_THREADS="1", MKL_NUM_THREADS="1")
+    env = dict(os.environ, OMP_NUM_THREADS="1", OPENBLAS_NUM_THREADS="1", MKL_NUM_THREADS="1",
+               CYCLO_COSIM_SWEEP_PARENT=str(os.getpid()))
     timeout = task.get("timeout") or None
     import resource
     ru0 = resource.getrusage(resource.RUSAGE_CHILDREN)  # one run at a time per worker process
