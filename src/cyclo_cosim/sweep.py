@@ -404,7 +404,7 @@ class Sweep:
         for name in ("start", "stop", "step"):
             v = getattr(self, name)
             if v is not None:
-                out += [f"--{name}", _fmt(v)]
+                out.append(f"--{name}={_fmt(v)}")
         return out
 
     def points(self):
