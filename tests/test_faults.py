@@ -82,3 +82,22 @@ def test_run_faulty_fmu_exits_1_with_partial_csv(tmp_path, capsys, mode, reason)
     df = pd.read_csv(csv)
     assert df["time"].iloc[-1] == 0.5 and len(df) == 51
     assert "FMU failure at t=0.5 in instance 'fault'" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("name, status, word", [
+    ("fault_crash", "crashed", "SIGABRT"), ("fault_segv", "crashed", "SIGSEGV"),
+    ("fault_error", "failed", "returned error"), ("fault_nan", "failed", "not finite"),
+    ("fault_hang", "timeout", "2 s timeout")])
+def test_each_faulty_fmu_through_a_sweep_task(tmp_path, name, status, word):
+    """The single-purpose FMUs (fault on by default, no --set needed) fail one sweep task
+    each as designed."""
+    from cyclo_cosim.fmu_build.build import build
+    from cyclo_cosim.sweep import run_task
+    build([name], (2,))
+    sc = tmp_path / "one.toml"
+    sc.write_text(f'[run]\nstop = 1.0\nstep = 0.01\n[instances.fault]\n'
+                  f'fmu = "{paths.fmu_path(name).as_posix()}"\n')
+    rec = run_task({"run": 0, "csv": str(tmp_path / "run_0000.csv"), "scenario": str(sc),
+                    "hash": "h", "params": {}, "sets": [], "timeout": 2.0, "metrics": ["final"]})
+    assert rec["status"] == status and word in rec["reason"], rec
+    assert json.loads((tmp_path / "run_0000.task.json").read_text())["status"] == status
