@@ -20,7 +20,8 @@ def register(sub):
     from ..sweep import DEFAULT_TIMEOUT, STATS
     p = sub.add_parser("sweep", help="grid / Monte Carlo parameter sweep on dask.distributed",
                        description=__doc__)
-    p.add_argument("scenario", help="scenario file (.toml, .ssp or .ssd)")
+    p.add_argument("scenario", help="scenario file (.toml, .ssp or .ssd) or a sweep file "
+                   "(TOML with a [sweep] table)")
     p.add_argument("--param", action="append", default=[], metavar="INST.VAR=START:STOP:N",
                    help="swept parameter; START:STOP:N (grid, N values inclusive), START:STOP "
                         "(Monte Carlo range) or V1,V2,... (explicit values); repeatable")
