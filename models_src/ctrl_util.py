@@ -33,3 +33,26 @@ def saturating(u_unsat, lo, hi, e):
 def declare_gains(m, gains):
     """Declare ``{name: (value, unit, description)}`` as tunable parameters; return symbols."""
     return {k: m.parameter(k, v, unit, desc, ) for k, (v, unit, desc) in gains.items()}
+
+
+# Inputs of the surface (terrestrial, aquatic) path-following controllers.
+SURFACE_INPUTS = [("x", "m"), ("y", "m"), ("yaw", "rad"), ("vx", "m/s"), ("vy", "m/s"),
+                  ("x_ref", "m"), ("y_ref", "m"), ("yaw_ref", "rad"), ("speed_ref", "m/s")]
+
+
+def line_of_sight(u, G):
+    """Line-of-sight guidance along the reference's heading, shared by both surface modes.
+
+    The along-track error speeds the vehicle up or slows it down (``k_s``); the cross-track
+    error bends the commanded heading toward the path over the ``lookahead`` distance.
+    Returns the commanded heading, the commanded speed (within ``v_max``) and the measured
+    speed along the vehicle's heading.
+    """
+    psi_p = u["yaw_ref"]
+    dx, dy = u["x_ref"] - u["x"], u["y_ref"] - u["y"]
+    e_s = ca.cos(psi_p) * dx + ca.sin(psi_p) * dy
+    e_n = -ca.sin(psi_p) * dx + ca.cos(psi_p) * dy
+    psi_c = psi_p + ca.atan(e_n / G["lookahead"])
+    v_c = sat(u["speed_ref"] + G["k_s"] * e_s, -G["v_max"], G["v_max"])
+    v = ca.cos(u["yaw"]) * u["vx"] + ca.sin(u["yaw"]) * u["vy"]
+    return psi_c, v_c, v

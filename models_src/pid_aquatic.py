@@ -16,11 +16,10 @@ while they saturate). Rotors 1, 2 get 0. Outputs are discrete states; 0 while ``
 import casadi as ca
 
 from cyclo_cosim.fmu_build.model import Model
-from models_src.ctrl_util import declare_gains, integrate, sat, wrap
+from models_src.ctrl_util import (SURFACE_INPUTS, declare_gains, integrate, line_of_sight, sat,
+                                  wrap)
 from models_src.parameters import params
 
-INPUTS = [("x", "m"), ("y", "m"), ("yaw", "rad"), ("vx", "m/s"), ("vy", "m/s"),
-          ("x_ref", "m"), ("y_ref", "m"), ("yaw_ref", "rad"), ("speed_ref", "m/s")]
 GAINS = {
     "k_s": (0.5, "1/s", "along-track error gain"),
     "lookahead": (2.0, "m", "line-of-sight look-ahead distance"),
@@ -41,7 +40,7 @@ def define():
         ("mass", "kg"), ("added_mass_x", "kg"), ("W", "m"), ("k_w", "N.s2/rad2"),
         ("d1", "N.s/m"), ("d2", "N.s2/m2"), ("servo_max", "rad"), ("omega_max_water", "rad/s"))}
     G = declare_gains(m, GAINS)
-    u = {n: m.input(n, 0.0, unit, f"{n}") for n, unit in INPUTS}
+    u = {n: m.input(n, 0.0, unit, f"{n}") for n, unit in SURFACE_INPUTS}
     active = m.input("active", 0.0, "1", "1: controller engaged, 0: outputs 0")
     h = m.h
 
@@ -49,14 +48,8 @@ def define():
     w_cmd = m.state("omega_rear_cmd", 0.0, "rad/s", "rear rotor command", discrete=True)
     phi_cmd = m.state("servo_cmd", 0.0, "rad", "steering command", discrete=True)
 
-    psi_p = u["yaw_ref"]
-    dx, dy = u["x_ref"] - u["x"], u["y_ref"] - u["y"]
-    e_s = ca.cos(psi_p) * dx + ca.sin(psi_p) * dy
-    e_n = -ca.sin(psi_p) * dx + ca.cos(psi_p) * dy
     psi = u["yaw"]
-    psi_c = psi_p + ca.atan(e_n / G["lookahead"])
-    v_c = sat(u["speed_ref"] + G["k_s"] * e_s, -G["v_max"], G["v_max"])
-    v = ca.cos(psi) * u["vx"] + ca.sin(psi) * u["vy"]
+    psi_c, v_c, v = line_of_sight(u, G)
     e_v = v_c - v
     force = (pm["d1"] * v_c + pm["d2"] * v_c * ca.fabs(v_c)
              + (pm["mass"] + pm["added_mass_x"]) * (G["kp_v"] * e_v + G["ki_v"] * iv))

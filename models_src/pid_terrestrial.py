@@ -17,11 +17,10 @@ discrete states (no feedthrough); 0 while ``active`` is 0.
 import casadi as ca
 
 from cyclo_cosim.fmu_build.model import Model
-from models_src.ctrl_util import declare_gains, integrate, sat, wrap
+from models_src.ctrl_util import (SURFACE_INPUTS, declare_gains, integrate, line_of_sight, sat,
+                                  wrap)
 from models_src.parameters import params
 
-INPUTS = [("x", "m"), ("y", "m"), ("yaw", "rad"), ("vx", "m/s"), ("vy", "m/s"),
-          ("x_ref", "m"), ("y_ref", "m"), ("yaw_ref", "rad"), ("speed_ref", "m/s")]
 GAINS = {
     "k_s": (1.0, "1/s", "along-track error gain"),
     "lookahead": (2.0, "m", "line-of-sight look-ahead distance"),
@@ -42,7 +41,7 @@ def define():
     r_w = m.parameter("wheel_radius", P["wheel_radius"], "m", "wheel radius")
     w_max = m.parameter("omega_max", P["omega_max"], "rad/s", "rotor speed limit")
     G = declare_gains(m, GAINS)
-    u = {n: m.input(n, 0.0, unit, f"{n}") for n, unit in INPUTS}
+    u = {n: m.input(n, 0.0, unit, f"{n}") for n, unit in SURFACE_INPUTS}
     active = m.input("active", 0.0, "1", "1: controller engaged, 0: outputs 0")
     h = m.h
 
@@ -50,14 +49,8 @@ def define():
     cmd = [m.state(f"omega{i}_cmd", 0.0, "rad/s", f"rotor {i} command", discrete=True)
            for i in range(1, 5)]
 
-    psi_p = u["yaw_ref"]
-    dx, dy = u["x_ref"] - u["x"], u["y_ref"] - u["y"]
-    e_s = ca.cos(psi_p) * dx + ca.sin(psi_p) * dy
-    e_n = -ca.sin(psi_p) * dx + ca.cos(psi_p) * dy
     psi = u["yaw"]
-    psi_c = psi_p + ca.atan(e_n / G["lookahead"])
-    v_c = sat(u["speed_ref"] + G["k_s"] * e_s, -G["v_max"], G["v_max"])
-    v = ca.cos(psi) * u["vx"] + ca.sin(psi) * u["vy"]
+    psi_c, v_c, v = line_of_sight(u, G)
     e_v = v_c - v
     v_w = v_c + G["kp_v"] * e_v + G["ki_v"] * iv
     r_c = sat(G["k_yaw"] * wrap(psi_c - psi), -G["r_max"], G["r_max"])
