@@ -4,12 +4,12 @@
 
 One closed loop (the NMPC FMU drives the prediction model through a sequence of set-points,
 one solve per 40 ms sample). At every sample the same update is also evaluated by CasADi in
-Python (``nmpc_update`` in CasADi's virtual machine, whose solver is CasADi's C++ sqpmethod +
-qrqp), with the same discrete state, so both solve exactly the same problem; the commands are
-checked equal. Reported: the FMU's ``solve_time`` output (wall time of the update call inside
-the FMU, measured in C), the Python call's wall time, and a breakdown of one solve of the
-generated C into its parts (Jacobian of constraints/objective, Gauss-Newton Hessian, the rest =
-QP + glue), timed as separately compiled functions.
+Python (``nmpc_update`` in CasADi's virtual machine: the same RTI/ADMM algorithm, its SX stage
+functions run by CasADi's SX virtual machine), with the same discrete state, so both solve
+exactly the same problem; the commands are checked equal. Reported: the FMU's ``solve_time``
+output (wall time of the update call inside the FMU, measured in C), the Python call's wall time,
+and a breakdown of one RTI step of the generated C (linearisation, cost, Riccati, ADMM
+iterations), timed as separately compiled functions.
 """
 import argparse
 import math
@@ -67,45 +67,73 @@ def main():
         x = np.array(n.F(x, cmd)).ravel()
     fmu.close()
 
-    # breakdown of the generated C: compile the solver's parts separately, time them
-    S = n.solver
-    parts = {"jac_fg (constraint + objective Jacobian)": (S.get_function("nlp_jac_fg"), 2),
-             "hess (Gauss-Newton J_r' J_r)": (S.get_function("nlp_hess_l"), 1)}
+    # breakdown of the generated C: one RTI step (``Nmpc.rti``) compiled with 1 and with the
+    # configured number of ADMM iterations, plus its linearisation parts, timed in a loop
+    # (the ca.external call overhead, measured on a trivial function, is subtracted)
+    import dataclasses
+    N = n.cfg.N
     x0 = np.r_[0, 0, 1.0, 0, 0, 0, 1, 0, 0, 0, 0, 0, 0]
-    w0 = np.array(n.cold_guess(x0)).ravel()
-    pv = np.r_[x0, 1, 0, 1.5, 0, n.u_hover]
-    rows = []
-    for label, (f, calls) in parts.items():
-        c = os.path.join(tmp, f"{f.name()}.c")
-        cg = ca.CodeGenerator(f"{f.name()}.c")
+    start = n.cold_start(x0)
+    rti_args = [x0, np.r_[1, 0, 1.5, 0], np.r_[1.0, 0, 0], n.u_hover, *start]
+    Xall = np.tile(x0[:, None], (1, N))
+    sc_args = [Xall, np.zeros((3, N)), np.zeros((3, N)), np.zeros((1, N)), np.ones((1, N))]
+
+    def compiled(f, name):
+        ins = f.mx_in()
+        f = ca.Function(name, ins, f.call(ins))
+        cg = ca.CodeGenerator(f"{name}.c")
         cg.add(f)
         cg.generate(tmp + "/")
-        so = c[:-2] + ".so"
-        subprocess.check_call(["gcc", "-O2", "-fPIC", "-shared", c, "-o", so, "-lm"])
-        e = ca.external(f.name(), so)
-        argv = [w0, pv] + ([1.0, np.zeros(n.ng)] if "hess" in label else [])
+        so = os.path.join(tmp, f"{name}.so")
+        subprocess.check_call(["gcc", "-O2", "-fPIC", "-shared", os.path.join(tmp, f"{name}.c"),
+                               "-o", so, "-lm"])
+        return ca.external(name, so)
+
+    def timed(e, argv, reps=300):
         e(*argv)
-        t0 = time.perf_counter()
-        for _ in range(200):
-            e(*argv)
-        rows.append((label, calls, (time.perf_counter() - t0) / 200))
+        best = []
+        for _ in range(3):
+            t0 = time.perf_counter()
+            for _ in range(reps):
+                e(*argv)
+            best.append((time.perf_counter() - t0) / reps)
+        return min(best)
+
+    z = ca.MX.sym("z")
+    overhead = timed(compiled(ca.Function("triv", [z], [z]), "bench_triv"), [1.0], 2000)
+    n1 = Nmpc(dataclasses.replace(n.cfg, admm_iter=1))
+    t_lin = timed(compiled(n.lin.map(N), "bench_lin"), [Xall, start[1]]) - overhead
+    t_sc = timed(compiled(n.scost.map(N), "bench_scost"), sc_args) - overhead
+    t_rti1 = timed(compiled(n1.rti, "bench_rti1"), rti_args) - overhead
+    t_rti = timed(compiled(n.rti, "bench_rti"), rti_args) - overhead
+    it = n.cfg.admm_iter
+    t_it = (t_rti - t_rti1) / max(it - 1, 1)
+    t_rti0 = t_rti1 - t_it
+    rows = [("linearise RK4: A_k, B_k, c_k (map over N)", t_lin),
+            ("Gauss-Newton cost: Q_k, q_k (map over N)", t_sc),
+            ("tilt rows, Riccati factorisation, glue", t_rti0 - t_lin - t_sc),
+            (f"ADMM: {it} iterations x {t_it * 1e3:.4f} ms",
+             t_rti - t_rti0)]
 
     tf, tp = np.array(t_fmu[1:]), np.array(t_py[1:])  # first sample: cold start
-    print(f"NMPC N={n.cfg.N}, dt={dt} s, {n.nw} variables, {n.ng} constraints, "
+    nvar, ncon = N * 17, N * (13 + 2 + n.nD)
+    print(f"NMPC N={N}, dt={dt} s, {nvar} QP variables, {ncon} constraints "
+          f"({N * 13} dynamics, {N * 2} tilt, {N * n.nD} input rows), ADMM {n.cfg.admm_iter} it, "
           f"{args.steps} solves (first, cold, excluded: FMU {t_fmu[0]*1e3:.2f} ms)")
     print(f"{'':34s} {'median':>8s} {'mean':>8s} {'p99':>8s} {'max':>8s}  [ms]")
     print(f"{'FMU (generated C, solve_time)':34s} {stats(tf)}")
     print(f"{'CasADi from Python (same update)':34s} {stats(tp)}")
     print(f"speed-up median {np.median(tp) / np.median(tf):.2f}x, mean {tp.mean() / tf.mean():.2f}x;"
           f" max |u_FMU - u_Python| = {diff:.2e}")
-    print("where the time of one generated-C solve goes (one SQP iteration):")
-    tot = float(np.median(tf))
-    acc = 0.0
-    for label, calls, t in rows:
-        acc += calls * t
-        print(f"  {label:44s} {calls} x {t * 1e3:6.3f} ms")
-    print(f"  {'QP (qrqp: sparse QR of the KKT per active-set change) + glue':44s} "
-          f"~{max(tot - acc, 0) * 1e3:6.3f} ms (median solve minus the above)")
+    print("where the time of one generated-C RTI step goes (parts compiled separately, timed in "
+          f"a loop, call overhead {overhead * 1e6:.1f} us subtracted):")
+    for label, t in rows:
+        print(f"  {label:52s} {t * 1e3:7.4f} ms")
+    print(f"  {'one RTI step (sum)':52s} {t_rti * 1e3:7.4f} ms; FMU median solve_time "
+          f"{np.median(tf) * 1e3:.4f} ms (+ shift, fallback test, wrapper)")
+    slow = np.sort(tf)[-5:][::-1] * 1e3
+    print(f"largest FMU solve times [ms]: {', '.join(f'{v:.3f}' for v in slow)}; "
+          f"{int((tf > 3e-3).sum())} of {tf.size} above 3 ms")
     goal = np.median(tf) <= 1e-3 and tf.max() <= 3e-3 and np.median(tp) / np.median(tf) >= 5
     print("goal (median <= 1 ms, max <= 3 ms, >= 5x): " + ("met" if goal else "NOT met"))
 

@@ -3,10 +3,11 @@
 Same inputs (x y z vx vy vz roll pitch yaw qw qx qy qz wx wy wz, x_ref y_ref z_ref yaw_ref,
 active) and outputs (thrust, tau_x, tau_y, tau_z) as the PID, so ``--swap`` exchanges them.
 Extra outputs: ``solve_time`` (wall time of the last doStep's update = the solve, s),
-``iterations`` (SQP iterations of the last solve; real-time iteration: 1), ``status``
+``iterations`` (ADMM iterations of the last solve, fixed: ``Config.admm_iter``), ``status``
 (0 solved, 1 fallback, 2 inactive, 3 holding between solves), ``fallback_count`` (rejected
-iterates so far; the shifted previous plan was applied instead) and ``solved`` (1 when this
-step ran the solver, so solve-time statistics can skip the holding steps).
+iterates so far; the shifted previous plan was applied instead), ``solved`` (1 when this
+step ran the solver, so solve-time statistics can skip the holding steps) and ``qp_residual``
+(the ADMM's primal residual on the normalised constraint rows).
 
 Timing: the solver runs at its own sample period ``Config.dt`` (40 ms, the shooting interval).
 With a shorter communication step the FMU holds its outputs in between (zero-order hold, like
@@ -14,9 +15,10 @@ the PID's outputs within one step) and solves again once ``dt`` has elapsed; wit
 communication step = dt it solves every step. Like the PID, the command computed in
 ``doStep(t, h)`` from the inputs at t is output from then on (no direct feedthrough).
 
-All of the update (warm-start shift, reference handling, the SQP/QP solver, the acceptance test
-and the fallback) is one CasADi MX Function generated to C; the discrete state holds the
-previous primal/dual solution.
+All of the update (reference-velocity estimate, warm-start shift, linearisation, Riccati
+factorisation, the ADMM iterations, the feasibility projection of the command and the fallback)
+is one CasADi MX Function generated to C (libc/libm only); the discrete state holds the previous
+trajectory, ADMM slacks and duals. See docs/nmpc.md.
 """
 import casadi as ca
 
@@ -31,7 +33,8 @@ UNITS = dict(x="m", y="m", z="m", vx="m/s", vy="m/s", vz="m/s", roll="rad", pitc
 def define(cfg: Config = Config()) -> Model:
     nmpc = Nmpc(cfg)
     m = Model("nmpc_aerial", description=f"aerial NMPC (multiple shooting, N={cfg.N}, "
-              f"dt={cfg.dt} s, RTI with sqpmethod+qrqp, generated C)")
+              f"dt={cfg.dt} s, RTI, {cfg.admm_iter} ADMM iterations on a Riccati "
+              "recursion, generated C)")
     for n in INPUTS:
         if n == "active":
             m.input(n, 0.0, "1", "1: controller engaged, 0: outputs 0, warm start dropped")
@@ -51,6 +54,8 @@ def define(cfg: Config = Config()) -> Model:
     m.output("fallback_count", at("fallback_count"),
              description="number of rejected solver iterates so far", type="Integer")
     m.output("solved", at("solved"), description="1 if this step ran the solver", type="Integer")
+    m.output("qp_residual", at("qp_residual"), "1", description="ADMM primal residual of the last "
+             "solve (normalised constraint rows; -1 after a fallback)")
     m.timer_output("solve_time", "wall time of the last update call (the NMPC solve), s")
     m.update_function = nmpc.update_function()
     m.output_function = nmpc.output_function()

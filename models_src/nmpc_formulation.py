@@ -1,47 +1,52 @@
 """Aerial NMPC (paper eqs. 8-11): the optimal control problem and its real-time solver.
 
 Shared code (no ``define()``): ``nmpc_aerial.py`` wraps it as an FMU, the tests and
-``benchmarks/nmpc.py`` solve the same problem from Python.
+``benchmarks/nmpc.py`` evaluate the same Functions from Python. Full description: docs/nmpc.md.
 
 Prediction model
 ----------------
 ``vehicle.rigid_body_rhs`` with the ``aerial`` parameter table (rotor drag, body drag, rate
 damping, quaternion-norm correction), inputs u = (thrust, tau_x, tau_y, tau_z) held over each
-interval, one RK4 step per interval (``Config.rk4_substeps``). Left out of the prediction (the
-plant FMU keeps them): motor lag (tau_motor = 30 ms), servo lag/slew limit, the small side force
-f_x of a tilted rear pair, ground contact. So the prediction is the plant's in-air rigid body,
-actuated by an ideal wrench.
+interval, one RK4 step per interval. Left out of the prediction (the plant FMU keeps them): motor
+lag (30 ms), servo lag/slew limit, the small side force f_x of a tilted rear pair, ground contact.
 
-Optimal control problem (multiple shooting, N intervals of dt)
---------------------------------------------------------------
-Variables per stage ``[U_k (4), X_{k+1} (13)]``, k = 0..N-1; X_0 is the measured state (eliminated).
+Optimal control problem (multiple shooting, states x_1..x_N and inputs u_0..u_{N-1} of dt)
+-------------------------------------------------------------------------------------------
+    min  1/2 sum_{k=1}^{N} w_k ||r_x(x_k, k)||^2 + 1/2 sum_{k=0}^{N-1} ||r_u(u_k)||^2
+                                                 + 1/2 ||sqrt(R_d) (u_0 - u_last)||^2
+    r_x = [ sqrt(Q_p) (p_k - p_ref,k), sqrt(Q_yaw) e_yaw(q_k), sqrt(Q_v) (v_k - v_ref),
+            sqrt(Q_w) w_k ],       w_k = 1, w_N = terminal
+    r_u = sqrt(R) (u_k - u_hover)
+    p_ref,k = p_ref,0 + k dt v_ref          (reference trajectory over the horizon)
+    s.t. x_{k+1} = RK4(x_k, u_k),  x_0 = measured state
+         |R32 / R33| <= tan(pi/6) (roll), |R31| <= sin(pi/6) (pitch)     at x_1..x_N
+         0 <= T_i(u_k) <= k_T omega_max^2 (the mixer's allocation at delta = 0, i = 1..4)
+         |tau_z| <= yaw_share l_y tan(servo_max) m g / 2
+         a_min m <= thrust <= a_max m   (implied by the rotor rows: 0 <= thrust <= 4 T_max =
+                                         13.97 m/s2 m; the row is added only if it could bind)
+``v_ref`` is estimated inside the FMU from successive reference samples (difference over the
+communication step, low-passed, clamped to ``v_ref_max``); p_ref,0 is the current reference pulled
+to within ``carrot`` m of the vehicle (large set-point jumps).
 
-    min  1/2 sum_k ||r_k||^2 + 1/2 ||r_N||^2
-    r_k = [ sqrt(Q_p) (p_k - p_ref), sqrt(Q_yaw) e_yaw(q_k), sqrt(Q_v) v_k, sqrt(Q_w) w_k,
-            sqrt(R) (u_k - u_hover), sqrt(R_d) (u_k - u_{k-1}) ]         (u_{-1}: last command)
-    r_N = sqrt(terminal) [ position, yaw, velocity, rate terms of X_N ]
-    s.t. X_{k+1} = RK4(X_k, U_k)                                  (13 N equalities)
-         |roll(X_k)| <= tilt_max:  |R32 / R33| <= tan(tilt_max)    (k = 1..N, exact Z-Y-X roll)
-         |pitch(X_k)| <= tilt_max: |R31| <= sin(tilt_max)          (exact Z-Y-X pitch)
-         a_min m <= thrust <= min(a_max m, T_max)   with a = thrust/m in [-5, 15] m/s2, thrust >= 0
-         0 <= T_i(u) <= k_T omega_max^2  for the four rotors (mixer allocation at delta = 0)
-         |tau_z| <= yaw_share * l_y tan(servo_max) m g / 2   (servo yaw authority near hover)
+Solver: real-time iteration + ADMM on a Riccati recursion (TinyMPC-style, time-varying)
+---------------------------------------------------------------------------------------
+Per sample: one Gauss-Newton SQP step. The QP in (dx, du) is
+    min 1/2 sum dx'Q_k dx + q_k'dx + du'R du + r_k'du
+    s.t. dx_{k+1} = A_k dx_k + B_k du_k + c_k, dx_0 = 0, lb <= G_k dx_k + g_k <= ub (tilt),
+         lb <= D du_k + D u_k <= ub (rotor/yaw rows)
+and is solved by ``admm_iter`` fixed ADMM iterations (scaled form, penalty rho_x / rho_u on the
+normalised constraint rows): the dynamics are eliminated exactly by a Riccati factorisation of
+the augmented cost (computed once per sample), each iteration is one backward pass for the linear
+terms, one forward rollout, a box projection and a dual update. The number of operations is
+fixed: the solve time is bounded by construction. Warm start: the previous trajectory, slacks and
+scaled duals shifted by one interval.
 
-``e_yaw = cos(yaw_ref) R21 - sin(yaw_ref) R11 = cos(pitch) sin(yaw - yaw_ref)``: smooth, free of
-the +-pi wrap. The cost is the paper's ||y - y_ref||_Q^2 + ||u||_R^2 with y = (x, y, z, yaw),
-u measured from hover, plus small velocity, body-rate and input-rate terms for damping.
-``p_ref`` is the commanded position pulled to within ``carrot`` metres of the vehicle (a 100 m
-step would otherwise dominate the cost); the tilt constraint and drag then set the cruise speed.
-
-Solver
-------
-Real-time iteration: one Gauss-Newton SQP step per sample (``Config.sqp_iter``), warm-started
-from the previous solution shifted by one interval (primal and dual). CasADi ``sqpmethod`` with
-the ``qrqp`` active-set QP solver and a user Hessian (``hess_lag``) = J_r^T J_r, the
-Gauss-Newton matrix of the least-squares cost (positive semidefinite, no constraint curvature),
-full steps. Both generate standalone C (libc/libm). sqpmethod ignores the QP's return flag, so a
-failed QP never aborts the FMU: ``nmpc_update`` checks the new iterate itself (finite, input
-bounds, shooting defects) and otherwise falls back to the shifted previous plan and counts it.
+Hard vs soft: after the fixed iterations the linearised constraints hold only to the ADMM's
+residual (output ``qp_residual``). The applied command is then made feasible exactly by scaling
+its deviation from hover (an interior point) until every rotor / yaw / thrust row holds: the
+actuator and thrust limits are hard. The tilt limit is enforced on the prediction through the
+QP (approximately, to the ADMM residual and the linearisation error) and is verified on the plant
+(tests/test_nmpc.py).
 """
 from __future__ import annotations
 
@@ -54,72 +59,84 @@ import numpy as np
 from models_src import vehicle as V
 from models_src.parameters import params
 
-NX, NU = 13, 4
-# FMU input order (docs/architecture.md "Aerial controllers"); roll/pitch/yaw are not used,
-# the quaternion is.
+NX, NU, NC = 13, 4, 2
 INPUTS = ("x", "y", "z", "vx", "vy", "vz", "roll", "pitch", "yaw", "qw", "qx", "qy", "qz",
           "wx", "wy", "wz", "x_ref", "y_ref", "z_ref", "yaw_ref", "active")
 STATE_INPUTS = ("x", "y", "z", "vx", "vy", "vz", "qw", "qx", "qy", "qz", "wx", "wy", "wz")
-# Status codes of the FMU output `status`.
-STATUS = {0: "solved", 1: "fallback (rejected iterate, shifted previous plan applied)",
+STATUS = {0: "solved", 1: "fallback (non-finite iterate, shifted previous plan applied)",
           2: "inactive", 3: "holding (between solves)"}
 
 
 @dataclass(frozen=True)
 class Config:
     N: int = 20
-    dt: float = 0.04            # s; solver sample period = shooting interval (2 mission steps)
-    rk4_substeps: int = 1
+    dt: float = 0.04            # s; solver sample period = shooting interval
     q_pos: tuple = (4.0, 4.0, 8.0)
     q_yaw: float = 2.0
     q_vel: tuple = (0.4, 0.4, 0.8)
     q_rate: tuple = (0.01, 0.01, 0.01)
     r_u: tuple = (20.0, 2.0e4, 2.0e4, 2.0e4)     # on (thrust - m g) [N], torques [N.m]
-    r_du: tuple = (20.0, 2.0e4, 2.0e4, 2.0e4)    # on input changes between intervals
+    r_du: tuple = (20.0, 2.0e4, 2.0e4, 2.0e4)    # on u_0 - last applied command
     terminal: float = 5.0
     tilt_max: float = math.pi / 6
-    acc_min: float = -5.0       # m/s2, paper's bound on thrust/m (thrust >= 0 binds first)
-    acc_max: float = 15.0       # m/s2 (the rotors' 14.0 m/s2 binds first)
+    acc_min: float = -5.0
+    acc_max: float = 15.0
     yaw_share: float = 0.8
     carrot: float = 3.0         # m
-    sqp_iter: int = 1
-    qp_max_iter: int = 200
-    defect_tol: float = 1.0     # rejection threshold on the new iterate's shooting defects
+    ref_ff: bool = True         # reference velocity feed-forward (trajectory over the horizon)
+    v_ref_tau: float = 0.05     # s, low-pass of the reference-velocity estimate
+    v_ref_max: float = 8.0      # m/s, clamp of the estimate (set-point jumps)
+    admm_iter: int = 25
+    rho_x: float = 20.0         # ADMM penalty on the normalised tilt rows
+    rho_u: float = 20.0         # ADMM penalty on the normalised input rows
     P: dict = field(default_factory=lambda: params("aerial"))
 
 
+def _cols_rev(M, blk, N):
+    """Block columns of width blk in reverse order."""
+    return M[:, [k * blk + j for k in reversed(range(N)) for j in range(blk)]]
+
+
 class Nmpc:
-    """The OCP, its solver and the FMU update/output Functions for one ``Config``."""
+    """The OCP, its RTI/ADMM solver and the FMU update/output Functions for one ``Config``."""
 
     def __init__(self, cfg: Config = Config()):
         self.cfg = c = cfg
         P = c.P
         self.m = P["mass"]
         self.u_hover = np.array([self.m * P["g"], 0.0, 0.0, 0.0])
-        t_rotor = P["k_T"] * P["omega_max"] ** 2
-        self.t_rotor = t_rotor
-        t_hi = min(c.acc_max * self.m, 4 * t_rotor)
-        t_lo = max(c.acc_min * self.m, 0.0)
-        tz = c.yaw_share * P["l_y"] * math.tan(P["servo_max"]) * self.m * P["g"] / 2
-        big = 1.0  # N.m, torques are otherwise limited by the rotor rows
-        self.lbu = np.array([t_lo, -big, -big, -tz])
-        self.ubu = np.array([t_hi, big, big, tz])
+        self.t_rotor = t_rotor = P["k_T"] * P["omega_max"] ** 2
+        self.t_hi = min(c.acc_max * self.m, 4 * t_rotor)
+        self.t_lo = max(c.acc_min * self.m, 0.0)
+        self.tz = c.yaw_share * P["l_y"] * math.tan(P["servo_max"]) * self.m * P["g"] / 2
+        big = 1.0  # N.m; tau_x, tau_y are limited by the rotor rows
+        self.lbu = np.array([self.t_lo, -big, -big, -self.tz])
+        self.ubu = np.array([self.t_hi, big, big, self.tz])
+        # input rows D u in [lbD, ubD]: rotors, tau_z, thrust only if it can bind
+        u = ca.SX.sym("u", NU)
+        Drot = np.array(ca.Function("d", [u], [ca.jacobian(self.rotor_rows(u), u)])(0))
+        rows, lb, ub = [Drot], [np.zeros(4)], [t_rotor * np.ones(4)]
+        rows.append(np.array([[0, 0, 0, 1.0]]))
+        lb.append([-self.tz]), ub.append([self.tz])
+        if self.t_hi < 4 * t_rotor - 1e-12 or self.t_lo > 0:
+            rows.append(np.array([[1.0, 0, 0, 0]]))
+            lb.append([self.t_lo]), ub.append([self.t_hi])
+        self.D = np.vstack(rows)
+        self.lbD, self.ubD = np.concatenate(lb), np.concatenate(ub)
+        self.nD = self.D.shape[0]
         self._build()
 
     # -- model pieces ---------------------------------------------------------------------
     def _dynamics(self):
-        c, P = self.cfg, self.cfg.P
+        P, h = self.cfg.P, self.cfg.dt
         x, u = ca.SX.sym("x", NX), ca.SX.sym("u", NU)
         f = lambda x_: V.rigid_body_rhs(x_, u[0], u[1:4], P)
-        h = c.dt / c.rk4_substeps
-        xk = x
-        for _ in range(c.rk4_substeps):
-            k1 = f(xk)
-            k2 = f(xk + h / 2 * k1)
-            k3 = f(xk + h / 2 * k2)
-            k4 = f(xk + h * k3)
-            xk = xk + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
-        return ca.Function("nmpc_rk4", [x, u], [xk], ["x", "u"], ["xf"])
+        k1 = f(x)
+        k2 = f(x + h / 2 * k1)
+        k3 = f(x + h / 2 * k2)
+        k4 = f(x + h * k3)
+        return ca.Function("nmpc_rk4", [x, u], [x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)],
+                           ["x", "u"], ["xf"])
 
     def rotor_rows(self, u):
         """Per-rotor thrusts T1..T4 of (thrust, tau) by the mixer's allocation at delta = 0."""
@@ -134,90 +151,191 @@ class Nmpc:
         R = V.quat_to_rot(x[6:10])
         return ca.vertcat(R[2, 1] / R[2, 2], R[2, 0])
 
-    def _stage_residual(self, terminal=False):
+    def state_residual(self, x, pref, vref, yref):
         c = self.cfg
-        x, u, up = ca.SX.sym("x", NX), ca.SX.sym("u", NU), ca.SX.sym("up", NU)
-        ref = ca.SX.sym("ref", 4)
         R = V.quat_to_rot(x[6:10])
-        e_yaw = ca.cos(ref[3]) * R[1, 0] - ca.sin(ref[3]) * R[0, 0]
+        e_yaw = ca.cos(yref) * R[1, 0] - ca.sin(yref) * R[0, 0]
         sq = lambda w: np.sqrt(np.asarray(w, dtype=float))
-        r = [sq(c.q_pos) * (x[0:3] - ref[0:3]), sq(c.q_yaw) * e_yaw, sq(c.q_vel) * x[3:6],
-             sq(c.q_rate) * x[10:13]]
-        if terminal:
-            return ca.Function("nmpc_rN", [x, ref], [math.sqrt(c.terminal) * ca.vertcat(*r)])
-        r += [sq(c.r_u) * (u - self.u_hover), sq(c.r_du) * (u - up)]
-        return ca.Function("nmpc_r", [x, u, up, ref], [ca.vertcat(*r)])
+        return ca.vertcat(sq(c.q_pos) * (x[0:3] - pref), sq(c.q_yaw) * e_yaw,
+                          sq(c.q_vel) * (x[3:6] - vref), sq(c.q_rate) * x[10:13])
 
-    # -- the NLP --------------------------------------------------------------------------
+    # -- stage Functions (SX) and the solver (MX) ------------------------------------------
     def _build(self):
         c = self.cfg
         N = c.N
-        F = self._dynamics()
-        self.F = F
-        rs, rN = self._stage_residual(), self._stage_residual(terminal=True)
-        xs = ca.SX.sym("x", NX)
-        us = ca.SX.sym("u", NU)
-        G = ca.Function("nmpc_path", [xs, us], [ca.vertcat(self.tilt_rows(xs), self.rotor_rows(us))])
+        self.F = F = self._dynamics()
+        x, u = ca.SX.sym("x", NX), ca.SX.sym("u", NU)
+        xf = F(x, u)
+        self.lin = ca.Function("nmpc_lin", [x, u], [ca.jacobian(xf, x), ca.jacobian(xf, u), xf])
+        # Gauss-Newton state cost
+        pref, vref, yref, wt = ca.SX.sym("pref", 3), ca.SX.sym("vref", 3), ca.SX.sym("yref"), \
+            ca.SX.sym("wt")
+        r = self.state_residual(x, pref, vref, yref)
+        J = ca.jacobian(r, x)
+        self.scost = ca.Function("nmpc_scost", [x, pref, vref, yref, wt],
+                                 [wt * ca.mtimes(J.T, J), wt * ca.mtimes(J.T, r)])
+        # tilt rows, normalised to [-1, 1]
+        sc = np.array([math.tan(c.tilt_max), math.sin(c.tilt_max)])
+        g = self.tilt_rows(x) / sc
+        self.tilt_scale = sc
+        self.tcon = ca.Function("nmpc_tilt", [x], [ca.jacobian(g, x), g])
+        # input rows, normalised by their half-width
+        half = (self.ubD - self.lbD) / 2
+        self.Dn = self.D / half[:, None]
+        self.lbDn, self.ubDn = self.lbD / half, self.ubD / half
+        Rw = np.diag(c.r_u)
+        # Riccati step of the augmented cost (constant rho): P_{k+1} -> P_k, K_k, Ruu^-1
+        Pn, A, B = ca.SX.sym("P", NX, NX), ca.SX.sym("A", NX, NX), ca.SX.sym("B", NX, NU)
+        Qt, Rt = ca.SX.sym("Qt", NX, NX), ca.SX.sym("Rt", NU, NU)
+        PB, PA = ca.mtimes(Pn, B), ca.mtimes(Pn, A)
+        Ruu = Rt + ca.mtimes(B.T, PB)
+        Rux = ca.mtimes(B.T, PA)
+        Rinv = ca.inv(Ruu)
+        Rinv = (Rinv + Rinv.T) / 2
+        K = -ca.mtimes(Rinv, Rux)
+        Pk = Qt + ca.mtimes(A.T, PA) + ca.mtimes(Rux.T, K)
+        Pk = (Pk + Pk.T) / 2
+        self.ric = ca.Function("nmpc_ric", [Pn, A, B, Qt, Rt], [Pk, K, Rinv])
+        # ADMM linear backward step: p_{k+1} -> p_k, d_k
+        p = ca.SX.sym("p", NX)
+        cc, qt, rt = ca.SX.sym("c", NX), ca.SX.sym("qt", NX), ca.SX.sym("rt", NU)
+        Kk, Ri = ca.SX.sym("K", NU, NX), ca.SX.sym("Ri", NU, NU)
+        hh = p + ca.mtimes(Pn, cc)
+        ru = rt + ca.mtimes(B.T, hh)
+        d = -ca.mtimes(Ri, ru)
+        pk = qt + ca.mtimes(A.T, hh) + ca.mtimes(Kk.T, ru)
+        self.back = ca.Function("nmpc_back", [p, A, B, cc, Pn, Kk, Ri, qt, rt], [pk, d])
+        # forward rollout step
+        dx, dd = ca.SX.sym("dx", NX), ca.SX.sym("d", NU)
+        du = ca.mtimes(Kk, dx) + dd
+        self.fwd = ca.Function("nmpc_fwd", [dx, A, B, cc, Kk, dd],
+                               [ca.mtimes(A, dx) + ca.mtimes(B, du) + cc, du])
+        # constraint blocks: projection and scaled dual update, linear-term contribution
+        self._build_solver(Rw)
 
-        nw = (NU + NX) * N
-        w = ca.MX.sym("w", nw)
-        Wm = ca.reshape(w, NU + NX, N)
-        U, X1 = Wm[:NU, :], Wm[NU:, :]
-        p = ca.MX.sym("p", NX + 4 + NU)  # x0, reference (x, y, z, yaw), last applied command
-        x0, ref, u_last = p[:NX], p[NX:NX + 4], p[NX + 4:]
-        X = ca.horzcat(x0, X1)
-        Uprev = ca.horzcat(u_last, U[:, :N - 1])
-        defects = F.map(N)(X[:, :N], U) - X1
-        path = G.map(N)(X1, U)
-        res = ca.vertcat(ca.vec(rs.map(N)(X[:, :N], U, Uprev, ca.repmat(ref, 1, N))),
-                         rN(X1[:, N - 1], ref))
-        g = ca.vec(ca.vertcat(defects, path))  # stage-major: [defect_k (13), path_k (6)]
-        f = 0.5 * ca.dot(res, res)
-        ng = g.shape[0]
-        self.nw, self.ng, self.np = nw, ng, p.shape[0]
+    def _build_solver(self, Rw):
+        c = self.cfg
+        N, nD = c.N, self.nD
+        Dn = ca.DM(self.Dn)
+        # -- symbols of one RTI step
+        x0 = ca.MX.sym("x0", NX)
+        ref = ca.MX.sym("ref", 4)        # reference point (already carrot-clamped) + yaw
+        vref = ca.MX.sym("vref", 3)
+        u_last = ca.MX.sym("u_last", NU)
+        Xb = ca.MX.sym("xbar", NX, N)    # x_1..x_N
+        Ub = ca.MX.sym("ubar", NU, N)    # u_0..u_{N-1}
+        Zx, Lx = ca.MX.sym("zx", NC, N), ca.MX.sym("lx", NC, N)
+        Zu, Lu = ca.MX.sym("zu", nD, N), ca.MX.sym("lu", nD, N)
 
-        # Gauss-Newton Hessian of the Lagrangian: J_r^T J_r (objective factor lam_f)
-        Jr = ca.jacobian(res, w)
-        lam_f, lam_g = ca.MX.sym("lam_f"), ca.MX.sym("lam_g", ng)
-        H = ca.mtimes(Jr.T, Jr)
-        hess = ca.Function("nmpc_hess", [w, p, lam_f, lam_g], [lam_f * H],
-                           ["x", "p", "lam_f", "lam_g"], ["hess_gamma_x_x"])
-        opts = dict(qpsol="qrqp", hess_lag=hess, max_iter=c.sqp_iter, max_iter_ls=0,
-                    tol_pr=1e-10, tol_du=1e-10, min_step_size=0.0,
-                    print_header=False, print_iteration=False, print_status=False,
-                    print_time=False, error_on_fail=False, calc_lam_p=False,
-                    qpsol_options=dict(max_iter=c.qp_max_iter, print_iter=False,
-                                       print_header=False, print_info=False,
-                                       error_on_fail=False))
-        self.solver = ca.nlpsol("nmpc_solver", "sqpmethod", dict(x=w, p=p, f=f, g=g), opts)
-        self.nlp = dict(x=w, p=p, f=f, g=g)
+        Xall = ca.horzcat(x0, Xb)
+        A, B, Fx = self.lin.map(N)(Xall[:, :N], Ub)
+        Cdef = Fx - Xb                                   # defects c_k, k = 0..N-1
+        kk = ca.DM(np.arange(1, N + 1)[None, :] * c.dt)
+        Pref = ca.repmat(ref[:3], 1, N) + ca.mtimes(vref, kk)
+        wts = ca.DM(np.r_[np.ones(N - 1), c.terminal][None, :])
+        Q, q = self.scost.map(N)(Xb, Pref, ca.repmat(vref, 1, N), ca.repmat(ref[3], 1, N), wts)
+        G, g = self.tcon.map(N)(Xb)                      # rows at x_1..x_N
+        rdu = ca.DM(np.diag(c.r_du))
+        R0 = Rw + np.diag(c.r_du)
+        r = ca.mtimes(ca.DM(Rw), Ub - ca.repmat(ca.DM(self.u_hover), 1, N))
+        r = ca.horzcat(r[:, 0] + ca.mtimes(rdu, Ub[:, 0] - u_last), r[:, 1:])
+        gu = ca.mtimes(Dn, Ub)                           # input rows at the linearisation point
+        rx, ru_ = c.rho_x, c.rho_u
 
-        # bounds
-        inf = np.inf
-        lbw = np.tile(np.r_[self.lbu, -inf * np.ones(NX)], N)
-        ubw = np.tile(np.r_[self.ubu, inf * np.ones(NX)], N)
-        st, ss = math.tan(c.tilt_max), math.sin(c.tilt_max)
-        lbpath = np.r_[-st, -ss, np.zeros(4)]
-        ubpath = np.r_[st, ss, self.t_rotor * np.ones(4)]
-        self.lbw, self.ubw = lbw, ubw
-        self.lbg = np.tile(np.r_[np.zeros(NX), lbpath], N)
-        self.ubg = np.tile(np.r_[np.zeros(NX), ubpath], N)
-        self.n_path = lbpath.size
-        self.ng_stage = NX + self.n_path
-        self.defect_index = np.array([k * self.ng_stage + i for k in range(N) for i in range(NX)])
+        # augmented Hessians; Riccati backward (stages N-1..0, reversed data)
+        Gs_ = ca.SX.sym("G", NC, NX)
+        GtG = ca.Function("nmpc_gtg", [Gs_], [ca.mtimes(Gs_.T, Gs_)]).map(N)(G)
+        Qt = Q + rx * GtG                                # stages 1..N
+        Rt_rest = ca.DM(Rw + ru_ * self.Dn.T @ self.Dn)
+        Rt0 = ca.DM(R0 + ru_ * self.Dn.T @ self.Dn)
+        Rt = ca.horzcat(ca.repmat(Rt_rest, 1, N - 1), Rt0)  # reversed order: N-1..1, 0
+        PN = Qt[:, (N - 1) * NX:]
+        Qt_rev = ca.horzcat(_cols_rev(Qt[:, :(N - 1) * NX], NX, N - 1), ca.DM.zeros(NX, NX))
+        A_r, B_r, C_r = _cols_rev(A, NX, N), _cols_rev(B, NU, N), _cols_rev(Cdef, 1, N)
+        Ps, K_r, Ri_r = self.ric.mapaccum("nmpc_ric_acc", N)(PN, A_r, B_r, Qt_rev, Rt)
+        Pn_r = ca.horzcat(PN, Ps[:, :(N - 1) * NX])      # P_{k+1} for k = N-1..0
+        K_f = _cols_rev(K_r, NX, N)                      # forward order k = 0..N-1
+
+        # one ADMM iteration as a Function (called admm_iter times: compact C)
+        sx = [ca.MX.sym(n, *s.shape) for n, s in (("zx", Zx), ("lx", Lx), ("zu", Zu), ("lu", Lu))]
+        zx, lx, zu, lu = sx
+        data = [ca.MX.sym(n, *s.shape) for n, s in
+                (("q", q), ("r", r), ("G", G), ("g", g), ("gu", gu), ("A_r", A_r), ("B_r", B_r),
+                 ("C_r", C_r), ("Pn_r", Pn_r), ("K_r", K_r), ("Ri_r", Ri_r), ("A", A),
+                 ("B", B), ("C", Cdef), ("K", K_f))]
+        qd, rd, Gd, gd, gud, Ard, Brd, Crd, Pnd, Krd, Rid, Ad, Bd, Cd, Kd = data
+        # linear terms of the augmented Lagrangian
+        Gs, Ls, Zs = ca.SX.sym("G", NC, NX), ca.SX.sym("l", NC), ca.SX.sym("z", NC)
+        gs = ca.SX.sym("g", NC)
+        lin_x = ca.Function("nmpc_linx", [Gs, gs, Zs, Ls], [rx * ca.mtimes(Gs.T, gs - Zs + Ls)])
+        qtl = qd + lin_x.map(N)(Gd, gd, zx, lx)
+        rtl = rd + ru_ * ca.mtimes(Dn.T, gud - zu + lu)
+        qt_r = ca.horzcat(_cols_rev(qtl[:, :N - 1], 1, N - 1), ca.DM.zeros(NX, 1))
+        rt_r = _cols_rev(rtl, 1, N)
+        _, d_r = self.back.mapaccum("nmpc_back_acc", N)(qtl[:, N - 1], Ard, Brd, Crd, Pnd, Krd,
+                                                         Rid, qt_r, rt_r)
+        d_f = _cols_rev(d_r, 1, N)
+        dX, dU = self.fwd.mapaccum("nmpc_fwd_acc", N)(ca.DM.zeros(NX), Ad, Bd, Cd, Kd, d_f)
+        # projections and scaled dual updates
+        vx = self._gdx(N).map(N)(Gd, dX)
+        sx_ = gd + vx
+        zx1 = ca.fmin(ca.fmax(sx_ + lx, -1), 1)
+        lx1 = lx + sx_ - zx1
+        su = gud + ca.mtimes(Dn, dU)
+        lbDn = ca.repmat(ca.DM(self.lbDn), 1, N)
+        ubDn = ca.repmat(ca.DM(self.ubDn), 1, N)
+        zu1 = ca.fmin(ca.fmax(su + lu, lbDn), ubDn)
+        lu1 = lu + su - zu1
+        res = ca.fmax(ca.mmax(ca.fabs(sx_ - zx1)), ca.mmax(ca.fabs(su - zu1)))
+        self.admm_step = ca.Function("nmpc_admm", sx + data, [zx1, lx1, zu1, lu1, dX, dU, res])
+
+        vals = [q, r, G, g, gu, A_r, B_r, C_r, Pn_r, K_r, Ri_r, A, B, Cdef, K_f]
+        z = [Zx, Lx, Zu, Lu]
+        dX = dU = res = None
+        for _ in range(c.admm_iter):
+            zx_, lx_, zu_, lu_, dX, dU, res = self.admm_step(*z, *vals)
+            z = [zx_, lx_, zu_, lu_]
+        Xn, Un = Xb + dX, Ub + dU
+        u_cmd = self.make_feasible(Un[:, 0])
+        self.rti = ca.Function(
+            "nmpc_rti", [x0, ref, vref, u_last, Xb, Ub, Zx, Lx, Zu, Lu],
+            [Xn, Un, *z, u_cmd, res],
+            ["x0", "ref", "vref", "u_last", "xbar", "ubar", "zx", "lx", "zu", "lu"],
+            ["xbar1", "ubar1", "zx1", "lx1", "zu1", "lu1", "u", "res"])
+
+    @staticmethod
+    def _gdx(N):
+        G, dx = ca.SX.sym("G", NC, NX), ca.SX.sym("dx", NX)
+        return ca.Function("nmpc_gdx", [G, dx], [ca.mtimes(G, dx)])
+
+    def make_feasible(self, u):
+        """Scale u - u_hover by the largest alpha in [0, 1] that satisfies every input row
+        (u_hover is strictly inside): the applied command meets the actuator limits exactly."""
+        D, h = ca.DM(self.D), ca.DM(self.D @ self.u_hover)
+        a = ca.mtimes(D, u)
+        da = a - h
+        lb, ub = ca.DM(self.lbD), ca.DM(self.ubD)
+        # per row: alpha_i = (bound - h) / da where the row is violated, else 1
+        al_hi = ca.if_else(a > ub, (ub - h) / (da + (da == 0)), 1)
+        al_lo = ca.if_else(a < lb, (lb - h) / (da + (da == 0)), 1)
+        alpha = ca.fmax(0, ca.fmin(1, ca.mmin(ca.vertcat(al_hi, al_lo))))
+        return ca.DM(self.u_hover) + alpha * (u - ca.DM(self.u_hover))
 
     # -- helpers shared by the FMU update and by Python callers ----------------------------
-    def cold_guess(self, x0):
-        """Hover at the measured state for the whole horizon."""
-        return ca.repmat(ca.vertcat(ca.DM(self.u_hover), x0), self.cfg.N, 1)
+    def cold_start(self, x0):
+        """Hover at the measured state: (xbar, ubar, zx, lx, zu, lu)."""
+        N = self.cfg.N
+        x0 = ca.DM(x0) if not isinstance(x0, (ca.MX, ca.SX)) else x0
+        Xb = ca.repmat(x0, 1, N)
+        Ub = ca.repmat(ca.DM(self.u_hover), 1, N)
+        _, g = self.tcon(x0)
+        Zx = ca.repmat(ca.fmin(ca.fmax(g, -1), 1), 1, N)
+        Zu = ca.repmat(ca.DM(self.Dn @ self.u_hover), 1, N)
+        return Xb, Ub, Zx, ca.DM.zeros(NC, N), Zu, ca.DM.zeros(self.nD, N)
 
-    def shift(self, v, block):
-        """Drop the first stage of a stage-major vector, repeat the last."""
-        n = block * self.cfg.N
-        return ca.vertcat(v[block:n], v[n - block:n])
-
-    def shift_duals(self, lam_x, lam_g):
-        return self.shift(lam_x, NU + NX), self.shift(lam_g, self.ng_stage)
+    def shift(self, M, extra=None):
+        """Drop the first column, repeat the last (or append ``extra``)."""
+        return ca.horzcat(M[:, 1:], M[:, -1] if extra is None else extra)
 
     def reference(self, x0, ref_in):
         """Commanded (x, y, z, yaw) with the position pulled to within ``carrot`` of x0."""
@@ -226,40 +344,40 @@ class Nmpc:
         s = ca.fmin(1.0, self.cfg.carrot / dist)
         return ca.vertcat(x0[0:3] + s * e, ref_in[3])
 
-    def solve(self, x0, ref, u_last, w0, lam_x0, lam_g0):
-        """One solver call (MX or numeric): returns (w, lam_x, lam_g)."""
-        sol = self.solver(x0=w0, p=ca.vertcat(x0, ref, u_last), lbx=self.lbw, ubx=self.ubw,
-                          lbg=self.lbg, ubg=self.ubg, lam_x0=lam_x0, lam_g0=lam_g0)
-        return sol["x"], sol["lam_x"], sol["lam_g"], sol["g"]
-
-    def first_move(self, w):
-        return w[:NU]
-
-    def accept(self, w, g):
-        """1 if a new iterate is usable: finite, inputs within bounds, small shooting defects."""
-        # a NaN anywhere makes the sum NaN and the comparison false (fmax would drop it)
-        finite = ca.sum1(ca.fabs(ca.vertcat(w, g))) <= 1e30
-        wu = ca.reshape(w, NU + NX, self.cfg.N)[:NU, :]
-        lbu = ca.repmat(ca.DM(self.lbu), 1, self.cfg.N)
-        ubu = ca.repmat(ca.DM(self.ubu), 1, self.cfg.N)
-        viol = ca.mmax(ca.vertcat(ca.vec(lbu - wu), ca.vec(wu - ubu)))
-        dmax = ca.mmax(ca.fabs(g[list(self.defect_index)]))
-        return ca.logic_and(finite, ca.logic_and(viol <= 1e-6, dmax <= self.cfg.defect_tol))
+    def solve(self, x0, ref, vref, u_last, start):
+        """One RTI step (numeric or MX): returns (xbar, ubar, zx, lx, zu, lu, u, res)."""
+        return self.rti(x0, ref, vref, u_last, *start)
 
     # -- the FMU's discrete state and its update ------------------------------------------
     def layout(self):
         """Names and offsets of the FMU's discrete-state vector xd."""
-        parts = [("w", self.nw), ("lam_x", self.nw), ("lam_g", self.ng), ("u_cmd", NU),
-                 ("status", 1), ("iterations", 1), ("fallback_count", 1), ("initialized", 1),
-                 ("t_since", 1), ("solved", 1), ("solve_count", 1)]
+        N, nD = self.cfg.N, self.nD
+        parts = [("xbar", NX * N), ("ubar", NU * N), ("zx", NC * N), ("lx", NC * N),
+                 ("zu", nD * N), ("lu", nD * N), ("u_cmd", NU), ("status", 1),
+                 ("iterations", 1), ("fallback_count", 1), ("initialized", 1), ("t_since", 1),
+                 ("solved", 1), ("solve_count", 1), ("ref_prev", 3), ("v_ref", 3),
+                 ("ref_valid", 1), ("qp_residual", 1)]
         off, out = 0, {}
         for name, n in parts:
             out[name] = slice(off, off + n)
             off += n
         return out, off
 
+    def v_ref_update(self, v_prev, ref_prev, ref_valid, ref_now, h):
+        """Reference-velocity estimate: low-passed, clamped difference of successive samples."""
+        c = self.cfg
+        if not c.ref_ff:
+            return ca.DM.zeros(3)
+        raw = ca.if_else(ref_valid > 0.5, (ref_now - ref_prev) / ca.fmax(h, 1e-9),
+                         ca.DM.zeros(3))
+        raw = ca.fmin(ca.fmax(raw, -c.v_ref_max), c.v_ref_max)
+        a = h / (c.v_ref_tau + h)
+        return ca.if_else(ref_valid > 0.5, v_prev + a * (raw - v_prev), ca.DM.zeros(3))
+
     def update_function(self):
         """``nmpc_update(xc, xd, u, p, h) -> (xc1, xd1)`` in the toolchain's signature."""
+        c = self.cfg
+        N = c.N
         L, nxd = self.layout()
         xc = ca.MX.sym("xc", 0, 1)
         xd = ca.MX.sym("xd", nxd)
@@ -271,55 +389,115 @@ class Nmpc:
         x0 = ca.vertcat(*[u[idx[n]] for n in STATE_INPUTS])
         q = x0[6:10]
         x0 = ca.vertcat(x0[:6], q / ca.sqrt(ca.dot(q, q) + 1e-12), x0[10:])
-        ref = self.reference(x0, ca.vertcat(*[u[idx[n]] for n in ("x_ref", "y_ref", "z_ref",
-                                                                   "yaw_ref")]))
+        ref_in = ca.vertcat(*[u[idx[n]] for n in ("x_ref", "y_ref", "z_ref", "yaw_ref")])
+        ref = self.reference(x0, ref_in)
+        v_ref = self.v_ref_update(get("v_ref"), get("ref_prev"), get("ref_valid")[0],
+                                  ref_in[:3], h)
         active = u[idx["active"]] > 0.5
         init = get("initialized")[0] > 0.5
         t_since = get("t_since")[0] + h
-        due = ca.logic_or(ca.logic_not(init), t_since >= self.cfg.dt - 1e-9)
+        due = ca.logic_or(ca.logic_not(init), t_since >= c.dt - 1e-9)
 
         # solve branch, as a Function so that if_else can skip it between samples
-        xd_s, x0_s, ref_s = ca.MX.sym("xd", nxd), ca.MX.sym("x0", NX), ca.MX.sym("ref", 4)
+        xd_s, x0_s, ref_s, vr_s = (ca.MX.sym("xd", nxd), ca.MX.sym("x0", NX),
+                                   ca.MX.sym("ref", 4), ca.MX.sym("vref", 3))
         g_ = lambda k: xd_s[L[k]]
         init_s = g_("initialized")[0] > 0.5
-        w_shift = self.shift(g_("w"), NU + NX)
-        lx_shift, lg_shift = self.shift_duals(g_("lam_x"), g_("lam_g"))
-        w0 = ca.if_else(init_s, w_shift, self.cold_guess(x0_s))
-        lx0 = ca.if_else(init_s, lx_shift, ca.DM.zeros(self.nw))
-        lg0 = ca.if_else(init_s, lg_shift, ca.DM.zeros(self.ng))
+        mat = lambda k, n: ca.reshape(g_(k), n, N)
+        warm = [self.shift(mat("xbar", NX)), self.shift(mat("ubar", NU)),
+                self.shift(mat("zx", NC)), self.shift(mat("lx", NC)),
+                self.shift(mat("zu", self.nD)), self.shift(mat("lu", self.nD))]
+        cold = self.cold_start(x0_s)
+        start = [ca.if_else(init_s, w_, c_) for w_, c_ in zip(warm, cold)]
         u_last = ca.if_else(init_s, g_("u_cmd"), ca.DM(self.u_hover))
-        w1, lx1, lg1, g1 = self.solve(x0_s, ref_s, u_last, w0, lx0, lg0)
-        ok = self.accept(w1, g1)
-        w_new = ca.if_else(ok, w1, w0)
-        u_new = ca.fmin(ca.fmax(w_new[:NU], ca.DM(self.lbu)), ca.DM(self.ubu))
+        Xn, Un, zx, lx, zu, lu, u_new, res = self.solve(x0_s, ref_s, vr_s, u_last, start)
+        sol = ca.vertcat(*[ca.vec(m_) for m_ in (Xn, Un, zx, lx, zu, lu)])
+        # a NaN anywhere makes the sum NaN and the comparison false (fmax would drop it)
+        ok = ca.sum1(ca.fabs(ca.vertcat(sol, u_new))) <= 1e30
+        wstart = ca.vertcat(*[ca.vec(m_) for m_ in start])
+        u_fb = self.make_feasible(start[1][:, 0])      # shifted previous plan
         fallback = g_("fallback_count")[0] + ca.if_else(ok, 0, 1)
-        xd_solved = ca.vertcat(w_new, ca.if_else(ok, lx1, ca.DM.zeros(self.nw)),
-                               ca.if_else(ok, lg1, ca.DM.zeros(self.ng)), u_new,
-                               ca.if_else(ok, 0, 1), self.cfg.sqp_iter, fallback, 1, 0, 1,
-                               g_("solve_count")[0] + 1)
-        solve_fn = ca.Function("nmpc_solve_step", [xd_s, x0_s, ref_s], [xd_solved])
+        xd_solved = ca.vertcat(ca.if_else(ok, sol, wstart), ca.if_else(ok, u_new, u_fb),
+                               ca.if_else(ok, 0, 1), c.admm_iter, fallback, 1, 0, 1,
+                               g_("solve_count")[0] + 1, g_("ref_prev"), g_("v_ref"),
+                               g_("ref_valid"), ca.if_else(ok, res, -1))
+        solve_fn = ca.Function("nmpc_solve_step", [xd_s, x0_s, ref_s, vr_s], [xd_solved])
 
         held = ca.vertcat(xd[:L["status"].start], 3, get("iterations"), get("fallback_count"),
-                          get("initialized"), t_since, 0, get("solve_count"))
+                          get("initialized"), t_since, 0, get("solve_count"),
+                          xd[L["ref_prev"].start:])
         # inactive: outputs zero, warm start dropped (the next activation starts cold)
         idle = ca.vertcat(xd[:L["u_cmd"].start], ca.DM.zeros(NU), 2, 0, get("fallback_count"),
-                          0, 0, 0, get("solve_count"))
-        xd_active = ca.if_else(due, solve_fn(xd, x0, ref), held, True)
+                          0, 0, 0, get("solve_count"), ca.DM.zeros(3), ca.DM.zeros(3), 0, 0)
+        xd_active = ca.if_else(due, solve_fn(xd, x0, ref, v_ref), held, True)
+        # the reference-velocity estimate runs every step while active
+        xd_active = ca.vertcat(xd_active[:L["ref_prev"].start], ref_in[:3], v_ref, 1,
+                               xd_active[L["qp_residual"]])
         xd1 = ca.if_else(active, xd_active, idle, True)
         return ca.Function("nmpc_update", [xc, xd, u, p, h], [ca.MX(0, 1), xd1],
                            ["xc", "xd", "u", "p", "h"], ["xc1", "xd1"])
 
     def output_function(self):
-        """``nmpc_output(xc, xd, u, p) -> y`` = (thrust, tau_x, tau_y, tau_z, iterations, status,
-        fallback_count, solved)."""
+        """``nmpc_output(xc, xd, u, p) -> y`` = (thrust, tau_x, tau_y, tau_z, iterations,
+        status, fallback_count, solved, qp_residual)."""
         L, nxd = self.layout()
         xc, xd = ca.MX.sym("xc", 0, 1), ca.MX.sym("xd", nxd)
         u, p = ca.MX.sym("u", len(INPUTS)), ca.MX.sym("p", 0, 1)
         y = ca.vertcat(xd[L["u_cmd"]], xd[L["iterations"]], xd[L["status"]],
-                       xd[L["fallback_count"]], xd[L["solved"]])
+                       xd[L["fallback_count"]], xd[L["solved"]], xd[L["qp_residual"]])
         return ca.Function("nmpc_output", [xc, xd, u, p], [y], ["xc", "xd", "u", "p"], ["y"])
 
     OUTPUTS = (("thrust", "N", "commanded collective thrust"),
                ("tau_x", "N.m", "commanded roll torque"),
                ("tau_y", "N.m", "commanded pitch torque"),
                ("tau_z", "N.m", "commanded yaw torque"))
+
+    # -- reference: the same QP solved exactly (Python only; tests and benchmark) ----------
+    def qp_exact(self, x0, ref, vref, u_last, start):
+        """The QP of one RTI step (same linearisation, cost and constraint rows as ``rti``),
+        solved to convergence by qpOASES (reference only: not code-generated): returns (dX, dU) as NX x N, NU x N arrays."""
+        c, N, nD = self.cfg, self.cfg.N, self.nD
+        Xb, Ub = np.array(start[0]), np.array(start[1])
+        x0 = np.asarray(x0, float).ravel()
+        ref, vref, u_last = (np.asarray(v, float).ravel() for v in (ref, vref, u_last))
+        nv = N * (NX + NU)                       # [du_0, dx_1, du_1, dx_2, ..., du_{N-1}, dx_N]
+        iu = lambda k: k * (NX + NU) + np.arange(NU)
+        ix = lambda k: k * (NX + NU) + NU + np.arange(NX)   # dx_{k+1}
+        H, gvec = np.zeros((nv, nv)), np.zeros(nv)
+        Aeq, beq, Ain, lin, uin = [], [], [], [], []
+        Rw = np.diag(c.r_u)
+        for k in range(N):
+            xk = x0 if k == 0 else Xb[:, k - 1]
+            A, B, f = (np.array(v) for v in self.lin(xk, Ub[:, k]))
+            row = np.zeros((NX, nv))
+            row[:, ix(k)] = -np.eye(NX)
+            row[:, iu(k)] = B
+            if k > 0:
+                row[:, ix(k - 1)] = A
+            Aeq.append(row), beq.append(-(f.ravel() - Xb[:, k]))
+            R = Rw + (np.diag(c.r_du) if k == 0 else 0)
+            H[np.ix_(iu(k), iu(k))] += R
+            gvec[iu(k)] += Rw @ (Ub[:, k] - self.u_hover)
+            if k == 0:
+                gvec[iu(k)] += np.diag(c.r_du) @ (Ub[:, 0] - u_last)
+            wt = c.terminal if k == N - 1 else 1.0
+            Q, q = (np.array(v) for v in self.scost(Xb[:, k], ref[:3] + (k + 1) * c.dt * vref,
+                                                      vref, ref[3], wt))
+            H[np.ix_(ix(k), ix(k))] += Q
+            gvec[ix(k)] += q.ravel()
+            G, g = (np.array(v) for v in self.tcon(Xb[:, k]))
+            r1 = np.zeros((NC, nv)); r1[:, ix(k)] = G
+            Ain.append(r1), lin.append(-1 - g.ravel()), uin.append(1 - g.ravel())
+            r2 = np.zeros((nD, nv)); r2[:, iu(k)] = self.Dn
+            gu = self.Dn @ Ub[:, k]
+            Ain.append(r2), lin.append(self.lbDn - gu), uin.append(self.ubDn - gu)
+        Am = np.vstack(Aeq + Ain)
+        lba = np.concatenate(beq + lin)
+        uba = np.concatenate(beq + uin)
+        qp = ca.conic("nmpc_qp_exact", "qpoases", dict(h=ca.DM(H).sparsity(),
+                                                        a=ca.DM(Am).sparsity()),
+                      dict(printLevel="none", nWSR=10000, error_on_fail=True))
+        s = np.array(qp(h=ca.DM(H), g=gvec, a=ca.DM(Am), lba=lba, uba=uba)["x"]).ravel()
+        dU = np.stack([s[iu(k)] for k in range(N)], 1)
+        dX = np.stack([s[ix(k)] for k in range(N)], 1)
+        return dX, dU

@@ -1,4 +1,5 @@
-"""NMPC FMU: generated C = CasADi in Python, constraints on the aerial mission, swap checks."""
+"""NMPC FMU: generated C = CasADi in Python, the ADMM solves the QP, reference feed-forward,
+constraints on the aerial mission, swap checks."""
 import math
 
 import numpy as np
@@ -59,9 +60,9 @@ def _inputs(x, ref, active=1.0):
 
 
 def test_first_move_equals_casadi_python(nmpc_fmu, nmpc, tmp_path):
-    """The FMU's first command = nlpsol (CasADi C++ sqpmethod/qrqp, called from Python) on the
-    same problem, and later warm-started moves = nmpc_update evaluated by CasADi in Python."""
-    import casadi as ca
+    """The FMU's first command = the RTI step (``Nmpc.rti``: linearisation, Riccati, ADMM)
+    evaluated by CasADi from Python on the same problem, and later warm-started moves =
+    nmpc_update evaluated by CasADi in Python."""
     x0 = np.r_[0.3, -0.2, 1.0, 0.5, 0.0, -0.2, math.cos(0.1), 0.0, 0.0, math.sin(0.1),
                0.1, -0.2, 0.05]
     ref = np.r_[2.0, 1.0, 2.0, 0.6]  # within the carrot radius: the reference is used as is
@@ -69,11 +70,12 @@ def test_first_move_equals_casadi_python(nmpc_fmu, nmpc, tmp_path):
     fmu = Slave(nmpc_fmu, tmp_path)
     try:
         cmd, ints = fmu.step(names, u, nmpc.cfg.dt)
-        # the same problem solved directly: cold start at hover, last command = hover
+        # the same problem solved directly: cold start at hover, last command = hover, the
+        # reference velocity estimate is 0 on the first sample
         q = x0[6:10] / np.linalg.norm(x0[6:10])
         xs = np.r_[x0[:6], q, x0[10:]]
-        w, *_ = nmpc.solve(xs, ref, nmpc.u_hover, nmpc.cold_guess(xs), 0, 0)
-        expected = np.clip(np.array(w[:4]).ravel(), nmpc.lbu, nmpc.ubu)
+        sol = nmpc.solve(xs, ref, np.zeros(3), nmpc.u_hover, nmpc.cold_start(xs))
+        expected = np.array(sol[6]).ravel()
         assert ints[1] == 0 and ints[3] == 1, "first solve accepted and run"
         np.testing.assert_allclose(cmd, expected, rtol=0, atol=1e-6)
         assert abs(cmd[0] - nmpc.u_hover[0]) > 1e-3, "the move is not trivially hover"
@@ -95,6 +97,64 @@ def test_first_move_equals_casadi_python(nmpc_fmu, nmpc, tmp_path):
         assert np.linalg.norm(x[:3] - xs[:3]) > 0.05, "the vehicle moved toward the reference"
     finally:
         fmu.close()
+
+
+def test_admm_converges_to_the_exact_qp_solution():
+    """The ADMM (fixed iterations) solves the RTI's QP: with many iterations its step equals
+    qpOASES on the same QP; with the FMU's iteration count (cold start, tilt and rotor rows
+    active: the hardest case) the first move is within 25 % of it (measured 15 % and 6 %)."""
+    from models_src.nmpc_formulation import Config, Nmpc
+    x0 = np.r_[0.3, -0.2, 1.0, 0.5, 0.0, -0.2, math.cos(0.1), 0.0, 0.0, math.sin(0.1),
+               0.1, -0.2, 0.05]
+    for ref in (np.r_[2.0, 1.0, 2.0, 0.6], np.r_[10.0, 0.0, 1.0, 0.0]):
+        for it, tol in ((400, 0.01), (Config().admm_iter, 0.25)):
+            n = Nmpc(Config(admm_iter=it))
+            r = np.array(n.reference(x0, ref)).ravel()
+            start = n.cold_start(x0)
+            sol = n.solve(x0, r, np.zeros(3), n.u_hover, start)
+            du = np.array(sol[1])[:, 0] - n.u_hover
+            dX, dU = n.qp_exact(x0, r, np.zeros(3), n.u_hover, start)
+            scale = np.abs(dU[:, 0]).max()
+            assert np.abs(du - dU[:, 0]).max() <= tol * scale, (ref, it, du, dU[:, 0])
+
+
+def test_reference_feed_forward_removes_ramp_lag(nmpc_fmu, tmp_path):
+    """A reference moving at 2 m/s along x and 0.5 m/s up: with the reference-velocity
+    feed-forward the steady-state lag is a few cm; predicting a constant reference (the first
+    pass) lags by metres. Closed loop on the prediction model (FMU), the no-feed-forward
+    variant evaluated by CasADi in Python."""
+    from models_src.nmpc_formulation import Config, Nmpc
+    h = 0.02
+    v = np.r_[2.0, 0.0, 0.5]
+
+    def ramp(step, n_steps=300):
+        x = np.r_[0, 0, 1.0, 0, 0, 0, 1, 0, 0, 0, 0, 0, 0]
+        lag = []
+        for k in range(n_steps):
+            ref = np.r_[np.r_[0, 0, 1.0] + v * k * h, 0.0]
+            cmd = step(x, ref)
+            x = np.array(plant(x, cmd)).ravel()
+            lag.append(np.linalg.norm(x[:3] - (ref[:3] + v * h)))
+        return np.array(lag)
+
+    plant = Nmpc(Config(dt=h)).F  # the prediction model over one communication step
+    fmu = Slave(nmpc_fmu, tmp_path)
+    try:
+        lag_ff = ramp(lambda x, ref: fmu.step(*_inputs(x, ref), h)[0])
+    finally:
+        fmu.close()
+    off = Nmpc(Config(ref_ff=False))
+    upd, out = off.update_function(), off.output_function()
+    xd = [np.zeros(off.layout()[1])]
+
+    def vm(x, ref):
+        _, xd[0] = upd([], xd[0], _inputs(x, ref)[1], [], h)
+        return np.array(out([], xd[0], [], [])).ravel()[:4]
+    lag_off = ramp(vm)
+    tail = slice(200, None)  # steady state: the last 2 s
+    assert lag_ff[tail].max() <= 0.05, lag_ff[tail].max()
+    assert lag_off[tail].mean() >= 0.3, lag_off[tail].mean()
+    assert lag_ff[tail].mean() <= 0.1 * lag_off[tail].mean()
 
 
 def test_holds_between_solves_and_idles_when_inactive(nmpc_fmu, nmpc, tmp_path):
