@@ -7,7 +7,7 @@ table is decimated and the tolerance band regression tests use. ``cyclo-cosim go
 
     tests/golden/NAME.csv    time + the kept signals, every ``decimate``-th row (and the last),
                              floats as repr (exact), small enough to review in a diff
-    tests/golden/NAME.json   how it was made: scenario, overrides, FMU sha256s, scenario hash,
+    tests/golden/NAME.json   how it was made: scenario, overrides, FMU sha256s, scenario sha256,
                              tolerances, package versions (no timestamps: same inputs, same bytes)
 
 ``cyclo-cosim golden check [NAME...]`` reruns and compares (what the pytest helper
@@ -16,6 +16,7 @@ table is decimated and the tolerance band regression tests use. ``cyclo-cosim go
 """
 from __future__ import annotations
 
+import hashlib
 import json
 import tempfile
 from dataclasses import asdict, dataclass, field
@@ -128,10 +129,29 @@ def _decimated_text(csv_path: Path, ref: Reference) -> str:
     return "\n".join(out) + "\n"
 
 
+def uncommitted_sources() -> list[str]:
+    """Files under models_src/ and scenarios/ with uncommitted changes (git), else []."""
+    import subprocess
+    try:
+        out = subprocess.run(["git", "status", "--porcelain", "--", "models_src", "scenarios"],
+                             cwd=paths.ROOT, capture_output=True, text=True, timeout=10)
+    except (OSError, subprocess.TimeoutExpired):
+        return []
+    return [ln[3:] for ln in out.stdout.splitlines() if ln.strip()] if out.returncode == 0 \
+        else []
+
+
 def update(selected=None, golden_dir=None, log=print) -> dict:
     """Regenerate the selected references. Returns name -> path, or a note why it was skipped.
-    A run that fails (FMU error) is an error: no reference is written from a failed run."""
+    A run that fails (FMU error) is an error: no reference is written from a failed run.
+    Warns when models or scenarios have uncommitted changes (the references would then
+    not match any commit)."""
     out_dir = Path(golden_dir or GOLDEN_DIR)
+    dirty = uncommitted_sources()
+    if dirty:
+        log(f"warning: uncommitted changes in {', '.join(dirty[:5])}"
+            + (f" (+{len(dirty) - 5} more)" if len(dirty) > 5 else "")
+            + ": the references are made from the working tree")
     done = {}
     for name in names(selected):
         ref = REFERENCES[name]
@@ -150,7 +170,9 @@ def update(selected=None, golden_dir=None, log=print) -> dict:
             side = json.loads(csv.with_suffix(".json").read_text())
         meta = {
             "name": name, **asdict(ref),
-            "scenario_hash": side.get("scenario_hash"),
+            # location-independent: the scenario file's bytes (the master's scenario hash
+            # covers resolved paths)
+            "scenario_sha256": hashlib.sha256(ref.scenario_path.read_bytes()).hexdigest(),
             "fmus": {k: v.get("sha256") if isinstance(v, dict) else v
                      for k, v in (side.get("fmus") or {}).items()},
             "step": side.get("step"), "stop": side.get("stop"),
