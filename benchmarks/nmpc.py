@@ -50,13 +50,15 @@ def main():
     refs = [(0, 0, 1.5, 0), (2, 0, 1.5, 0), (2, 2, 2.5, 0.8), (-1, 1, 1.0, -0.5), (0, 0, 1.5, 0)]
     tmp = tempfile.mkdtemp()
     fmu = Slave(paths.fmu_path("nmpc_aerial", 2), tmp)
-    x = np.r_[0, 0, 1.0, 0, 0, 0, 1, 0, 0, 0, 0, 0, 0]
+    x = np.r_[0, 0, 1.0, 0, 0, 0, 1, 0, 0, 0, 0, 0, 0, np.zeros(n.nx - 13)]  # + actuator lag
     xd = np.zeros(nxd)
     t_fmu, t_py, diff = [], [], 0.0
     timer_vr = fmu.vr["solve_time"]
+    inputs = []
     for k in range(args.steps):
         ref = refs[min(k * len(refs) // args.steps, len(refs) - 1)]
         names, u = _inputs(x, ref)
+        inputs.append(u)
         cmd, ints = fmu.step(names, u, dt)
         t_fmu.append(fmu.s.getReal([timer_vr])[0])
         t0 = time.perf_counter()
@@ -66,13 +68,26 @@ def main():
         diff = max(diff, float(np.abs(y[:4] - cmd).max()))
         x = np.array(n.F(x, cmd)).ravel()
     fmu.close()
+    # replay the same input sequence on fresh FMU instances (identical computations): the
+    # per-sample minimum over the passes separates the algorithm's cost from preemption by
+    # other processes on the machine
+    passes = [np.array(t_fmu)]
+    for r in range(2):
+        rep = Slave(paths.fmu_path("nmpc_aerial", 2), tmp)
+        tr = []
+        for u in inputs:
+            rep.step(names, u, dt)
+            tr.append(rep.s.getReal([timer_vr])[0])
+        rep.close()
+        passes.append(np.array(tr))
+    t_min = np.min(passes, axis=0)
 
     # breakdown of the generated C: one RTI step (``Nmpc.rti``) compiled with 1 and with the
     # configured number of ADMM iterations, plus its linearisation parts, timed in a loop
     # (the ca.external call overhead, measured on a trivial function, is subtracted)
     import dataclasses
     N = n.cfg.N
-    x0 = np.r_[0, 0, 1.0, 0, 0, 0, 1, 0, 0, 0, 0, 0, 0]
+    x0 = np.r_[0, 0, 1.0, 0, 0, 0, 1, 0, 0, 0, 0, 0, 0, np.zeros(n.nx - 13)]
     start = n.cold_start(x0)
     rti_args = [x0, np.r_[1, 0, 1.5, 0], np.r_[1.0, 0, 0], n.u_hover, *start]
     Xall = np.tile(x0[:, None], (1, N))
@@ -122,6 +137,7 @@ def main():
           f"{args.steps} solves (first, cold, excluded: FMU {t_fmu[0]*1e3:.2f} ms)")
     print(f"{'':34s} {'median':>8s} {'mean':>8s} {'p99':>8s} {'max':>8s}  [ms]")
     print(f"{'FMU (generated C, solve_time)':34s} {stats(tf)}")
+    print(f"{'FMU, per-sample min of 3 replays':34s} {stats(t_min[1:])}")
     print(f"{'CasADi from Python (same update)':34s} {stats(tp)}")
     print(f"speed-up median {np.median(tp) / np.median(tf):.2f}x, mean {tp.mean() / tf.mean():.2f}x;"
           f" max |u_FMU - u_Python| = {diff:.2e}")
@@ -134,9 +150,11 @@ def main():
     slow = np.sort(tf)[-5:][::-1] * 1e3
     print(f"largest FMU solve times [ms]: {', '.join(f'{v:.3f}' for v in slow)}; "
           f"{int((tf > 3e-3).sum())} of {tf.size} above 3 ms")
-    goal = np.median(tf) <= 1e-3 and tf.max() <= 3e-3 and np.median(tp) / np.median(tf) >= 5
-    print("goal (median <= 1 ms, max <= 3 ms, >= 5x): " + ("met" if goal else "NOT met"))
-
+    sp = np.median(tp) / np.median(tf)
+    for label, t in (("raw wall clock", tf), ("per-sample min of 3 replays", t_min[1:])):
+        goal = np.median(t) <= 1e-3 and t.max() <= 3e-3 and sp >= 5
+        print(f"goal (median <= 1 ms, max <= 3 ms, >= 5x), {label}: "
+              + ("met" if goal else "NOT met"))
 
 if __name__ == "__main__":
     main()

@@ -19,7 +19,8 @@ Optimal control problem (multiple shooting, states x_1..x_N and inputs u_0..u_{N
     r_u = sqrt(R) (u_k - u_hover)
     p_ref,k = p_ref,0 + k dt v_ref          (reference trajectory over the horizon)
     s.t. x_{k+1} = RK4(x_k, u_k),  x_0 = measured state
-         |R32 / R33| <= tan(pi/6) (roll), |R31| <= sin(pi/6) (pitch)     at x_1..x_N
+         |R32 / R33| <= tan(pi/6 - m) (roll), |R31| <= sin(pi/6 - m) (pitch) at x_1..x_N
+                                         (back-off margin m = tilt_margin = 0.03 rad)
          0 <= T_i(u_k) <= k_T omega_max^2 (the mixer's allocation at delta = 0, i = 1..4)
          |tau_z| <= yaw_share l_y tan(servo_max) m g / 2
          a_min m <= thrust <= a_max m   (implied by the rotor rows: 0 <= thrust <= 4 T_max =
@@ -79,9 +80,12 @@ class Config:
     r_du: tuple = (20.0, 2.0e4, 2.0e4, 2.0e4)    # on u_0 - last applied command
     terminal: float = 5.0
     tilt_max: float = math.pi / 6
+    tilt_margin: float = 0.03   # rad the OCP's tilt bound stays below tilt_max (ADMM residual,
+                                # linearisation and plant mismatch; measured plant max: nmpc.md)
     acc_min: float = -5.0
     acc_max: float = 15.0
     yaw_share: float = 0.8
+    motor_lag: bool = True      # predict the actuators' first-order lag (4 extra states)
     carrot: float = 3.0         # m
     ref_ff: bool = True         # reference velocity feed-forward (trajectory over the horizon)
     v_ref_tau: float = 0.05     # s, low-pass of the reference-velocity estimate
@@ -103,6 +107,8 @@ class Nmpc:
     def __init__(self, cfg: Config = Config()):
         self.cfg = c = cfg
         P = c.P
+        self.nx = NX + (NU if c.motor_lag else 0)
+        self.tau_act = P["tau_motor"]
         self.m = P["mass"]
         self.u_hover = np.array([self.m * P["g"], 0.0, 0.0, 0.0])
         self.t_rotor = t_rotor = P["k_T"] * P["omega_max"] ** 2
@@ -129,8 +135,12 @@ class Nmpc:
     # -- model pieces ---------------------------------------------------------------------
     def _dynamics(self):
         P, h = self.cfg.P, self.cfg.dt
-        x, u = ca.SX.sym("x", NX), ca.SX.sym("u", NU)
-        f = lambda x_: V.rigid_body_rhs(x_, u[0], u[1:4], P)
+        x, u = ca.SX.sym("x", self.nx), ca.SX.sym("u", NU)
+        if self.cfg.motor_lag:  # x = [rigid body (13), actual wrench (4)], u = commanded wrench
+            f = lambda x_: ca.vertcat(V.rigid_body_rhs(x_[:NX], x_[NX], x_[NX + 1:NX + 4], P),
+                                      (u - x_[NX:]) / self.tau_act)
+        else:
+            f = lambda x_: V.rigid_body_rhs(x_, u[0], u[1:4], P)
         k1 = f(x)
         k2 = f(x + h / 2 * k1)
         k3 = f(x + h / 2 * k2)
@@ -164,7 +174,7 @@ class Nmpc:
         c = self.cfg
         N = c.N
         self.F = F = self._dynamics()
-        x, u = ca.SX.sym("x", NX), ca.SX.sym("u", NU)
+        x, u = ca.SX.sym("x", self.nx), ca.SX.sym("u", NU)
         xf = F(x, u)
         self.lin = ca.Function("nmpc_lin", [x, u], [ca.jacobian(xf, x), ca.jacobian(xf, u), xf])
         # Gauss-Newton state cost
@@ -175,7 +185,8 @@ class Nmpc:
         self.scost = ca.Function("nmpc_scost", [x, pref, vref, yref, wt],
                                  [wt * ca.mtimes(J.T, J), wt * ca.mtimes(J.T, r)])
         # tilt rows, normalised to [-1, 1]
-        sc = np.array([math.tan(c.tilt_max), math.sin(c.tilt_max)])
+        tilt = c.tilt_max - c.tilt_margin
+        sc = np.array([math.tan(tilt), math.sin(tilt)])
         g = self.tilt_rows(x) / sc
         self.tilt_scale = sc
         self.tcon = ca.Function("nmpc_tilt", [x], [ca.jacobian(g, x), g])
@@ -184,29 +195,36 @@ class Nmpc:
         self.Dn = self.D / half[:, None]
         self.lbDn, self.ubDn = self.lbD / half, self.ubD / half
         Rw = np.diag(c.r_u)
-        # Riccati step of the augmented cost (constant rho): P_{k+1} -> P_k, K_k, Ruu^-1
-        Pn, A, B = ca.SX.sym("P", NX, NX), ca.SX.sym("A", NX, NX), ca.SX.sym("B", NX, NU)
-        Qt, Rt = ca.SX.sym("Qt", NX, NX), ca.SX.sym("Rt", NU, NU)
+        # Riccati step of the augmented cost (constant rho): P_{k+1} -> P_k, K_k, Ruu^-1.
+        # Dense 17x17 products as MX (loops in the generated C, not unrolled scalar code: the
+        # C stays small and compiles fast); the 4x4 inverse as SX.
+        nx = self.nx
+        M4 = ca.SX.sym("M", NU, NU)
+        inv4 = ca.Function("nmpc_inv4", [M4], [ca.inv(M4)])
+        Pn, A, B = ca.MX.sym("P", nx, nx), ca.MX.sym("A", nx, nx), ca.MX.sym("B", nx, NU)
+        Qt, Rt = ca.MX.sym("Qt", nx, nx), ca.MX.sym("Rt", NU, NU)
         PB, PA = ca.mtimes(Pn, B), ca.mtimes(Pn, A)
         Ruu = Rt + ca.mtimes(B.T, PB)
         Rux = ca.mtimes(B.T, PA)
-        Rinv = ca.inv(Ruu)
+        Rinv = inv4(Ruu)
         Rinv = (Rinv + Rinv.T) / 2
         K = -ca.mtimes(Rinv, Rux)
         Pk = Qt + ca.mtimes(A.T, PA) + ca.mtimes(Rux.T, K)
         Pk = (Pk + Pk.T) / 2
         self.ric = ca.Function("nmpc_ric", [Pn, A, B, Qt, Rt], [Pk, K, Rinv])
-        # ADMM linear backward step: p_{k+1} -> p_k, d_k
-        p = ca.SX.sym("p", NX)
-        cc, qt, rt = ca.SX.sym("c", NX), ca.SX.sym("qt", NX), ca.SX.sym("rt", NU)
-        Kk, Ri = ca.SX.sym("K", NU, NX), ca.SX.sym("Ri", NU, NU)
+        # ADMM linear backward step p_{k+1} -> p_k, d_k and forward rollout step: run every
+        # iteration, so unrolled SX (fastest C; ~100 KB)
+        S = ca.SX.sym
+        A, B, Pn = S("A", nx, nx), S("B", nx, NU), S("P", nx, nx)
+        p = S("p", nx)
+        cc, qt, rt = S("c", nx), S("qt", nx), S("rt", NU)
+        Kk, Ri = S("K", NU, nx), S("Ri", NU, NU)
         hh = p + ca.mtimes(Pn, cc)
         ru = rt + ca.mtimes(B.T, hh)
         d = -ca.mtimes(Ri, ru)
         pk = qt + ca.mtimes(A.T, hh) + ca.mtimes(Kk.T, ru)
         self.back = ca.Function("nmpc_back", [p, A, B, cc, Pn, Kk, Ri, qt, rt], [pk, d])
-        # forward rollout step
-        dx, dd = ca.SX.sym("dx", NX), ca.SX.sym("d", NU)
+        dx, dd = S("dx", nx), S("d", NU)
         du = ca.mtimes(Kk, dx) + dd
         self.fwd = ca.Function("nmpc_fwd", [dx, A, B, cc, Kk, dd],
                                [ca.mtimes(A, dx) + ca.mtimes(B, du) + cc, du])
@@ -218,11 +236,11 @@ class Nmpc:
         N, nD = c.N, self.nD
         Dn = ca.DM(self.Dn)
         # -- symbols of one RTI step
-        x0 = ca.MX.sym("x0", NX)
+        x0 = ca.MX.sym("x0", self.nx)
         ref = ca.MX.sym("ref", 4)        # reference point (already carrot-clamped) + yaw
         vref = ca.MX.sym("vref", 3)
         u_last = ca.MX.sym("u_last", NU)
-        Xb = ca.MX.sym("xbar", NX, N)    # x_1..x_N
+        Xb = ca.MX.sym("xbar", self.nx, N)    # x_1..x_N
         Ub = ca.MX.sym("ubar", NU, N)    # u_0..u_{N-1}
         Zx, Lx = ca.MX.sym("zx", NC, N), ca.MX.sym("lx", NC, N)
         Zu, Lu = ca.MX.sym("zu", nD, N), ca.MX.sym("lu", nD, N)
@@ -243,18 +261,18 @@ class Nmpc:
         rx, ru_ = c.rho_x, c.rho_u
 
         # augmented Hessians; Riccati backward (stages N-1..0, reversed data)
-        Gs_ = ca.SX.sym("G", NC, NX)
+        Gs_ = ca.SX.sym("G", NC, self.nx)
         GtG = ca.Function("nmpc_gtg", [Gs_], [ca.mtimes(Gs_.T, Gs_)]).map(N)(G)
         Qt = Q + rx * GtG                                # stages 1..N
         Rt_rest = ca.DM(Rw + ru_ * self.Dn.T @ self.Dn)
         Rt0 = ca.DM(R0 + ru_ * self.Dn.T @ self.Dn)
         Rt = ca.horzcat(ca.repmat(Rt_rest, 1, N - 1), Rt0)  # reversed order: N-1..1, 0
-        PN = Qt[:, (N - 1) * NX:]
-        Qt_rev = ca.horzcat(_cols_rev(Qt[:, :(N - 1) * NX], NX, N - 1), ca.DM.zeros(NX, NX))
-        A_r, B_r, C_r = _cols_rev(A, NX, N), _cols_rev(B, NU, N), _cols_rev(Cdef, 1, N)
+        PN = Qt[:, (N - 1) * self.nx:]
+        Qt_rev = ca.horzcat(_cols_rev(Qt[:, :(N - 1) * self.nx], self.nx, N - 1), ca.DM.zeros(self.nx, self.nx))
+        A_r, B_r, C_r = _cols_rev(A, self.nx, N), _cols_rev(B, NU, N), _cols_rev(Cdef, 1, N)
         Ps, K_r, Ri_r = self.ric.mapaccum("nmpc_ric_acc", N)(PN, A_r, B_r, Qt_rev, Rt)
-        Pn_r = ca.horzcat(PN, Ps[:, :(N - 1) * NX])      # P_{k+1} for k = N-1..0
-        K_f = _cols_rev(K_r, NX, N)                      # forward order k = 0..N-1
+        Pn_r = ca.horzcat(PN, Ps[:, :(N - 1) * self.nx])      # P_{k+1} for k = N-1..0
+        K_f = _cols_rev(K_r, self.nx, N)                      # forward order k = 0..N-1
 
         # one ADMM iteration as a Function (called admm_iter times: compact C)
         sx = [ca.MX.sym(n, *s.shape) for n, s in (("zx", Zx), ("lx", Lx), ("zu", Zu), ("lu", Lu))]
@@ -265,17 +283,17 @@ class Nmpc:
                  ("B", B), ("C", Cdef), ("K", K_f))]
         qd, rd, Gd, gd, gud, Ard, Brd, Crd, Pnd, Krd, Rid, Ad, Bd, Cd, Kd = data
         # linear terms of the augmented Lagrangian
-        Gs, Ls, Zs = ca.SX.sym("G", NC, NX), ca.SX.sym("l", NC), ca.SX.sym("z", NC)
+        Gs, Ls, Zs = ca.SX.sym("G", NC, self.nx), ca.SX.sym("l", NC), ca.SX.sym("z", NC)
         gs = ca.SX.sym("g", NC)
         lin_x = ca.Function("nmpc_linx", [Gs, gs, Zs, Ls], [rx * ca.mtimes(Gs.T, gs - Zs + Ls)])
         qtl = qd + lin_x.map(N)(Gd, gd, zx, lx)
         rtl = rd + ru_ * ca.mtimes(Dn.T, gud - zu + lu)
-        qt_r = ca.horzcat(_cols_rev(qtl[:, :N - 1], 1, N - 1), ca.DM.zeros(NX, 1))
+        qt_r = ca.horzcat(_cols_rev(qtl[:, :N - 1], 1, N - 1), ca.DM.zeros(self.nx, 1))
         rt_r = _cols_rev(rtl, 1, N)
         _, d_r = self.back.mapaccum("nmpc_back_acc", N)(qtl[:, N - 1], Ard, Brd, Crd, Pnd, Krd,
                                                          Rid, qt_r, rt_r)
         d_f = _cols_rev(d_r, 1, N)
-        dX, dU = self.fwd.mapaccum("nmpc_fwd_acc", N)(ca.DM.zeros(NX), Ad, Bd, Cd, Kd, d_f)
+        dX, dU = self.fwd.mapaccum("nmpc_fwd_acc", N)(ca.DM.zeros(self.nx), Ad, Bd, Cd, Kd, d_f)
         # projections and scaled dual updates
         vx = self._gdx(N).map(N)(Gd, dX)
         sx_ = gd + vx
@@ -303,9 +321,8 @@ class Nmpc:
             ["x0", "ref", "vref", "u_last", "xbar", "ubar", "zx", "lx", "zu", "lu"],
             ["xbar1", "ubar1", "zx1", "lx1", "zu1", "lu1", "u", "res"])
 
-    @staticmethod
-    def _gdx(N):
-        G, dx = ca.SX.sym("G", NC, NX), ca.SX.sym("dx", NX)
+    def _gdx(self, N):
+        G, dx = ca.SX.sym("G", NC, self.nx), ca.SX.sym("dx", self.nx)
         return ca.Function("nmpc_gdx", [G, dx], [ca.mtimes(G, dx)])
 
     def make_feasible(self, u):
@@ -352,11 +369,11 @@ class Nmpc:
     def layout(self):
         """Names and offsets of the FMU's discrete-state vector xd."""
         N, nD = self.cfg.N, self.nD
-        parts = [("xbar", NX * N), ("ubar", NU * N), ("zx", NC * N), ("lx", NC * N),
+        parts = [("xbar", self.nx * N), ("ubar", NU * N), ("zx", NC * N), ("lx", NC * N),
                  ("zu", nD * N), ("lu", nD * N), ("u_cmd", NU), ("status", 1),
                  ("iterations", 1), ("fallback_count", 1), ("initialized", 1), ("t_since", 1),
                  ("solved", 1), ("solve_count", 1), ("ref_prev", 3), ("v_ref", 3),
-                 ("ref_valid", 1), ("qp_residual", 1)]
+                 ("ref_valid", 1), ("qp_residual", 1), ("w_act", NU)]
         off, out = 0, {}
         for name, n in parts:
             out[name] = slice(off, off + n)
@@ -389,6 +406,8 @@ class Nmpc:
         x0 = ca.vertcat(*[u[idx[n]] for n in STATE_INPUTS])
         q = x0[6:10]
         x0 = ca.vertcat(x0[:6], q / ca.sqrt(ca.dot(q, q) + 1e-12), x0[10:])
+        if c.motor_lag:  # the actuators' wrench, estimated open loop from the past commands
+            x0 = ca.vertcat(x0, get("w_act"))
         ref_in = ca.vertcat(*[u[idx[n]] for n in ("x_ref", "y_ref", "z_ref", "yaw_ref")])
         ref = self.reference(x0, ref_in)
         v_ref = self.v_ref_update(get("v_ref"), get("ref_prev"), get("ref_valid")[0],
@@ -399,12 +418,12 @@ class Nmpc:
         due = ca.logic_or(ca.logic_not(init), t_since >= c.dt - 1e-9)
 
         # solve branch, as a Function so that if_else can skip it between samples
-        xd_s, x0_s, ref_s, vr_s = (ca.MX.sym("xd", nxd), ca.MX.sym("x0", NX),
+        xd_s, x0_s, ref_s, vr_s = (ca.MX.sym("xd", nxd), ca.MX.sym("x0", self.nx),
                                    ca.MX.sym("ref", 4), ca.MX.sym("vref", 3))
         g_ = lambda k: xd_s[L[k]]
         init_s = g_("initialized")[0] > 0.5
         mat = lambda k, n: ca.reshape(g_(k), n, N)
-        warm = [self.shift(mat("xbar", NX)), self.shift(mat("ubar", NU)),
+        warm = [self.shift(mat("xbar", self.nx)), self.shift(mat("ubar", NU)),
                 self.shift(mat("zx", NC)), self.shift(mat("lx", NC)),
                 self.shift(mat("zu", self.nD)), self.shift(mat("lu", self.nD))]
         cold = self.cold_start(x0_s)
@@ -420,19 +439,23 @@ class Nmpc:
         xd_solved = ca.vertcat(ca.if_else(ok, sol, wstart), ca.if_else(ok, u_new, u_fb),
                                ca.if_else(ok, 0, 1), c.admm_iter, fallback, 1, 0, 1,
                                g_("solve_count")[0] + 1, g_("ref_prev"), g_("v_ref"),
-                               g_("ref_valid"), ca.if_else(ok, res, -1))
+                               g_("ref_valid"), ca.if_else(ok, res, -1), g_("w_act"))
         solve_fn = ca.Function("nmpc_solve_step", [xd_s, x0_s, ref_s, vr_s], [xd_solved])
 
         held = ca.vertcat(xd[:L["status"].start], 3, get("iterations"), get("fallback_count"),
                           get("initialized"), t_since, 0, get("solve_count"),
-                          xd[L["ref_prev"].start:])
+                          xd[L["ref_prev"].start:L["w_act"].start], get("w_act"))
         # inactive: outputs zero, warm start dropped (the next activation starts cold)
         idle = ca.vertcat(xd[:L["u_cmd"].start], ca.DM.zeros(NU), 2, 0, get("fallback_count"),
-                          0, 0, 0, get("solve_count"), ca.DM.zeros(3), ca.DM.zeros(3), 0, 0)
+                          0, 0, 0, get("solve_count"), ca.DM.zeros(3), ca.DM.zeros(3), 0, 0,
+                          ca.DM.zeros(NU))
         xd_active = ca.if_else(due, solve_fn(xd, x0, ref, v_ref), held, True)
         # the reference-velocity estimate runs every step while active
+        # the wrench estimate follows the command applied over [t, t + h] (exact first order)
+        w_act = get("w_act")
+        w_act = w_act + (1 - ca.exp(-h / self.tau_act)) * (xd_active[L["u_cmd"]] - w_act)
         xd_active = ca.vertcat(xd_active[:L["ref_prev"].start], ref_in[:3], v_ref, 1,
-                               xd_active[L["qp_residual"]])
+                               xd_active[L["qp_residual"]], w_act)
         xd1 = ca.if_else(active, xd_active, idle, True)
         return ca.Function("nmpc_update", [xc, xd, u, p, h], [ca.MX(0, 1), xd1],
                            ["xc", "xd", "u", "p", "h"], ["xc1", "xd1"])
@@ -455,22 +478,22 @@ class Nmpc:
     # -- reference: the same QP solved exactly (Python only; tests and benchmark) ----------
     def qp_exact(self, x0, ref, vref, u_last, start):
         """The QP of one RTI step (same linearisation, cost and constraint rows as ``rti``),
-        solved to convergence by qpOASES (reference only: not code-generated): returns (dX, dU) as NX x N, NU x N arrays."""
+        solved to convergence by qpOASES (reference only: not code-generated): returns (dX, dU) as self.nx x N, NU x N arrays."""
         c, N, nD = self.cfg, self.cfg.N, self.nD
         Xb, Ub = np.array(start[0]), np.array(start[1])
         x0 = np.asarray(x0, float).ravel()
         ref, vref, u_last = (np.asarray(v, float).ravel() for v in (ref, vref, u_last))
-        nv = N * (NX + NU)                       # [du_0, dx_1, du_1, dx_2, ..., du_{N-1}, dx_N]
-        iu = lambda k: k * (NX + NU) + np.arange(NU)
-        ix = lambda k: k * (NX + NU) + NU + np.arange(NX)   # dx_{k+1}
+        nv = N * (self.nx + NU)                       # [du_0, dx_1, du_1, dx_2, ..., du_{N-1}, dx_N]
+        iu = lambda k: k * (self.nx + NU) + np.arange(NU)
+        ix = lambda k: k * (self.nx + NU) + NU + np.arange(self.nx)   # dx_{k+1}
         H, gvec = np.zeros((nv, nv)), np.zeros(nv)
         Aeq, beq, Ain, lin, uin = [], [], [], [], []
         Rw = np.diag(c.r_u)
         for k in range(N):
             xk = x0 if k == 0 else Xb[:, k - 1]
             A, B, f = (np.array(v) for v in self.lin(xk, Ub[:, k]))
-            row = np.zeros((NX, nv))
-            row[:, ix(k)] = -np.eye(NX)
+            row = np.zeros((self.nx, nv))
+            row[:, ix(k)] = -np.eye(self.nx)
             row[:, iu(k)] = B
             if k > 0:
                 row[:, ix(k - 1)] = A

@@ -71,9 +71,10 @@ def test_first_move_equals_casadi_python(nmpc_fmu, nmpc, tmp_path):
     try:
         cmd, ints = fmu.step(names, u, nmpc.cfg.dt)
         # the same problem solved directly: cold start at hover, last command = hover, the
-        # reference velocity estimate is 0 on the first sample
+        # reference velocity estimate and the actuators' wrench estimate are 0 on the first
+        # sample; the closed loop below runs on the prediction model (with the actuator lag)
         q = x0[6:10] / np.linalg.norm(x0[6:10])
-        xs = np.r_[x0[:6], q, x0[10:]]
+        xs = np.r_[x0[:6], q, x0[10:], np.zeros(nmpc.nx - 13)]  # actuator estimate: 0
         sol = nmpc.solve(xs, ref, np.zeros(3), nmpc.u_hover, nmpc.cold_start(xs))
         expected = np.array(sol[6]).ravel()
         assert ints[1] == 0 and ints[3] == 1, "first solve accepted and run"
@@ -105,7 +106,7 @@ def test_admm_converges_to_the_exact_qp_solution():
     active: the hardest case) the first move is within 25 % of it (measured 15 % and 6 %)."""
     from models_src.nmpc_formulation import Config, Nmpc
     x0 = np.r_[0.3, -0.2, 1.0, 0.5, 0.0, -0.2, math.cos(0.1), 0.0, 0.0, math.sin(0.1),
-               0.1, -0.2, 0.05]
+               0.1, -0.2, 0.05, Nmpc().u_hover]
     for ref in (np.r_[2.0, 1.0, 2.0, 0.6], np.r_[10.0, 0.0, 1.0, 0.0]):
         for it, tol in ((400, 0.01), (Config().admm_iter, 0.25)):
             n = Nmpc(Config(admm_iter=it))
@@ -128,7 +129,7 @@ def test_reference_feed_forward_removes_ramp_lag(nmpc_fmu, tmp_path):
     v = np.r_[2.0, 0.0, 0.5]
 
     def ramp(step, n_steps=300):
-        x = np.r_[0, 0, 1.0, 0, 0, 0, 1, 0, 0, 0, 0, 0, 0]
+        x = np.r_[0, 0, 1.0, 0, 0, 0, 1, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0]
         lag = []
         for k in range(n_steps):
             ref = np.r_[np.r_[0, 0, 1.0] + v * k * h, 0.0]

@@ -3,14 +3,21 @@
 ``run_study(scenario, out_dir)`` runs the scenario as written (the PID in instance
 ``ctrl_aerial``) and again with ``--swap ctrl_aerial=<nmpc fmu>``, writes both result CSVs, a
 comparison table (``comparison.md`` and ``comparison.csv``) and overlay plots of x, y, z against
-time (``tracking_xyz.png``). Metrics are computed on the samples where the aerial controller
-is engaged (``fsm.engage_aerial`` = 1):
+time (``tracking_xyz.png``). The mission's reference moves smoothly between waypoints and holds
+each hover point for only ~3 s, so step-response figures come from a separate **step segment**
+(``STEPS``): the scenario's own ``aerial``, ``mixer`` and ``ctrl_aerial`` FMUs in a closed loop
+without the FSM, hovering at 5 m, a 2 m step in x and (separately) in z at t = 5 s, 20 s each
+(the setting of docs/controllers.md's PID step table); plotted in ``steps.png``, results in
+``steps/``. Mission metrics use the samples where the aerial controller is engaged
+(``fsm.engage_aerial`` = 1):
 
 - RMSE and maximum error per axis of bus.{x,y,z} against fsm.{x,y,z}_ref, and of the 3-D distance;
-- overshoot (%) and 2 % settling time for each hover set-point (a reference that stays constant
-  for at least ``min_hold`` s): overshoot = largest excursion past the target along the approach
-  direction / approach length; settling = time from the set-point change until the distance to
-  the target stays within max(2 % of the approach length, ``band_min``); worst over set-points;
+- step segment: overshoot (%), 10-90 % rise time and 2 % settling time of each step
+  (``analysis.metrics.step_response``, measured from the step);
+- mission hover set-points (the reference constant for at least ``min_hold`` = 2.5 s): the
+  largest overshoot past the target along the approach direction (from the previous hover
+  point) in metres, and the time from the reference stopping until the distance to the target
+  stays within ``band_min`` (0.1 m); worst over set-points;
 - control effort: integral of thrust^2 and |tau|^2 dt (``analysis.metrics.control_effort``);
 - constraint violations: |roll|, |pitch| > pi/6 and thrust/mass outside [-5, 15] m/s2
   (``analysis.metrics.constraint_violations``);
@@ -29,7 +36,14 @@ from . import paths
 from .analysis import metrics as M
 
 CTRL = "ctrl_aerial"
-NMPC_EXTRA = ("solve_time", "iterations", "status", "fallback_count", "solved")
+NMPC_EXTRA = ("solve_time", "iterations", "status", "fallback_count", "solved", "qp_residual")
+STATE = ("x", "y", "z", "vx", "vy", "vz", "roll", "pitch", "yaw", "qw", "qx", "qy", "qz",
+         "wx", "wy", "wz")
+ACT = ("omega1", "omega2", "omega3", "omega4", "servo")
+# step segment: name -> (axis, hover reference before, after the step at STEP_T)
+STEP_T, STEP_STOP, STEP_H = 5.0, 20.0, 0.02
+STEPS = {"x 2 m": ("x", (0.0, 0.0, 5.0, 0.0), (2.0, 0.0, 5.0, 0.0)),
+         "z 2 m": ("z", (0.0, 0.0, 5.0, 0.0), (0.0, 0.0, 7.0, 0.0))}
 TILT_MAX = math.pi / 6
 ACC = (-5.0, 15.0)
 
@@ -50,16 +64,24 @@ def _run(scenario, swaps, extra, out_csv):
 
 
 def _setpoints(df, min_hold):
-    """(start row, end row) of references constant for >= min_hold s."""
+    """(start row, end row, origin) of references constant for >= min_hold s; origin = the
+    previous such set-point (or the first reference sample)."""
     ref = df[["fsm.x_ref", "fsm.y_ref", "fsm.z_ref"]].to_numpy()
     t = df["time"].to_numpy()
+    if not len(t):
+        return []
     change = np.r_[True, np.any(np.abs(np.diff(ref, axis=0)) > 1e-9, axis=1)]
     starts = np.nonzero(change)[0]
     ends = np.r_[starts[1:] - 1, len(t) - 1]
-    return [(a, b) for a, b in zip(starts, ends) if t[b] - t[a] >= min_hold]
+    out, origin = [], ref[0]
+    for a, b in zip(starts, ends):
+        if t[b] - t[a] >= min_hold:
+            out.append((a, b, origin))
+            origin = ref[a]
+    return out
 
 
-def metrics(df, mass, min_hold=5.0, band_min=0.1) -> dict:
+def metrics(df, mass, min_hold=2.5, band_min=0.1) -> dict:
     on = df["fsm.engage_aerial"].to_numpy() > 0.5
     d = df[on].reset_index(drop=True)
     t = d["time"].to_numpy()
@@ -70,26 +92,25 @@ def metrics(df, mass, min_hold=5.0, band_min=0.1) -> dict:
     out["RMSE 3-D [m]"] = M.rmse(np.sqrt(sum(e ** 2 for e in err.values())))
     for a in "xyz":
         out[f"max error {a} [m]"] = M.max_error(err[a])
-    # hover set-points: overshoot and settling
+    # hover set-points: overshoot past the target (m) and settling to band_min
     p = d[["bus.x", "bus.y", "bus.z"]].to_numpy()
     ref = d[["fsm.x_ref", "fsm.y_ref", "fsm.z_ref"]].to_numpy()
     osh, settle = [], []
-    for a, b in _setpoints(d, min_hold):
-        target, p0 = ref[a], p[a]
-        jump = float(np.linalg.norm(target - p0))
+    for a, b, origin in _setpoints(d, min_hold):
+        target = ref[a]
         dist = np.linalg.norm(p[a:b + 1] - target, axis=1)
-        if jump > 1e-6:
-            dirn = (target - p0) / jump
-            past = (p[a:b + 1] - target) @ dirn
-            osh.append(100.0 * max(0.0, float(past.max())) / jump)
-        band = max(0.02 * jump, band_min)
-        outside = np.nonzero(dist > band)[0]
+        length = float(np.linalg.norm(target - origin))
+        if length > 1e-6:
+            past = (p[a:b + 1] - target) @ ((target - origin) / length)
+            osh.append(max(0.0, float(past.max())))
+        outside = np.nonzero(dist > band_min)[0]
         settle.append(0.0 if outside.size == 0 else
                       (math.nan if outside[-1] == len(dist) - 1 else
                        float(t[a + outside[-1] + 1] - t[a])))
-    out["set-points"] = len(settle)
-    out["overshoot max [%]"] = max(osh) if osh else math.nan
-    out["settling time max [s]"] = max(settle) if settle else math.nan
+    out["mission hover set-points"] = len(settle)
+    out["mission overshoot max [m]"] = max(osh) if osh else math.nan
+    out[f"mission settling to {band_min:g} m max [s]"] = (
+        math.nan if not settle or any(math.isnan(v) for v in settle) else max(settle))
     thrust = d[f"{CTRL}.thrust"].to_numpy()
     tau = np.sqrt(sum(d[f"{CTRL}.tau_{k}"].to_numpy() ** 2 for k in "xyz"))
     out["effort thrust [N2 s]"] = M.control_effort(t, thrust)
@@ -112,7 +133,76 @@ def metrics(df, mass, min_hold=5.0, band_min=0.1) -> dict:
         out["solve time p99 [ms]"] = float(np.percentile(st, 99)) if st.size else math.nan
         out["solve time max [ms]"] = float(st.max()) if st.size else math.nan
         out["fallbacks"] = int(d[f"{CTRL}.fallback_count"].max()) if len(d) else 0
+        if f"{CTRL}.qp_residual" in d:
+            out["ADMM residual max"] = float(d[f"{CTRL}.qp_residual"].to_numpy()[solved].max())
     return out
+
+
+def run_steps(scenario, swaps, out_dir) -> dict:
+    """The step segment (module docstring) with the scenario's aerial FMUs: {name: SimResult}."""
+    from . import scenario as S
+    from .master import ExternalInputs, InstanceSpec, System, parse_connection, simulate
+    sys_ = S.load(scenario, swaps=swaps).system
+    by = {i.name: i for i in sys_.instances}
+    conns = ([f"aerial.{n} -> {CTRL}.{n}" for n in STATE]
+             + [f"{CTRL}.{n} -> mixer.{n}" for n in ("thrust", "tau_x", "tau_y", "tau_z")]
+             + [f"mixer.{n} -> aerial.{n}" for n in ACT])
+    t = np.arange(0.0, STEP_STOP + STEP_H / 2, STEP_H)
+    out = {}
+    for name, (axis, r0, r1) in STEPS.items():
+        cols = {f"{CTRL}.{k}": np.where(t >= STEP_T, r1[i], r0[i])
+                for i, k in enumerate(("x_ref", "y_ref", "z_ref", "yaw_ref"))}
+        cols[f"{CTRL}.active"] = np.ones_like(t)
+        insts = [InstanceSpec("aerial", by["aerial"].fmu, {"x_init": r0[0], "y_init": r0[1],
+                                                          "z_init": r0[2]}),
+                 InstanceSpec(CTRL, by[CTRL].fmu, {}), InstanceSpec("mixer", by["mixer"].fmu, {})]
+        system = System(insts, [parse_connection(c) for c in conns], start=0.0, stop=STEP_STOP,
+                        step=STEP_H, external=ExternalInputs(t, cols))
+        res = simulate(system)
+        if res.status != "ok":
+            raise RuntimeError(f"step segment '{name}' with {swaps or 'no swap'}: run "
+                               f"{res.status}: {res.failure}")
+        out[name] = res
+    return out
+
+
+def step_metrics(steps: dict, mass) -> dict:
+    out = {}
+    for name, res in steps.items():
+        axis, r0, r1 = STEPS[name]
+        i = "xyz".index(axis)
+        m = res.times >= STEP_T
+        s = M.step_response(res.times[m] - STEP_T, res.column(f"aerial.{axis}")[m], r0[i], r1[i])
+        out[f"step {name}: overshoot [%]"] = s["overshoot_pct"]
+        out[f"step {name}: rise time [s]"] = s["rise_time"]
+        out[f"step {name}: 2 % settling [s]"] = s["settling_time"]
+        tilt = max(np.abs(res.column("aerial.roll")).max(), np.abs(res.column("aerial.pitch")).max())
+        out[f"step {name}: max tilt [deg]"] = float(np.degrees(tilt))
+    return out
+
+
+def plot_steps(steps_by_ctrl: dict, path: Path):
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    names = list(STEPS)
+    fig, axes = plt.subplots(len(names), 1, figsize=(9, 3.2 * len(names)))
+    for ax, name in zip(np.atleast_1d(axes), names):
+        axis, r0, r1 = STEPS[name]
+        i = "xyz".index(axis)
+        first = next(iter(steps_by_ctrl.values()))[name]
+        ax.plot(first.times, np.where(first.times >= STEP_T, r1[i], r0[i]), "k--", lw=1,
+                label="reference")
+        for ctrl, steps in steps_by_ctrl.items():
+            ax.plot(steps[name].times, steps[name].column(f"aerial.{axis}"), lw=1.2, label=ctrl)
+        ax.set_title(f"step {name} (hover at 5 m)")
+        ax.set_ylabel(f"{axis} [m]")
+        ax.grid(True, alpha=0.3)
+        ax.legend(loc="best")
+    np.atleast_1d(axes)[-1].set_xlabel("time [s]")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
 
 
 def plot(frames: dict, path: Path):
@@ -147,12 +237,21 @@ def run_study(scenario, out_dir, nmpc_fmu=None) -> pd.DataFrame:
         "NMPC": _run(scenario, (f"{CTRL}={nmpc_fmu}",), [f"{CTRL}.{v}" for v in NMPC_EXTRA],
                      out_dir / "nmpc.csv"),
     }
-    table = pd.DataFrame({k: metrics(df, mass) for k, df in frames.items()})
+    swaps = {"PID": (), "NMPC": (f"{CTRL}={nmpc_fmu}",)}
+    steps = {k: run_steps(scenario, sw, out_dir) for k, sw in swaps.items()}
+    (out_dir / "steps").mkdir(exist_ok=True)
+    for k, st in steps.items():
+        for name, res in st.items():
+            pd.DataFrame(res.data, columns=res.columns).assign(time=res.times).to_csv(
+                out_dir / "steps" / f"{k.lower()}_{name.replace(' ', '_')}.csv", index=False)
+    table = pd.DataFrame({k: {**metrics(df, mass), **step_metrics(steps[k], mass)}
+                          for k, df in frames.items()})
     table.index.name = "metric"
     table.to_csv(out_dir / "comparison.csv")
     (out_dir / "comparison.md").write_text(
         f"# PID vs NMPC: {Path(scenario).name}\n\n" + _markdown(table) + "\n")
     plot(frames, out_dir / "tracking_xyz.png")
+    plot_steps(steps, out_dir / "steps.png")
     return table
 
 
