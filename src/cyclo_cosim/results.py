@@ -105,6 +105,40 @@ def write(csv_path, result, scenario=None):
     return csv_path, side
 
 
+def write_unfinished(csv_path, scenario, reason, wall_time):
+    """Sidecar for a run that produced no result (killed on timeout, or crashed the process).
+
+    Any CSV left at ``csv_path`` by an earlier run is removed, so the CSV and the sidecar
+    never describe different runs.
+    """
+    import hashlib
+
+    csv_path = Path(csv_path)
+    csv_path.unlink(missing_ok=True)
+    system = scenario.system
+    meta = {
+        "format": FORMAT,
+        "status": "failed",
+        "failure": {"time": None, "instance": None, "reason": reason},
+        "scenario": str(scenario.path),
+        "scenario_name": scenario.name,
+        "scenario_hash": scenario.hash,
+        "algorithm": system.algorithm,
+        "start": system.start,
+        "stop": system.stop,
+        "step": system.step,
+        "steps_done": None,
+        "rows": 0,
+        "wall_time_s": round(wall_time, 6),
+        "fmus": {i.name: hashlib.sha256(Path(i.fmu).read_bytes()).hexdigest()
+                 for i in system.instances},
+        "versions": versions(),
+    }
+    side = sidecar_path(csv_path)
+    _atomic_write(side, json.dumps(meta, indent=2) + "\n")
+    return side
+
+
 def read(csv_path):
     """(columns, times, data) from a result CSV, values exactly as written."""
     with open(csv_path) as f:

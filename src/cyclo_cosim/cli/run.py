@@ -31,17 +31,64 @@ def register(sub):
     p.add_argument("--kernel", choices=["auto", "c", "python"], default="auto",
                    help="stepping loop: compiled C (default when gcc works) or Python")
     p.add_argument("-q", "--quiet", action="store_true", help="no summary, no progress bar")
+    p.add_argument("--timeout", type=float, metavar="S",
+                   help="run in a child process and kill it after S seconds of wall time; "
+                   "a hang or a crash of an FMU is then recorded in the sidecar (exit 1)")
     p.set_defaults(func=run)
 
 
 def run(args):
     from pathlib import Path
 
+    from ..errors import CliError
+
+    if args.timeout is not None and not args.timeout > 0:
+        raise CliError(f"--timeout must be positive, got {args.timeout}")
+    sc = load(args)
+    out = Path(args.output) if args.output else Path("results") / f"{sc.path.stem}.csv"
+    if args.timeout is not None:
+        return _run_isolated(args, sc, out)
+    return _run(args, sc, out)
+
+
+def _run_isolated(args, sc, out):
+    """Fork, run in the child, and turn a timeout or a fatal signal into a failed sidecar.
+
+    The C stepping loop cannot be interrupted from Python, and an FMU that crashes takes its
+    process with it: only a separate process lets the run end cleanly either way. The child
+    inherits the loaded scenario (fork), so nothing is parsed or built twice.
+    """
+    import multiprocessing
+    import os
+    import signal
+    import time
+
+    from .. import results
+
+    def child():
+        os._exit(_run(args, sc, out))
+
+    t0 = time.perf_counter()
+    proc = multiprocessing.get_context("fork").Process(target=child, daemon=True)
+    proc.start()
+    proc.join(args.timeout)
+    if proc.is_alive():
+        proc.kill()
+        proc.join()
+        reason = f"timeout: no result after {args.timeout:g} s wall time (run killed)"
+    elif proc.exitcode is not None and proc.exitcode < 0:
+        reason = f"crashed: the run was killed by {signal.Signals(-proc.exitcode).name}"
+    else:
+        return proc.exitcode
+    side = results.write_unfinished(out, sc, reason, time.perf_counter() - t0)
+    print(f"cyclo-cosim run: {reason} ({side})", file=sys.stderr)
+    return 1
+
+
+def _run(args, sc, out):
     from .. import results
     from ..master import simulate
 
-    sc = load(args)
-    out = Path(args.output) if args.output else Path("results") / f"{sc.path.stem}.csv"
     for w in sc.resolved.warnings:
         print(f"warning: {w}", file=sys.stderr)
     plan = sc.resolved.plan
