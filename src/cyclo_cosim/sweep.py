@@ -87,39 +87,12 @@ def _die_with_parent():
 
 
 def run_main(argv=None) -> int:
-    """``cyclo-cosim run SCENARIO -o CSV [--set/--swap/--start/--stop/--step] [-q]`` as a sweep
-    task runs it: the same scenario loading, master and result files, exit codes 0 / 1 (FMU
-    failure, partial CSV + failed sidecar) / 2 (bad input), but FMUs are used as they are
-    (``scenario.load(build=False)``)."""
-    import argparse
-
-    from . import results, scenario
-    from .cli.run import add_scenario_options
-    from .master import simulate
+    """A sweep task: ``cyclo-cosim run --no-build ...`` (FMUs were checked and built once before
+    the sweep started), in a process that dies with the worker that started it."""
+    from .cli import main
 
     _die_with_parent()
-    p = argparse.ArgumentParser(prog="cyclo-cosim sweep-run")
-    add_scenario_options(p)
-    p.add_argument("-o", "--output", required=True)
-    p.add_argument("-q", "--quiet", action="store_true")
-    args = p.parse_args(argv)
-    try:
-        sc = scenario.load(args.scenario, sets=args.sets, swaps=args.swaps,
-                           algorithm=args.algorithm, start=args.start, stop=args.stop,
-                           step=args.step, build=False)
-        for w in sc.resolved.warnings:
-            print(f"warning: {w}", file=sys.stderr)
-        result = simulate(sc.system, progress=False, models=sc.resolved.models)
-        csv_path, side = results.write(args.output, result, sc)
-    except CliError as err:
-        print(f"cyclo-cosim run: error: {err}", file=sys.stderr)
-        return 2
-    if result.status == "failed":
-        f = result.failure
-        print(f"cyclo-cosim run: FMU failure at t={f['time']!r} in instance '{f['instance']}': "
-              f"{f['reason']} (partial results: {csv_path}, {side})", file=sys.stderr)
-        return 1
-    return 0
+    return main(["run", "--no-build", *(sys.argv[1:] if argv is None else argv)])
 
 
 # -- parameter specifications ----------------------------------------------------------------

@@ -19,7 +19,7 @@ def load(args):
     from .. import scenario
     return scenario.load(args.scenario, sets=args.sets, swaps=args.swaps,
                          algorithm=args.algorithm, start=args.start, stop=args.stop,
-                         step=args.step)
+                         step=args.step, build=not getattr(args, "no_build", False))
 
 
 def register(sub):
@@ -31,6 +31,9 @@ def register(sub):
     p.add_argument("--kernel", choices=["auto", "c", "python"], default="auto",
                    help="stepping loop: compiled C (default when gcc works) or Python")
     p.add_argument("-q", "--quiet", action="store_true", help="no summary, no progress bar")
+    p.add_argument("--no-build", action="store_true",
+                   help="use the project's FMUs as they are (skip the staleness check; sweeps "
+                   "check once for all their runs)")
     p.add_argument("--timeout", type=float, metavar="S",
                    help="run in a child process and kill it after S seconds of wall time; "
                    "a hang or a crash of an FMU is then recorded in the sidecar (exit 1)")
