@@ -103,7 +103,7 @@ def test_first_move_equals_casadi_python(nmpc_fmu, nmpc, tmp_path):
 def test_admm_converges_to_the_exact_qp_solution():
     """The ADMM (fixed iterations) solves the RTI's QP: with many iterations its step equals
     qpOASES on the same QP; with the FMU's iteration count (cold start, tilt and rotor rows
-    active: the hardest case) the first move is within 25 % of it (measured 15 % and 6 %)."""
+    active: the hardest case) the first move is within 25 % of it (measured 20 % and 8 %)."""
     from models_src.nmpc_formulation import Config, Nmpc
     x0 = np.r_[0.3, -0.2, 1.0, 0.5, 0.0, -0.2, math.cos(0.1), 0.0, 0.0, math.sin(0.1),
                0.1, -0.2, 0.05, Nmpc().u_hover]

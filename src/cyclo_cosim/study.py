@@ -16,13 +16,15 @@ without the FSM, hovering at 5 m, a 2 m step in x and (separately) in z at t = 5
   (``analysis.metrics.step_response``, measured from the step);
 - mission hover set-points (the reference constant for at least ``min_hold`` = 2.5 s): the
   largest overshoot past the target along the approach direction (from the previous hover
-  point) in metres, and the time from the reference stopping until the distance to the target
-  stays within ``band_min`` (0.1 m); worst over set-points;
+  point) in metres, the time from the reference stopping until the distance to the target
+  stays within ``band_min`` (0.1 m; NaN, shown as —, if some set-point is not within it at the
+  end of its hold) and the largest distance at the end of a hold; worst over set-points;
 - control effort: integral of thrust^2 and |tau|^2 dt (``analysis.metrics.control_effort``);
 - constraint violations: |roll|, |pitch| > pi/6 and thrust/mass outside [-5, 15] m/s2
   (``analysis.metrics.constraint_violations``);
-- solve time mean / p99 / max of the controller's ``solve_time`` output on the steps where it
-  solved (NMPC: ``solved`` = 1); the PID reports none.
+- solve time mean / median / p99 / max of the controller's ``solve_time`` output (wall clock,
+  measured inside the FMU) on the steps where it solved (NMPC: ``solved`` = 1) and how many
+  solves took more than 1 and 3 ms; the PID reports none.
 """
 from __future__ import annotations
 
@@ -95,10 +97,11 @@ def metrics(df, mass, min_hold=2.5, band_min=0.1) -> dict:
     # hover set-points: overshoot past the target (m) and settling to band_min
     p = d[["bus.x", "bus.y", "bus.z"]].to_numpy()
     ref = d[["fsm.x_ref", "fsm.y_ref", "fsm.z_ref"]].to_numpy()
-    osh, settle = [], []
+    osh, settle, final = [], [], []
     for a, b, origin in _setpoints(d, min_hold):
         target = ref[a]
         dist = np.linalg.norm(p[a:b + 1] - target, axis=1)
+        final.append(float(dist[-1]))
         length = float(np.linalg.norm(target - origin))
         if length > 1e-6:
             past = (p[a:b + 1] - target) @ ((target - origin) / length)
@@ -109,8 +112,10 @@ def metrics(df, mass, min_hold=2.5, band_min=0.1) -> dict:
                        float(t[a + outside[-1] + 1] - t[a])))
     out["mission hover set-points"] = len(settle)
     out["mission overshoot max [m]"] = max(osh) if osh else math.nan
+    # NaN (shown as —): some set-point was not within band_min at the end of its hold
     out[f"mission settling to {band_min:g} m max [s]"] = (
         math.nan if not settle or any(math.isnan(v) for v in settle) else max(settle))
+    out["mission distance at end of hold max [m]"] = max(final) if final else math.nan
     thrust = d[f"{CTRL}.thrust"].to_numpy()
     tau = np.sqrt(sum(d[f"{CTRL}.tau_{k}"].to_numpy() ** 2 for k in "xyz"))
     out["effort thrust [N2 s]"] = M.control_effort(t, thrust)
@@ -132,6 +137,8 @@ def metrics(df, mass, min_hold=2.5, band_min=0.1) -> dict:
         out["solve time median [ms]"] = float(np.median(st)) if st.size else math.nan
         out["solve time p99 [ms]"] = float(np.percentile(st, 99)) if st.size else math.nan
         out["solve time max [ms]"] = float(st.max()) if st.size else math.nan
+        out["solves > 1 ms"] = int((st > 1.0).sum())
+        out["solves > 3 ms"] = int((st > 3.0).sum())
         out["fallbacks"] = int(d[f"{CTRL}.fallback_count"].max()) if len(d) else 0
         if f"{CTRL}.qp_residual" in d:
             out["ADMM residual max"] = float(d[f"{CTRL}.qp_residual"].to_numpy()[solved].max())
@@ -209,7 +216,7 @@ def plot(frames: dict, path: Path):
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-    fig, axes = plt.subplots(3, 1, figsize=(10, 8), sharex=True)
+    fig, axes = plt.subplots(4, 1, figsize=(10, 10), sharex=True)
     any_df = next(iter(frames.values()))
     for ax, a in zip(axes, "xyz"):
         ax.plot(any_df["time"], any_df[f"fsm.{a}_ref"], "k--", lw=1, label="reference (PID run)")
@@ -217,6 +224,14 @@ def plot(frames: dict, path: Path):
             ax.plot(df["time"], df[f"bus.{a}"], lw=1.2, label=name)
         ax.set_ylabel(f"{a} [m]")
         ax.grid(True, alpha=0.3)
+    # at this scale the curves coincide: the tracking error, where the controller is engaged
+    for name, df in frames.items():
+        on = df["fsm.engage_aerial"].to_numpy() > 0.5
+        e = np.sqrt(sum((df[f"bus.{a}"] - df[f"fsm.{a}_ref"]).to_numpy() ** 2 for a in "xyz"))
+        axes[3].plot(df["time"], np.where(on, e, np.nan), lw=1.0, label=name)
+    axes[3].set_ylabel("|p - p_ref| [m]\n(engaged)")
+    axes[3].grid(True, alpha=0.3)
+    axes[3].legend(loc="best")
     axes[0].legend(loc="best")
     axes[-1].set_xlabel("time [s]")
     fig.suptitle("aerial mission: PID vs NMPC")

@@ -2,9 +2,11 @@
 
 Runs SCENARIO as written (instance ``ctrl_aerial`` = the PID) and with
 ``--swap ctrl_aerial=NMPC_FMU`` (default fmus/fmi2/nmpc_aerial.fmu, built if missing or stale),
-then writes DIR/pid.csv, DIR/nmpc.csv (+ sidecars), DIR/comparison.md, DIR/comparison.csv and
-DIR/tracking_xyz.png (x, y, z against time, both controllers and the reference). Metric
-definitions: ``cyclo_cosim.study``. Example:
+plus a step segment (2 m steps in x and z from hover at 5 m, the scenario's aerial, mixer and
+ctrl_aerial FMUs without the FSM) with each controller, then writes DIR/pid.csv, DIR/nmpc.csv
+(+ sidecars), DIR/comparison.md, DIR/comparison.csv, DIR/tracking_xyz.png (x, y, z and the
+tracking error against time, both controllers and the reference), DIR/steps.png and
+DIR/steps/*.csv. Metric definitions: ``cyclo_cosim.study``; results: docs/nmpc.md. Example:
 
     cyclo-cosim study scenarios/aerial_pid_vs_nmpc.toml -o results/study
 """
@@ -33,5 +35,5 @@ def run(args):
         raise CliError(str(err)) from None
     print(_markdown(table))
     print(f"\nwritten to {args.output}/ (comparison.md, comparison.csv, tracking_xyz.png, "
-          "pid.csv, nmpc.csv)")
+          "steps.png, pid.csv, nmpc.csv, steps/)")
     return 0
