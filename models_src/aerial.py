@@ -5,6 +5,10 @@ model leaves out: first-order motor lag (``tau_motor``) with speed saturation, s
 limit, per-rotor thrust ``k_T Omega |Omega|``, allocation by rotor geometry
 (``vehicle.rotor_forces``), linear rotor drag, quadratic body drag, and ground contact.
 
+Wind: inputs ``wind_x wind_y wind_z`` (m/s, world frame, start 0), e.g. from the ``wind_gust``
+FMU. Rotor and body drag act on the air-relative velocity ``v - wind``
+(``vehicle.rigid_body_rhs(..., wind=...)``); with zero wind the dynamics are unchanged.
+
 Ground contact (z = 0 is the ground plane). "On the ground" means ``z <= 0``.
 - In the derivative, on the ground: the vertical acceleration is ``max(a_z, 0)`` (the normal force
   cancels any net downward force, never pulls), horizontal velocity decays with
@@ -35,9 +39,12 @@ BODY = ("x", "y", "z", "vx", "vy", "vz", "qw", "qx", "qy", "qz", "wx", "wy", "wz
 
 def define() -> Model:
     m = Model("aerial", description="Cyclocopter aerial mode: 6-DOF rigid body with rotor/servo "
-              "lag, rotor and body drag, ground contact", solver_step=1e-3)
+              "lag, rotor and body drag (air-relative, wind inputs), ground contact",
+              solver_step=1e-3)
     P = declare(m, "aerial", NAMES)
     u = V.plant_inputs(m)
+    wind = ca.vertcat(*[m.input(f"wind_{a}", 0.0, "m/s", f"wind velocity {a} (world frame); "
+                                "drag acts on the air-relative velocity") for a in "xyz"])
     on, rising = V.handover(m, u)
 
     q0 = V.level_quat(P["yaw_init"])
@@ -53,7 +60,7 @@ def define() -> Model:
     # forces
     T = V.rotor_thrust(W, P)
     f, tau = V.rotor_forces(T, delta, P)
-    xdot = V.rigid_body_rhs(X, f[2], tau, P, f_body=ca.vertcat(f[0], 0, 0))
+    xdot = V.rigid_body_rhs(X, f[2], tau, P, f_body=ca.vertcat(f[0], 0, 0), wind=wind)
 
     # ground contact in the derivative
     ground = X[2] <= 0

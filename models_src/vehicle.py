@@ -24,7 +24,7 @@ Public functions
 ----------------
 ``quat_to_rot(q) -> R (3x3)``, ``quat_to_euler(q) -> (roll, pitch, yaw)``,
 ``euler_to_quat(roll, pitch, yaw) -> q``, ``level_quat(yaw)``, ``wrap_angle(a)``.
-``rigid_body_rhs(x, thrust, tau, P, f_body=None) -> xdot`` with
+``rigid_body_rhs(x, thrust, tau, P, f_body=None, wind=None) -> xdot`` with
 ``x = [px,py,pz, vx,vy,vz, qw,qx,qy,qz, wx,wy,wz]``: paper eq. 3
 (p' = v, m v' = R [0,0,thrust] + drag - m g e_z, q' = 1/2 Lambda(w) q, J w' = tau - w x J w)
 plus linear rotor drag ``-diag(kd_x,kd_y,kd_z) v_body`` (body frame), quadratic body drag
@@ -33,7 +33,10 @@ v = 0), weak rate damping ``-c_rot w`` and the quaternion-norm correction
 ``quat_stab (1 - |q|^2) q`` (zero on the unit sphere; keeps RK4 from drifting off it). No ground
 contact here: that lives in the aerial plant. ``P`` needs mass, g, Ixx, Iyy, Izz; kd_*, c_body,
 c_rot, quat_stab default to 0. ``f_body`` is an optional extra body-frame force (the plant
-passes ``f_x`` above).
+passes ``f_x`` above). ``wind`` is an optional world-frame wind velocity (3-vector, m/s): both
+drag terms then act on the air-relative velocity ``v - wind`` (``v_body = R^T (v - wind)``,
+``-c_body |v - wind| (v - wind)``); ``p' = v`` stays the ground velocity. ``wind=None`` (the
+NMPC's call) builds exactly the wind-free expressions.
 ``rotor_thrust(omega, P) = k_T omega |omega|``.
 ``rotor_forces(T, delta, P) -> (f_body 3x1, tau 3x1)``, ``rotor_wrench(T, delta, P) ->
 (thrust, tau)``: forward allocation with the formulas above.
@@ -99,18 +102,23 @@ def quat_rate_matrix(w):
                       ca.horzcat(wy, -wz, 0, wx), ca.horzcat(wz, wy, -wx, 0))
 
 
-def rigid_body_rhs(x, thrust, tau, P, f_body=None):
-    """xdot of the 13-state rigid body (module docstring) under collective thrust and torques."""
+def rigid_body_rhs(x, thrust, tau, P, f_body=None, wind=None):
+    """xdot of the 13-state rigid body (module docstring) under collective thrust and torques.
+
+    ``wind``: optional world-frame wind velocity (3-vector); drag acts on ``v - wind``.
+    """
     v, q, w = x[3:6], x[6:10], x[10:13]
     m, g = P["mass"], P["g"]
     R = quat_to_rot(q)
-    v_b = ca.mtimes(R.T, v)
+    # air-relative velocity (world frame); without wind exactly v, so the expressions are the same
+    va = v if wind is None else v - _vec(wind[0], wind[1], wind[2])
+    v_b = ca.mtimes(R.T, va)
     f = _vec(-P.get("kd_x", 0) * v_b[0], -P.get("kd_y", 0) * v_b[1],
              thrust - P.get("kd_z", 0) * v_b[2])
     if f_body is not None:
         f = f + f_body
-    speed = ca.sqrt(ca.dot(v, v) + V_EPS ** 2)
-    acc = (ca.mtimes(R, f) - P.get("c_body", 0) * speed * v) / m - _vec(0, 0, g)
+    speed = ca.sqrt(ca.dot(va, va) + V_EPS ** 2)
+    acc = (ca.mtimes(R, f) - P.get("c_body", 0) * speed * va) / m - _vec(0, 0, g)
     qdot = 0.5 * ca.mtimes(quat_rate_matrix(w), q) + P.get("quat_stab", 0) * (1 - ca.dot(q, q)) * q
     J = _vec(P["Ixx"], P["Iyy"], P["Izz"])
     tau = _vec(tau[0], tau[1], tau[2]) - P.get("c_rot", 0) * w
