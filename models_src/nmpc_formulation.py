@@ -90,6 +90,10 @@ class Config:
     ref_ff: bool = True         # reference velocity feed-forward (trajectory over the horizon)
     v_ref_tau: float = 0.05     # s, low-pass of the reference-velocity estimate
     v_ref_max: float = 8.0      # m/s, clamp of the estimate (set-point jumps)
+    dist_gain: float = 0.1      # disturbance observer: fraction of the velocity innovation / dt
+                                # added to the acceleration estimate per sample (0: off)
+    dist_max: float = 3.0       # m/s2, clamp of the disturbance estimate
+    dist_z_min: float = 0.05    # m, the estimate is frozen below (ground contact at z = 0)
     admm_iter: int = 25
     rho_x: float = 20.0         # ADMM penalty on the normalised tilt rows
     rho_u: float = 20.0         # ADMM penalty on the normalised input rows
@@ -134,19 +138,21 @@ class Nmpc:
 
     # -- model pieces ---------------------------------------------------------------------
     def _dynamics(self):
+        """RK4 step ``Fd(x, u, d)``; d = estimated world-frame acceleration disturbance."""
         P, h = self.cfg.P, self.cfg.dt
-        x, u = ca.SX.sym("x", self.nx), ca.SX.sym("u", NU)
+        x, u, d = ca.SX.sym("x", self.nx), ca.SX.sym("u", NU), ca.SX.sym("d", 3)
+        dacc = ca.vertcat(ca.DM.zeros(3), d, ca.DM.zeros(self.nx - 6))
         if self.cfg.motor_lag:  # x = [rigid body (13), actual wrench (4)], u = commanded wrench
             f = lambda x_: ca.vertcat(V.rigid_body_rhs(x_[:NX], x_[NX], x_[NX + 1:NX + 4], P),
-                                      (u - x_[NX:]) / self.tau_act)
+                                      (u - x_[NX:]) / self.tau_act) + dacc
         else:
-            f = lambda x_: V.rigid_body_rhs(x_, u[0], u[1:4], P)
+            f = lambda x_: V.rigid_body_rhs(x_, u[0], u[1:4], P) + dacc
         k1 = f(x)
         k2 = f(x + h / 2 * k1)
         k3 = f(x + h / 2 * k2)
         k4 = f(x + h * k3)
-        return ca.Function("nmpc_rk4", [x, u], [x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)],
-                           ["x", "u"], ["xf"])
+        return ca.Function("nmpc_rk4d", [x, u, d], [x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)],
+                           ["x", "u", "d"], ["xf"])
 
     def rotor_rows(self, u):
         """Per-rotor thrusts T1..T4 of (thrust, tau) by the mixer's allocation at delta = 0."""
@@ -173,10 +179,15 @@ class Nmpc:
     def _build(self):
         c = self.cfg
         N = c.N
-        self.F = F = self._dynamics()
+        self.Fd = Fd = self._dynamics()
+        xs_, us_ = ca.SX.sym("x", self.nx), ca.SX.sym("u", NU)
+        self.F = ca.Function("nmpc_rk4", [xs_, us_], [Fd(xs_, us_, ca.DM.zeros(3))],
+                             ["x", "u"], ["xf"])   # without disturbance (tests, benchmark)
         x, u = ca.SX.sym("x", self.nx), ca.SX.sym("u", NU)
-        xf = F(x, u)
-        self.lin = ca.Function("nmpc_lin", [x, u], [ca.jacobian(xf, x), ca.jacobian(xf, u), xf])
+        dist = ca.SX.sym("d", 3)
+        xf = Fd(x, u, dist)
+        self.lin = ca.Function("nmpc_lin", [x, u, dist],
+                               [ca.jacobian(xf, x), ca.jacobian(xf, u), xf])
         # Gauss-Newton state cost
         pref, vref, yref, wt = ca.SX.sym("pref", 3), ca.SX.sym("vref", 3), ca.SX.sym("yref"), \
             ca.SX.sym("wt")
@@ -244,9 +255,10 @@ class Nmpc:
         Ub = ca.MX.sym("ubar", NU, N)    # u_0..u_{N-1}
         Zx, Lx = ca.MX.sym("zx", NC, N), ca.MX.sym("lx", NC, N)
         Zu, Lu = ca.MX.sym("zu", nD, N), ca.MX.sym("lu", nD, N)
+        dist = ca.MX.sym("dist", 3)
 
         Xall = ca.horzcat(x0, Xb)
-        A, B, Fx = self.lin.map(N)(Xall[:, :N], Ub)
+        A, B, Fx = self.lin.map(N)(Xall[:, :N], Ub, ca.repmat(dist, 1, N))
         Cdef = Fx - Xb                                   # defects c_k, k = 0..N-1
         kk = ca.DM(np.arange(1, N + 1)[None, :] * c.dt)
         Pref = ca.repmat(ref[:3], 1, N) + ca.mtimes(vref, kk)
@@ -316,9 +328,9 @@ class Nmpc:
         Xn, Un = Xb + dX, Ub + dU
         u_cmd = self.make_feasible(Un[:, 0])
         self.rti = ca.Function(
-            "nmpc_rti", [x0, ref, vref, u_last, Xb, Ub, Zx, Lx, Zu, Lu],
+            "nmpc_rti", [x0, ref, vref, u_last, Xb, Ub, Zx, Lx, Zu, Lu, dist],
             [Xn, Un, *z, u_cmd, res],
-            ["x0", "ref", "vref", "u_last", "xbar", "ubar", "zx", "lx", "zu", "lu"],
+            ["x0", "ref", "vref", "u_last", "xbar", "ubar", "zx", "lx", "zu", "lu", "dist"],
             ["xbar1", "ubar1", "zx1", "lx1", "zu1", "lu1", "u", "res"])
 
     def _gdx(self, N):
@@ -361,9 +373,9 @@ class Nmpc:
         s = ca.fmin(1.0, self.cfg.carrot / dist)
         return ca.vertcat(x0[0:3] + s * e, ref_in[3])
 
-    def solve(self, x0, ref, vref, u_last, start):
+    def solve(self, x0, ref, vref, u_last, start, dist=None):
         """One RTI step (numeric or MX): returns (xbar, ubar, zx, lx, zu, lu, u, res)."""
-        return self.rti(x0, ref, vref, u_last, *start)
+        return self.rti(x0, ref, vref, u_last, *start, ca.DM.zeros(3) if dist is None else dist)
 
     # -- the FMU's discrete state and its update ------------------------------------------
     def layout(self):
@@ -373,7 +385,8 @@ class Nmpc:
                  ("zu", nD * N), ("lu", nD * N), ("u_cmd", NU), ("status", 1),
                  ("iterations", 1), ("fallback_count", 1), ("initialized", 1), ("t_since", 1),
                  ("solved", 1), ("solve_count", 1), ("ref_prev", 3), ("v_ref", 3),
-                 ("ref_valid", 1), ("qp_residual", 1), ("w_act", NU)]
+                 ("ref_valid", 1), ("qp_residual", 1), ("w_act", NU), ("dist", 3),
+                 ("v_pred", 3), ("pred_valid", 1)]
         off, out = 0, {}
         for name, n in parts:
             out[name] = slice(off, off + n)
@@ -429,7 +442,12 @@ class Nmpc:
         cold = self.cold_start(x0_s)
         start = [ca.if_else(init_s, w_, c_) for w_, c_ in zip(warm, cold)]
         u_last = ca.if_else(init_s, g_("u_cmd"), ca.DM(self.u_hover))
-        Xn, Un, zx, lx, zu, lu, u_new, res = self.solve(x0_s, ref_s, vr_s, u_last, start)
+        # disturbance observer: the velocity the last solve predicted for now vs the measured one
+        # integrated into a constant world-frame acceleration d of the prediction model
+        upd_d = ca.logic_and(g_("pred_valid")[0] > 0.5, x0_s[2] > c.dist_z_min)
+        d_new = g_("dist") + c.dist_gain * (x0_s[3:6] - g_("v_pred")) / c.dt
+        d_new = ca.if_else(upd_d, ca.fmin(ca.fmax(d_new, -c.dist_max), c.dist_max), g_("dist"))
+        Xn, Un, zx, lx, zu, lu, u_new, res = self.solve(x0_s, ref_s, vr_s, u_last, start, d_new)
         sol = ca.vertcat(*[ca.vec(m_) for m_ in (Xn, Un, zx, lx, zu, lu)])
         # a NaN anywhere makes the sum NaN and the comparison false (fmax would drop it)
         ok = ca.sum1(ca.fabs(ca.vertcat(sol, u_new))) <= 1e30
@@ -440,22 +458,26 @@ class Nmpc:
                                ca.if_else(ok, 0, 1), c.admm_iter, fallback, 1, 0, 1,
                                g_("solve_count")[0] + 1, g_("ref_prev"), g_("v_ref"),
                                g_("ref_valid"), ca.if_else(ok, res, -1), g_("w_act"))
+        u_app = ca.if_else(ok, u_new, u_fb)
+        v_pred = self.Fd(x0_s, u_app, d_new)[3:6]
+        xd_solved = ca.vertcat(xd_solved, d_new, v_pred, 1)
         solve_fn = ca.Function("nmpc_solve_step", [xd_s, x0_s, ref_s, vr_s], [xd_solved])
 
         held = ca.vertcat(xd[:L["status"].start], 3, get("iterations"), get("fallback_count"),
                           get("initialized"), t_since, 0, get("solve_count"),
-                          xd[L["ref_prev"].start:L["w_act"].start], get("w_act"))
+                          xd[L["ref_prev"].start:L["w_act"].start], get("w_act"),
+                          xd[L["dist"].start:])
         # inactive: outputs zero, warm start dropped (the next activation starts cold)
         idle = ca.vertcat(xd[:L["u_cmd"].start], ca.DM.zeros(NU), 2, 0, get("fallback_count"),
                           0, 0, 0, get("solve_count"), ca.DM.zeros(3), ca.DM.zeros(3), 0, 0,
-                          ca.DM.zeros(NU))
+                          ca.DM.zeros(NU), ca.DM.zeros(3), ca.DM.zeros(3), 0)
         xd_active = ca.if_else(due, solve_fn(xd, x0, ref, v_ref), held, True)
         # the reference-velocity estimate runs every step while active
         # the wrench estimate follows the command applied over [t, t + h] (exact first order)
         w_act = get("w_act")
         w_act = w_act + (1 - ca.exp(-h / self.tau_act)) * (xd_active[L["u_cmd"]] - w_act)
         xd_active = ca.vertcat(xd_active[:L["ref_prev"].start], ref_in[:3], v_ref, 1,
-                               xd_active[L["qp_residual"]], w_act)
+                               xd_active[L["qp_residual"]], w_act, xd_active[L["dist"].start:])
         xd1 = ca.if_else(active, xd_active, idle, True)
         return ca.Function("nmpc_update", [xc, xd, u, p, h], [ca.MX(0, 1), xd1],
                            ["xc", "xd", "u", "p", "h"], ["xc1", "xd1"])
@@ -491,7 +513,7 @@ class Nmpc:
         Rw = np.diag(c.r_u)
         for k in range(N):
             xk = x0 if k == 0 else Xb[:, k - 1]
-            A, B, f = (np.array(v) for v in self.lin(xk, Ub[:, k]))
+            A, B, f = (np.array(v) for v in self.lin(xk, Ub[:, k], np.zeros(3)))
             row = np.zeros((self.nx, nv))
             row[:, ix(k)] = -np.eye(self.nx)
             row[:, iu(k)] = B

@@ -158,6 +158,29 @@ def test_reference_feed_forward_removes_ramp_lag(nmpc_fmu, tmp_path):
     assert lag_ff[tail].mean() <= 0.1 * lag_off[tail].mean()
 
 
+def test_disturbance_observer_removes_hover_offset(nmpc_fmu, tmp_path):
+    """A constant unmodelled acceleration (-1.5 m/s2 down, -0.5 m/s2 in x: e.g. +15 % mass, a
+    steady wind) on the prediction-model plant: the FMU's disturbance estimate converges to it
+    and the hover offset vanishes (measured: 0.013 m after 6 s; without the estimate,
+    Config(dist_gain=0), the offset stays at 0.22 m)."""
+    from models_src.nmpc_formulation import Config, Nmpc
+    h = 0.02
+    plant = Nmpc(Config(dt=h)).Fd
+    d_true = np.r_[-0.5, 0.0, -1.5]
+    x = np.r_[0, 0, 2.0, 0, 0, 0, 1, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0]
+    ref = np.r_[0.0, 0.0, 2.0, 0.0]
+    fmu = Slave(nmpc_fmu, tmp_path)
+    try:
+        err = []
+        for _ in range(300):
+            cmd, _ = fmu.step(*_inputs(x, ref), h)
+            x = np.array(plant(x, cmd, d_true)).ravel()
+            err.append(np.linalg.norm(x[:3] - ref[:3]))
+    finally:
+        fmu.close()
+    assert max(err[-50:]) <= 0.03, max(err[-50:])
+
+
 def test_holds_between_solves_and_idles_when_inactive(nmpc_fmu, nmpc, tmp_path):
     fmu = Slave(nmpc_fmu, tmp_path)
     try:
