@@ -24,12 +24,14 @@ def define():
     tau = m.parameter("tau", shared.TAU, "s", "time constant")
     x0 = m.parameter("x_init", 1.0, "m", "initial state")
     u = m.input("u", 0.0, "m", "set point")
+    v = m.input("v", 0.0, "m", "second input, read by 'uv' only")
     x = m.state("x", start=x0, unit="m")
     k = m.state("k", start=0, discrete=True)
     m.derivative("x", (u - x) / tau)
     m.update("k", k + 1)
     m.output("x", x, "m", "state")
     m.output("y", 2 * u + x, "m", "direct feedthrough of u")
+    m.output("uv", u * v * tau, "m", "direct feedthrough of u and v, initially of tau too")
     m.output("steps", k, type="Integer")
     m.output("moving", x > 0.5, type="Boolean")
     return m
@@ -137,7 +139,11 @@ def test_get_set_fmu_state_reproduces_a_step(lag, fmi):
 def test_model_structure_declares_direct_feedthrough_only_where_an_output_reads_an_input(lag):
     md = read_model_description(str(lag / "fmus" / "fmi2" / "lag.fmu"))
     deps = {o.variable.name: sorted(d.name for d in o.dependencies) for o in md.outputs}
-    assert deps == {"x": [], "y": ["u"], "steps": [], "moving": []}
+    assert deps == {"x": [], "y": ["u"], "uv": ["u", "v"], "steps": [], "moving": []}
+    init = {u.variable.name: sorted(d.name for d in u.dependencies) for u in md.initialUnknowns}
+    # initially x = x_init and uv = u v tau: parameters count as dependencies there
+    assert init["x"] == ["x_init"] and init["uv"] == ["tau", "u", "v"]
+    assert init["y"] == ["u", "x_init"]
     units = {v.name: v.unit for v in md.modelVariables}
     assert units["tau"] == "s" and units["x"] == "m"
 

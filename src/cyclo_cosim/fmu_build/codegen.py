@@ -122,10 +122,10 @@ def structure(model: Model, fns: dict[str, ca.Function]) -> Generated:
             continue
         try:
             fi = ca.Function("fi", f_u.mx_in(), [f_u.call(f_u.mx_in())[0][i]])
-            du = fi.which_depends("i0", ["o0"], 1, True) if inputs else []
+            du = fi.which_depends("i0", ["o0"], 1, False) if inputs else []
             gi = ca.Function("gi", f_init.mx_in(), [f_init.call(f_init.mx_in())[0][i]])
-            dpu = gi.which_depends("i0", ["o0"], 1, True) if inputs else []
-            dpp = gi.which_depends("i1", ["o0"], 1, True) if params else []
+            dpu = gi.which_depends("i0", ["o0"], 1, False) if inputs else []
+            dpp = gi.which_depends("i1", ["o0"], 1, False) if params else []
         except RuntimeError as err:
             raise ModelError(f"model '{model.name}': cannot analyse which inputs output "
                              f"'{name}' depends on ({err}); declare Model.feedthrough") from None
