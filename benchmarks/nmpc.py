@@ -1,6 +1,6 @@
 """NMPC solve time: generated C inside the FMU vs the same problem through CasADi from Python.
 
-    /work/venv/bin/python benchmarks/nmpc.py [--steps 300]
+    /work/venv/bin/python benchmarks/nmpc.py [--steps 300] [--mission K]
 
 One closed loop (the NMPC FMU drives the prediction model through a sequence of set-points,
 one solve per 40 ms sample). At every sample the same update is also evaluated by CasADi in
@@ -35,6 +35,9 @@ def stats(a):
 def main():
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--steps", type=int, default=300)
+    ap.add_argument("--mission", type=int, default=0, metavar="K",
+                    help="also run the study scenario's mission K times with the NMPC swapped in "
+                         "and report solve_time raw and as the per-sample minimum over the runs")
     args = ap.parse_args()
     import casadi as ca
     from cyclo_cosim import paths
@@ -89,7 +92,7 @@ def main():
     N = n.cfg.N
     x0 = np.r_[0, 0, 1.0, 0, 0, 0, 1, 0, 0, 0, 0, 0, 0, np.zeros(n.nx - 13)]
     start = n.cold_start(x0)
-    rti_args = [x0, np.r_[1, 0, 1.5, 0], np.r_[1.0, 0, 0], n.u_hover, *start]
+    rti_args = [x0, np.r_[1, 0, 1.5, 0], np.r_[1.0, 0, 0], n.u_hover, *start, np.zeros(3)]
     Xall = np.tile(x0[:, None], (1, N))
     sc_args = [Xall, np.zeros((3, N)), np.zeros((3, N)), np.zeros((1, N)), np.ones((1, N))]
 
@@ -117,7 +120,7 @@ def main():
     z = ca.MX.sym("z")
     overhead = timed(compiled(ca.Function("triv", [z], [z]), "bench_triv"), [1.0], 2000)
     n1 = Nmpc(dataclasses.replace(n.cfg, admm_iter=1))
-    t_lin = timed(compiled(n.lin.map(N), "bench_lin"), [Xall, start[1]]) - overhead
+    t_lin = timed(compiled(n.lin.map(N), "bench_lin"), [Xall, start[1], np.zeros((3, N))]) - overhead
     t_sc = timed(compiled(n.scost.map(N), "bench_scost"), sc_args) - overhead
     t_rti1 = timed(compiled(n1.rti, "bench_rti1"), rti_args) - overhead
     t_rti = timed(compiled(n.rti, "bench_rti"), rti_args) - overhead
@@ -150,11 +153,31 @@ def main():
     slow = np.sort(tf)[-5:][::-1] * 1e3
     print(f"largest FMU solve times [ms]: {', '.join(f'{v:.3f}' for v in slow)}; "
           f"{int((tf > 3e-3).sum())} of {tf.size} above 3 ms")
+    if args.mission:
+        mission(args.mission, tmp)
     sp = np.median(tp) / np.median(tf)
     for label, t in (("raw wall clock", tf), ("per-sample min of 3 replays", t_min[1:])):
         goal = np.median(t) <= 1e-3 and t.max() <= 3e-3 and sp >= 5
         print(f"goal (median <= 1 ms, max <= 3 ms, >= 5x), {label}: "
               + ("met" if goal else "NOT met"))
+
+
+def mission(k, tmp):
+    from cyclo_cosim import paths
+    from cyclo_cosim.study import CTRL, NMPC_EXTRA, _run
+    sc = paths.SCENARIO_DIR / "aerial_pid_vs_nmpc.toml"
+    runs = []
+    for i in range(k):
+        d = _run(sc, (f"{CTRL}={paths.fmu_path('nmpc_aerial', 2)}",),
+                 [f"{CTRL}.{v}" for v in NMPC_EXTRA], os.path.join(tmp, f"mission{i}.csv"))
+        solved = d[f"{CTRL}.solved"].to_numpy() > 0.5
+        runs.append(d[f"{CTRL}.solve_time"].to_numpy()[solved])
+    R = np.array(runs)
+    print(f"mission ({R.shape[1]} solves per run, {k} runs)   median     mean      p99      max  [ms]")
+    for i, r in enumerate(R):
+        print(f"{'  run ' + str(i):34s} {stats(r)}   {int((r > 3e-3).sum())} above 3 ms")
+    print(f"{'  per-sample min over the runs':34s} {stats(R.min(axis=0))}")
+
 
 if __name__ == "__main__":
     main()

@@ -7,8 +7,9 @@ time (``tracking_xyz.png``). The mission's reference moves smoothly between wayp
 each hover point for only ~3 s, so step-response figures come from a separate **step segment**
 (``STEPS``): the scenario's own ``aerial``, ``mixer`` and ``ctrl_aerial`` FMUs in a closed loop
 without the FSM, hovering at 5 m, a 2 m step in x and (separately) in z at t = 5 s, 20 s each
-(the setting of docs/controllers.md's PID step table); plotted in ``steps.png``, results in
-``steps/``. Mission metrics use the samples where the aerial controller is engaged
+(the setting of docs/controllers.md's PID step table), and a large combined step
+(20, -20, +10) m with 1 rad of yaw where the tilt limit binds (its overshoot/settling rows are
+those of x); plotted in ``steps.png``, results in ``steps/``. Mission metrics use the samples where the aerial controller is engaged
 (``fsm.engage_aerial`` = 1):
 
 - RMSE and maximum error per axis of bus.{x,y,z} against fsm.{x,y,z}_ref, and of the 3-D distance;
@@ -45,7 +46,9 @@ ACT = ("omega1", "omega2", "omega3", "omega4", "servo")
 # step segment: name -> (axis, hover reference before, after the step at STEP_T)
 STEP_T, STEP_STOP, STEP_H = 5.0, 20.0, 0.02
 STEPS = {"x 2 m": ("x", (0.0, 0.0, 5.0, 0.0), (2.0, 0.0, 5.0, 0.0)),
-         "z 2 m": ("z", (0.0, 0.0, 5.0, 0.0), (0.0, 0.0, 7.0, 0.0))}
+         "z 2 m": ("z", (0.0, 0.0, 5.0, 0.0), (0.0, 0.0, 7.0, 0.0)),
+         # large combined step (20, -20, +10) m and 1 rad yaw: the tilt limit binds
+         "xyz 20 m": ("x", (0.0, 0.0, 5.0, 0.0), (20.0, -20.0, 15.0, 1.0))}
 TILT_MAX = math.pi / 6
 ACC = (-5.0, 15.0)
 
@@ -183,8 +186,9 @@ def step_metrics(steps: dict, mass) -> dict:
         out[f"step {name}: overshoot [%]"] = s["overshoot_pct"]
         out[f"step {name}: rise time [s]"] = s["rise_time"]
         out[f"step {name}: 2 % settling [s]"] = s["settling_time"]
-        tilt = max(np.abs(res.column("aerial.roll")).max(), np.abs(res.column("aerial.pitch")).max())
-        out[f"step {name}: max tilt [deg]"] = float(np.degrees(tilt))
+        tilt = np.maximum(np.abs(res.column("aerial.roll")), np.abs(res.column("aerial.pitch")))
+        out[f"step {name}: max tilt [deg]"] = float(np.degrees(tilt.max()))
+        out[f"step {name}: tilt > 30 deg [samples]"] = int((tilt > TILT_MAX + 1e-9).sum())
     return out
 
 
