@@ -8,6 +8,9 @@ import pytest
 from cyclo_cosim import paths
 from cyclo_cosim.errors import CliError
 from cyclo_cosim.fmu_build.build import build
+# imported at collection: tests/test_toolchain.py later swaps a temporary package in as
+# `models_src`, so a lazy import inside a test could pick that one up
+from models_src.nmpc_formulation import INPUTS, Config, Nmpc
 
 SCENARIO = paths.SCENARIO_DIR / "aerial_pid_vs_nmpc.toml"
 REALS = ("thrust", "tau_x", "tau_y", "tau_z")
@@ -22,7 +25,6 @@ def nmpc_fmu():
 
 @pytest.fixture(scope="module")
 def nmpc():
-    from models_src.nmpc_formulation import Config, Nmpc
     return Nmpc(Config())
 
 
@@ -53,7 +55,6 @@ class Slave:
 
 
 def _inputs(x, ref, active=1.0):
-    from models_src.nmpc_formulation import INPUTS
     d = dict(zip(("x", "y", "z", "vx", "vy", "vz", "qw", "qx", "qy", "qz", "wx", "wy", "wz"), x))
     d.update(x_ref=ref[0], y_ref=ref[1], z_ref=ref[2], yaw_ref=ref[3], active=active)
     return INPUTS, np.array([d.get(k, 0.0) for k in INPUTS])
@@ -104,7 +105,6 @@ def test_admm_converges_to_the_exact_qp_solution():
     """The ADMM (fixed iterations) solves the RTI's QP: with many iterations its step equals
     qpOASES on the same QP; with the FMU's iteration count (cold start, tilt and rotor rows
     active: the hardest case) the first move is within 25 % of it (measured 20 % and 8 %)."""
-    from models_src.nmpc_formulation import Config, Nmpc
     x0 = np.r_[0.3, -0.2, 1.0, 0.5, 0.0, -0.2, math.cos(0.1), 0.0, 0.0, math.sin(0.1),
                0.1, -0.2, 0.05, Nmpc().u_hover]
     for ref in (np.r_[2.0, 1.0, 2.0, 0.6], np.r_[10.0, 0.0, 1.0, 0.0]):
@@ -124,7 +124,6 @@ def test_reference_feed_forward_removes_ramp_lag(nmpc_fmu, tmp_path):
     feed-forward the steady-state lag is a few cm; predicting a constant reference (the first
     pass) lags by metres. Closed loop on the prediction model (FMU), the no-feed-forward
     variant evaluated by CasADi in Python."""
-    from models_src.nmpc_formulation import Config, Nmpc
     h = 0.02
     v = np.r_[2.0, 0.0, 0.5]
 
@@ -163,7 +162,6 @@ def test_disturbance_observer_removes_hover_offset(nmpc_fmu, tmp_path):
     steady wind) on the prediction-model plant: the FMU's disturbance estimate converges to it
     and the hover offset vanishes (measured: 0.013 m after 6 s; without the estimate,
     Config(dist_gain=0), the offset stays at 0.22 m)."""
-    from models_src.nmpc_formulation import Config, Nmpc
     h = 0.02
     plant = Nmpc(Config(dt=h)).Fd
     d_true = np.r_[-0.5, 0.0, -1.5]
