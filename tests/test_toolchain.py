@@ -224,3 +224,15 @@ def test_unknown_model_name_is_refused(tmp_path):
     models = make_models(tmp_path)
     with pytest.raises(B.BuildError, match="no model named nosuch"):
         B.build(["nosuch"], (2,), models_dir=models, fmu_dir=tmp_path / "fmus")
+
+
+def test_building_another_models_folder_leaves_the_projects_models_importable(tmp_path):
+    import sys
+
+    from cyclo_cosim import paths
+    before = sys.modules.get("models_src")
+    B.build(["lag"], (2,), models_dir=make_models(tmp_path), fmu_dir=tmp_path / "fmus")
+    import models_src.vehicle  # the project's shared physics, not the temporary package
+    assert Path(models_src.vehicle.__file__).resolve().parent == paths.MODELS_DIR.resolve()
+    assert sys.modules.get("models_src") is before or before is None
+    assert str(tmp_path) not in sys.path

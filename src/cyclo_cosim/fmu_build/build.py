@@ -22,6 +22,7 @@ import tempfile
 import uuid
 import zipfile
 from concurrent.futures import ThreadPoolExecutor
+from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -115,20 +116,47 @@ def is_current(fmu: Path, digest: str) -> bool:
         return False
 
 
+def _package_modules(package: str) -> dict:
+    return {k: v for k, v in sys.modules.items() if k == package or k.startswith(package + ".")}
+
+
+@contextmanager
+def _models_package(models_dir: Path):
+    """Make ``models_dir`` importable under its folder name while a model is loaded.
+
+    The project's ``models_src`` stays imported afterwards (shared physics is imported once per
+    process). Any other folder (tests build their own models) is imported in isolation and
+    ``sys.path``/``sys.modules`` are put back, so later imports of ``models_src`` still find
+    the project's.
+    """
+    package, root = models_dir.name, str(models_dir.parent)
+    own = models_dir.resolve() == paths.MODELS_DIR.resolve()
+    saved = _package_modules(package)
+    loaded = saved.get(package)
+    if not own or (loaded is not None and
+                   Path(list(loaded.__path__)[0]).resolve() != models_dir.resolve()):
+        for key in saved:
+            del sys.modules[key]
+    sys.path.insert(0, root)
+    try:
+        yield package
+    finally:
+        if own:
+            if sys.path.count(root) > 1:
+                sys.path.remove(root)
+        else:
+            sys.path.remove(root)
+            for key in _package_modules(package):
+                del sys.modules[key]
+            sys.modules.update(saved)
+
+
 def load_model(name: str, models_dir: Path) -> Model:
     """Import ``models_src/NAME.py`` as ``models_src.NAME`` and call its ``define()``."""
-    root = str(models_dir.parent)
-    if sys.path[0] != root:
-        sys.path.insert(0, root)
-    package = models_dir.name
     try:
-        loaded = sys.modules.get(package)
-        if loaded is not None and Path(list(loaded.__path__)[0]).resolve() != models_dir.resolve():
-            for key in [k for k in sys.modules if k == package or k.startswith(package + ".")]:
-                del sys.modules[key]  # another models_dir (tests build their own models)
-        sys.modules.pop(f"{package}.{name}", None)
-        module = importlib.import_module(f"{package}.{name}")
-        model = module.define()
+        with _models_package(models_dir) as package:
+            sys.modules.pop(f"{package}.{name}", None)  # a changed model file is re-read
+            model = importlib.import_module(f"{package}.{name}").define()
     except ModelError:
         raise
     except Exception as err:
