@@ -11,9 +11,15 @@ set-points (paper eq. 6), those into body-rate set-points and the rate loop into
   the drag the vehicle meets at that velocity is fed forward too (``drag_lin``, ``drag_quad``
   from the parameter table), so cruising needs no standing error or wound-up integrator;
 - limits (paper eq. 10-11): the vertical demand is clamped first, then the horizontal demand is
-  scaled so the tilt stays within ``tilt_max``; roll/pitch set-points are clamped to
-  +-``tilt_max`` (0.45 rad, inside the paper's pi/6 so the measured attitude stays within it)
-  and thrust/mass to [acc_min, acc_max] (-5..15 m/s2);
+  scaled so the tilt stays within ``tilt_max`` and the thrust vector within the rotors'
+  collective capacity ``acc_cap`` = 4 k_T omega_max^2 / mass (13.97 m/s2, below acc_max);
+  roll/pitch set-points are clamped to +-``tilt_max`` (0.45 rad, inside the paper's pi/6 so the
+  measured attitude stays within it) and thrust/mass to [acc_min, acc_max] (-5..15 m/s2);
+- attitude priority: the collective is then lowered, if needed, to the largest thrust for which
+  the mixer's allocation keeps every rotor below omega_max with the commanded torques. Without
+  these two a climbing, tilting step (e.g. (20, -20, +10) m) asked for ~15 m/s2, the mixer
+  pinned all four rotors at omega_max, the roll/pitch torque vanished and the measured tilt
+  reached 43 deg although the set-point stayed at 0.45 rad;
 - attitude loop: P on roll/pitch/yaw error (yaw wrapped), Euler-rate set-points converted to
   body rates, clamped to +-``rate_max``;
 - rate loop: PI on the rate error, D on the measured rate (finite difference), scaled by the
@@ -32,7 +38,7 @@ import casadi as ca
 
 from cyclo_cosim.fmu_build.model import Model
 from models_src.ctrl_util import declare_gains, integrate, sat, saturating, wrap
-from models_src.parameters import params
+from models_src.parameters import entry, params
 
 STATE_INPUTS = [("x", "m"), ("y", "m"), ("z", "m"), ("vx", "m/s"), ("vy", "m/s"),
                 ("vz", "m/s"), ("roll", "rad"), ("pitch", "rad"), ("yaw", "rad"), ("qw", "1"),
@@ -62,6 +68,8 @@ GAINS = {
     "acc_min": (-5.0, "m/s2", "thrust/mass lower limit (paper eq. 10)"),
     "acc_max": (15.0, "m/s2", "thrust/mass upper limit (paper eq. 10)"),
     "fz_min": (2.0, "m/s2", "lowest vertical thrust demand kept for attitude authority"),
+    "rotor_headroom": (1.0, "1", "share of the rotors' thrust the collective may use once the "
+                       "torques are allocated (<1 keeps a reserve)"),
     "tilt_max": (0.45, "rad", "roll/pitch set-point limit, below the paper's pi/6 (eq. 11) "
                  "so that the attitude overshoot stays inside it"),
 }
@@ -76,6 +84,9 @@ def define():
     drag_lin = m.parameter("drag_lin", P["kd_x"], "N.s/m", "linear drag (feed-forward model)")
     drag_quad = m.parameter("drag_quad", P["c_body"], "N.s2/m2",
                             "quadratic drag (feed-forward model)")
+    geo = {n: m.parameter(n, P[n], entry("vehicle", n)["unit"],
+                          f"{entry('vehicle', n)['description']} (allocation model)")
+           for n in ("l_x", "l_y", "k_T", "omega_max", "servo_max")}
     G = declare_gains(m, GAINS)
     u = {n: m.input(n, 1.0 if n == "qw" else 0.0, unit, f"measured {n}")
          for n, unit in STATE_INPUTS}
@@ -108,12 +119,15 @@ def define():
     drag_ff = [(drag_lin + drag_quad * speed_ff) * vff[i] / mass for i in range(3)]
     a = [kp[i] * e[i] + ki[i] * I[i] + kd[i] * (vff[i] - vel[i]) + drag_ff[i] for i in range(3)]
 
-    # limits: vertical first, then horizontal within the tilt cone
+    # limits: vertical first, then horizontal within the tilt cone and within what is left of
+    # the rotors' collective capacity (the thrust vector cannot be longer than acc_cap)
+    t_rotor = geo["k_T"] * geo["omega_max"] ** 2          # one rotor's maximum thrust (N)
+    acc_cap = ca.fmin(G["acc_max"], 4 * t_rotor / mass)
     fz_max = G["acc_max"] * ca.cos(G["tilt_max"])
     fz_raw = a[2] + g
     fz = sat(fz_raw, G["fz_min"], fz_max)
     a_h = ca.sqrt(a[0] ** 2 + a[1] ** 2 + 1e-12)
-    a_h_max = fz * ca.tan(G["tilt_max"])
+    a_h_max = ca.fmin(fz * ca.tan(G["tilt_max"]), ca.sqrt(ca.fmax(acc_cap ** 2 - fz ** 2, 0)))
     scale = ca.fmin(1, a_h_max / a_h)
     ax, ay = a[0] * scale, a[1] * scale
     yaw = u["yaw"]
@@ -148,6 +162,21 @@ def define():
     Jw = [J[i] * w[i] for i in range(3)]
     gyro = [w[1] * Jw[2] - w[2] * Jw[1], w[2] * Jw[0] - w[0] * Jw[2], w[0] * Jw[1] - w[1] * Jw[0]]
     tau = [J[i] * alpha[i] + gyro[i] for i in range(3)]
+
+    # attitude priority over collective: the largest thrust for which the mixer's allocation
+    # (vehicle.mixer) keeps every rotor below its maximum with these torques. Above it the
+    # mixer clips the rotors and the roll/pitch torque is lost (all four pinned at omega_max).
+    lx, ly = geo["l_x"], geo["l_y"]
+    t_front = 4 * t_rotor + tau[1] / lx - ca.fabs(tau[0]) / ly
+
+    def t_rear(T):  # rear pair: T3 + T4 = rear / cos(servo), servo from tau_z as in the mixer
+        rear = ca.fmax((T + tau[1] / lx) / 2, 1e-9)
+        cd = ca.cos(sat(ca.atan2(-tau[2], ly * rear), -geo["servo_max"], geo["servo_max"]))
+        return 4 * t_rotor * cd - tau[1] / lx - ca.fabs(tau[0]) / ly
+    t_up = ca.fmin(t_front, t_rear(ca.fmin(mass * c, t_front)))
+    t_up = ca.fmin(t_up, t_rear(t_up))
+    c_low = ca.fmax(G["acc_min"], G["fz_min"] * 0.5)
+    c = ca.fmax(ca.fmin(c, G["rotor_headroom"] * t_up / mass), c_low)
 
     # integrators with anti-windup (freeze while the limited quantity saturates)
     z_sat = saturating(fz_raw, G["fz_min"], fz_max, e[2])

@@ -5,7 +5,9 @@ Bounds (docs/controllers.md): aerial hover at 5 m, communication step 20 ms,
 - 2 m x step: overshoot <= 5 %, 2 % settling <= 6 s;   2 m z step: <= 8 %, <= 9 s;
 - 0.5 rad yaw step: overshoot <= 5 %, settling <= 3 s;
 - 50 m steps: measured |roll|, |pitch| <= pi/6, thrust/mass within [-5, 15] m/s2, the vertical
-  limit actually reached and overshoot <= 2 % (anti-windup).
+  limit actually reached and overshoot <= 2 % (anti-windup);
+- the combined (20, -20, +10) m + 1 rad yaw step: measured |roll|, |pitch| <= pi/6, the rotors
+  never all at omega_max (attitude authority kept), the target reached.
 """
 import math
 
@@ -84,6 +86,22 @@ def test_aerial_large_steps_respect_tilt_and_thrust_limits():
     assert acc.max() == pytest.approx(15.0 * math.cos(0.45), rel=1e-6)  # limit reached
     assert acc.max() <= 15.0
     assert step_of(r, "plant.z", 5.0, 55.0)["overshoot_pct"] <= 2.0  # no wound-up integrator
+
+
+def test_aerial_climbing_tilting_yawing_step_keeps_tilt_and_attitude_authority():
+    """The study's large combined step (20, -20, +10) m with 1 rad of yaw (study.STEPS): the
+    climb and the tilt together used to ask for more collective than the rotors have, the
+    mixer pinned all four at omega_max, the torques were lost and the tilt reached 43 deg."""
+    r = aerial_loop(lambda t: (20.0, -20.0, 15.0, 1.0) if t >= 5 else (0.0, 0.0, 5.0, 0.0))
+    roll, pitch = np.abs(r.column("plant.roll")), np.abs(r.column("plant.pitch"))
+    assert 0.3 < max(roll.max(), pitch.max()) <= math.pi / 6
+    rotors = np.array([r.column(f"mixer.omega{i}") for i in range(1, 5)])
+    assert not np.any(rotors.min(axis=0) >= 510.0 - 1e-6)  # never all four at omega_max
+    acc = r.column("pid.thrust") / MASS
+    assert acc.min() >= -5.0 and acc.max() <= 15.0
+    p = np.c_[r.column("plant.x"), r.column("plant.y"), r.column("plant.z")]
+    assert np.linalg.norm(p[-1] - [20.0, -20.0, 15.0]) < 0.2       # and it still gets there
+    assert r.column("plant.yaw")[-1] == pytest.approx(1.0, abs=0.01)
 
 
 def pid_alone(name, ext, T=1.0, params=None):
