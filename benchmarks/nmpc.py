@@ -49,6 +49,7 @@ def main():
     n = Nmpc(Config())
     dt = n.cfg.dt
     upd, out = n.update_function(), n.output_function()
+    w = n.weights_default()   # the FMU's parameters (cost weights) at their defaults
     L, nxd = n.layout()
     refs = [(0, 0, 1.5, 0), (2, 0, 1.5, 0), (2, 2, 2.5, 0.8), (-1, 1, 1.0, -0.5), (0, 0, 1.5, 0)]
     tmp = tempfile.mkdtemp()
@@ -65,9 +66,9 @@ def main():
         cmd, ints = fmu.step(names, u, dt)
         t_fmu.append(fmu.s.getReal([timer_vr])[0])
         t0 = time.perf_counter()
-        _, xd = upd([], xd, u, [], dt)
+        _, xd = upd([], xd, u, w, dt)
         t_py.append(time.perf_counter() - t0)
-        y = np.array(out([], xd, [], [])).ravel()
+        y = np.array(out([], xd, [], w)).ravel()
         diff = max(diff, float(np.abs(y[:4] - cmd).max()))
         x = np.array(n.F(x, cmd)).ravel()
     fmu.close()
@@ -92,9 +93,10 @@ def main():
     N = n.cfg.N
     x0 = np.r_[0, 0, 1.0, 0, 0, 0, 1, 0, 0, 0, 0, 0, 0, np.zeros(n.nx - 13)]
     start = n.cold_start(x0)
-    rti_args = [x0, np.r_[1, 0, 1.5, 0], np.r_[1.0, 0, 0], n.u_hover, *start, np.zeros(3)]
+    rti_args = [x0, np.r_[1, 0, 1.5, 0], np.r_[1.0, 0, 0], n.u_hover, *start, np.zeros(3), w]
     Xall = np.tile(x0[:, None], (1, N))
-    sc_args = [Xall, np.zeros((3, N)), np.zeros((3, N)), np.zeros((1, N)), np.ones((1, N))]
+    sc_args = [Xall, np.zeros((3, N)), np.zeros((3, N)), np.zeros((1, N)), np.ones((1, N)),
+               np.tile(n.state_sqrt_weights()[:, None], (1, N))]
 
     def compiled(f, name):
         ins = f.mx_in()

@@ -19,11 +19,16 @@ All of the update (reference-velocity estimate, warm-start shift, linearisation,
 factorisation, the ADMM iterations, the feasibility projection of the command and the fallback)
 is one CasADi MX Function generated to C (libc/libm only); the discrete state holds the previous
 trajectory, ADMM slacks and duals. See docs/nmpc.md.
+
+Parameters: the main cost weights (``nmpc_formulation.WEIGHTS``: w_pos_xy, w_pos_z, w_yaw,
+w_vel_xy, w_vel_z, w_rate, w_thrust, w_torque, w_dthrust, w_dtorque, w_terminal; fixed, unit
+"1", defaults = ``Config``), so ``--set ctrl_aerial.w_pos_xy=8`` or a sweep changes them without
+rebuilding.
 """
 import casadi as ca
 
 from cyclo_cosim.fmu_build.model import Model
-from models_src.nmpc_formulation import INPUTS, Config, Nmpc
+from models_src.nmpc_formulation import INPUTS, WEIGHTS, Config, Nmpc
 
 UNITS = dict(x="m", y="m", z="m", vx="m/s", vy="m/s", vz="m/s", roll="rad", pitch="rad",
              yaw="rad", qw="1", qx="1", qy="1", qz="1", wx="rad/s", wy="rad/s", wz="rad/s",
@@ -35,6 +40,10 @@ def define(cfg: Config = Config()) -> Model:
     m = Model("nmpc_aerial", description=f"aerial NMPC (multiple shooting, N={cfg.N}, "
               f"dt={cfg.dt} s, RTI, {cfg.admm_iter} ADMM iterations on a Riccati "
               "recursion, generated C)")
+    # cost weights: fixed parameters, passed to the update/output Functions as p (declaration
+    # order = WEIGHTS); defaults = the Config's weights
+    for (name, _, _, desc), value in zip(WEIGHTS, nmpc.weights_default()):
+        m.parameter(name, value, "1", desc + " (negative: 0)")
     for n in INPUTS:
         if n == "active":
             m.input(n, 0.0, "1", "1: controller engaged, 0: outputs 0, warm start dropped")

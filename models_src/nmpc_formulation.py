@@ -64,6 +64,21 @@ NX, NU, NC = 13, 4, 2
 INPUTS = ("x", "y", "z", "vx", "vy", "vz", "roll", "pitch", "yaw", "qw", "qx", "qy", "qz",
           "wx", "wy", "wz", "x_ref", "y_ref", "z_ref", "yaw_ref", "active")
 STATE_INPUTS = ("x", "y", "z", "vx", "vy", "vz", "qw", "qx", "qy", "qz", "wx", "wy", "wz")
+# Cost weights exposed as FMU parameters (fixed, unit "1"), in declaration order = the update's
+# p vector: (name, Config field, components of that field, description). Defaults: Config.
+WEIGHTS = (
+    ("w_pos_xy", "q_pos", (0, 1), "state cost weight Q_p on the x and y position error"),
+    ("w_pos_z", "q_pos", (2,), "state cost weight Q_p on the z position error"),
+    ("w_yaw", "q_yaw", None, "state cost weight Q_yaw on the yaw error"),
+    ("w_vel_xy", "q_vel", (0, 1), "state cost weight Q_v on the x and y velocity error"),
+    ("w_vel_z", "q_vel", (2,), "state cost weight Q_v on the z velocity error"),
+    ("w_rate", "q_rate", (0, 1, 2), "state cost weight Q_w on the body rates"),
+    ("w_thrust", "r_u", (0,), "input cost weight R on thrust - m g (per N^2)"),
+    ("w_torque", "r_u", (1, 2, 3), "input cost weight R on the torques (per (N.m)^2)"),
+    ("w_dthrust", "r_du", (0,), "first-move rate weight R_d on thrust - last thrust"),
+    ("w_dtorque", "r_du", (1, 2, 3), "first-move rate weight R_d on torques - last torques"),
+    ("w_terminal", "terminal", None, "factor of the state cost at the last stage x_N"),
+)
 STATUS = {0: "solved", 1: "fallback (non-finite iterate, shifted previous plan applied)",
           2: "inactive", 3: "holding (between solves)"}
 
@@ -136,6 +151,48 @@ class Nmpc:
         self.nD = self.D.shape[0]
         self._build()
 
+    # -- cost weights (FMU parameters) ---------------------------------------------------
+    def weights_default(self):
+        """The ``WEIGHTS`` parameter vector of ``cfg`` (components that share one parameter
+        must be equal)."""
+        out = []
+        for name, fld, idx, _ in WEIGHTS:
+            v = np.atleast_1d(np.asarray(getattr(self.cfg, fld), dtype=float))
+            vals = {float(v[i]) for i in (idx or (0,))}
+            if len(vals) != 1:
+                raise ValueError(f"Config.{fld}: components {idx} share parameter {name}, "
+                                 f"got {sorted(vals)}")
+            out.append(vals.pop())
+        return np.array(out)
+
+    def weights(self, w=None):
+        """Full weight vectors (q_pos 3, q_yaw 1, q_vel 3, q_rate 3, r_u 4, r_du 4, terminal 1)
+        from the parameter vector ``w`` (numeric or MX; None: defaults). Negative values are
+        taken as 0."""
+        w = self.weights_default() if w is None else w
+        if isinstance(w, (ca.MX, ca.SX)):
+            w = ca.fmax(w, 0)
+            cat = ca.vertcat
+        else:
+            w = np.maximum(np.asarray(w, dtype=float).ravel(), 0)
+            cat = lambda *a: np.array(a, dtype=float)
+        k = {name: w[i] for i, (name, *_) in enumerate(WEIGHTS)}
+        return dict(q_pos=cat(k["w_pos_xy"], k["w_pos_xy"], k["w_pos_z"]),
+                    q_yaw=cat(k["w_yaw"]),
+                    q_vel=cat(k["w_vel_xy"], k["w_vel_xy"], k["w_vel_z"]),
+                    q_rate=cat(k["w_rate"], k["w_rate"], k["w_rate"]),
+                    r_u=cat(k["w_thrust"], k["w_torque"], k["w_torque"], k["w_torque"]),
+                    r_du=cat(k["w_dthrust"], k["w_dtorque"], k["w_dtorque"], k["w_dtorque"]),
+                    terminal=k["w_terminal"])
+
+    def state_sqrt_weights(self, w=None):
+        """sqrt of (q_pos, q_yaw, q_vel, q_rate): the 10 scalings of the state residual."""
+        W = self.weights(w)
+        v = [W["q_pos"], W["q_yaw"], W["q_vel"], W["q_rate"]]
+        if isinstance(W["q_pos"], (ca.MX, ca.SX)):
+            return ca.sqrt(ca.vertcat(*v))
+        return np.sqrt(np.concatenate(v))
+
     # -- model pieces ---------------------------------------------------------------------
     def _dynamics(self):
         """RK4 step ``Fd(x, u, d)``; d = estimated world-frame acceleration disturbance."""
@@ -167,13 +224,39 @@ class Nmpc:
         R = V.quat_to_rot(x[6:10])
         return ca.vertcat(R[2, 1] / R[2, 2], R[2, 0])
 
-    def state_residual(self, x, pref, vref, yref):
-        c = self.cfg
+    def state_residual(self, x, pref, vref, yref, sw):
+        """r_x; ``sw`` = ``state_sqrt_weights`` (10: position 3, yaw, velocity 3, rates 3)."""
         R = V.quat_to_rot(x[6:10])
         e_yaw = ca.cos(yref) * R[1, 0] - ca.sin(yref) * R[0, 0]
-        sq = lambda w: np.sqrt(np.asarray(w, dtype=float))
-        return ca.vertcat(sq(c.q_pos) * (x[0:3] - pref), sq(c.q_yaw) * e_yaw,
-                          sq(c.q_vel) * (x[3:6] - vref), sq(c.q_rate) * x[10:13])
+        return ca.vertcat(sw[0:3] * (x[0:3] - pref), sw[3] * e_yaw,
+                          sw[4:7] * (x[3:6] - vref), sw[7:10] * x[10:13])
+
+    def _gauss_newton(self, x, pref, vref, yref, wt, sw):
+        """Gauss-Newton Hessian and gradient (wt J'J, wt J'r_x) of ``state_residual``, written
+        out with the sqrt-weights ``sw`` as symbols. Equal to AD of the residual, and with the
+        same floating-point operations as when the weights were constants folded by CasADi
+        (a weight appears as sw^2, the yaw Jacobian's factors 2 sw as one product), so the FMU
+        is bit-identical to the former constant-weight build at the default weights."""
+        R = V.quat_to_rot(x[6:10])
+        cy, sy = ca.cos(yref), ca.sin(yref)
+        e_yaw = cy * R[1, 0] - sy * R[0, 0]
+        s = sw[3]
+        c2, sn = (2 * s) * cy, 2 * (s * sy)
+        qw, qx, qy, qz = (x[6 + i] for i in range(4))
+        Jq = [qz * c2, qy * c2, (2 * qy) * sn + qx * c2, (2 * qz) * sn + qw * c2]
+        r_yaw = s * e_yaw
+        Q, q = ca.SX(self.nx, self.nx), ca.SX(self.nx, 1)
+        lin = [(i, sw[i], x[i] - pref[i]) for i in range(3)] \
+            + [(3 + i, sw[4 + i], x[3 + i] - vref[i]) for i in range(3)] \
+            + [(10 + i, sw[7 + i], x[10 + i]) for i in range(3)]
+        for i, si, e in lin:
+            Q[i, i] = wt * (si * si)
+            q[i] = wt * ((si * si) * e)
+        for a in range(4):
+            for b in range(4):
+                Q[6 + a, 6 + b] = wt * (Jq[a] * Jq[b])
+            q[6 + a] = wt * (Jq[a] * r_yaw)
+        return Q, q
 
     # -- stage Functions (SX) and the solver (MX) ------------------------------------------
     def _build(self):
@@ -191,10 +274,9 @@ class Nmpc:
         # Gauss-Newton state cost
         pref, vref, yref, wt = ca.SX.sym("pref", 3), ca.SX.sym("vref", 3), ca.SX.sym("yref"), \
             ca.SX.sym("wt")
-        r = self.state_residual(x, pref, vref, yref)
-        J = ca.jacobian(r, x)
-        self.scost = ca.Function("nmpc_scost", [x, pref, vref, yref, wt],
-                                 [wt * ca.mtimes(J.T, J), wt * ca.mtimes(J.T, r)])
+        sw = ca.SX.sym("sw", 10)
+        self.scost = ca.Function("nmpc_scost", [x, pref, vref, yref, wt, sw],
+                                 list(self._gauss_newton(x, pref, vref, yref, wt, sw)))
         # tilt rows, normalised to [-1, 1]
         tilt = c.tilt_max - c.tilt_margin
         sc = np.array([math.tan(tilt), math.sin(tilt)])
@@ -205,7 +287,6 @@ class Nmpc:
         half = (self.ubD - self.lbD) / 2
         self.Dn = self.D / half[:, None]
         self.lbDn, self.ubDn = self.lbD / half, self.ubD / half
-        Rw = np.diag(c.r_u)
         # Riccati step of the augmented cost (constant rho): P_{k+1} -> P_k, K_k, Ruu^-1.
         # Dense 17x17 products as MX (loops in the generated C, not unrolled scalar code: the
         # C stays small and compiles fast); the 4x4 inverse as SX.
@@ -240,9 +321,9 @@ class Nmpc:
         self.fwd = ca.Function("nmpc_fwd", [dx, A, B, cc, Kk, dd],
                                [ca.mtimes(A, dx) + ca.mtimes(B, du) + cc, du])
         # constraint blocks: projection and scaled dual update, linear-term contribution
-        self._build_solver(Rw)
+        self._build_solver()
 
-    def _build_solver(self, Rw):
+    def _build_solver(self):
         c = self.cfg
         N, nD = c.N, self.nD
         Dn = ca.DM(self.Dn)
@@ -256,19 +337,25 @@ class Nmpc:
         Zx, Lx = ca.MX.sym("zx", NC, N), ca.MX.sym("lx", NC, N)
         Zu, Lu = ca.MX.sym("zu", nD, N), ca.MX.sym("lu", nD, N)
         dist = ca.MX.sym("dist", 3)
+        wp = ca.MX.sym("w", len(WEIGHTS))     # cost weights (FMU parameters, ``WEIGHTS``)
+        W = self.weights(wp)
+        # dense 4x4 diagonals, as the former constant matrices (the same C operations)
+        Rw = ca.densify(ca.diag(W["r_u"]))
+        Rdu = ca.densify(ca.diag(W["r_du"]))
 
         Xall = ca.horzcat(x0, Xb)
         A, B, Fx = self.lin.map(N)(Xall[:, :N], Ub, ca.repmat(dist, 1, N))
         Cdef = Fx - Xb                                   # defects c_k, k = 0..N-1
         kk = ca.DM(np.arange(1, N + 1)[None, :] * c.dt)
         Pref = ca.repmat(ref[:3], 1, N) + ca.mtimes(vref, kk)
-        wts = ca.DM(np.r_[np.ones(N - 1), c.terminal][None, :])
-        Q, q = self.scost.map(N)(Xb, Pref, ca.repmat(vref, 1, N), ca.repmat(ref[3], 1, N), wts)
+        wts = ca.horzcat(ca.DM.ones(1, N - 1), W["terminal"])
+        sw = ca.repmat(self.state_sqrt_weights(wp), 1, N)
+        Q, q = self.scost.map(N)(Xb, Pref, ca.repmat(vref, 1, N), ca.repmat(ref[3], 1, N), wts,
+                                 sw)
         G, g = self.tcon.map(N)(Xb)                      # rows at x_1..x_N
-        rdu = ca.DM(np.diag(c.r_du))
-        R0 = Rw + np.diag(c.r_du)
-        r = ca.mtimes(ca.DM(Rw), Ub - ca.repmat(ca.DM(self.u_hover), 1, N))
-        r = ca.horzcat(r[:, 0] + ca.mtimes(rdu, Ub[:, 0] - u_last), r[:, 1:])
+        R0 = Rw + Rdu
+        r = ca.mtimes(Rw, Ub - ca.repmat(ca.DM(self.u_hover), 1, N))
+        r = ca.horzcat(r[:, 0] + ca.mtimes(Rdu, Ub[:, 0] - u_last), r[:, 1:])
         gu = ca.mtimes(Dn, Ub)                           # input rows at the linearisation point
         rx, ru_ = c.rho_x, c.rho_u
 
@@ -276,8 +363,11 @@ class Nmpc:
         Gs_ = ca.SX.sym("G", NC, self.nx)
         GtG = ca.Function("nmpc_gtg", [Gs_], [ca.mtimes(Gs_.T, Gs_)]).map(N)(G)
         Qt = Q + rx * GtG                                # stages 1..N
-        Rt_rest = ca.DM(Rw + ru_ * self.Dn.T @ self.Dn)
-        Rt0 = ca.DM(R0 + ru_ * self.Dn.T @ self.Dn)
+        # the weights enter only the per-sample Riccati factorisation (recomputed every sample
+        # anyway): no precomputed factorisation depends on them
+        DtD = ca.DM(ru_ * self.Dn.T @ self.Dn)
+        Rt_rest = Rw + DtD
+        Rt0 = R0 + DtD
         Rt = ca.horzcat(ca.repmat(Rt_rest, 1, N - 1), Rt0)  # reversed order: N-1..1, 0
         PN = Qt[:, (N - 1) * self.nx:]
         Qt_rev = ca.horzcat(_cols_rev(Qt[:, :(N - 1) * self.nx], self.nx, N - 1), ca.DM.zeros(self.nx, self.nx))
@@ -328,9 +418,9 @@ class Nmpc:
         Xn, Un = Xb + dX, Ub + dU
         u_cmd = self.make_feasible(Un[:, 0])
         self.rti = ca.Function(
-            "nmpc_rti", [x0, ref, vref, u_last, Xb, Ub, Zx, Lx, Zu, Lu, dist],
+            "nmpc_rti", [x0, ref, vref, u_last, Xb, Ub, Zx, Lx, Zu, Lu, dist, wp],
             [Xn, Un, *z, u_cmd, res],
-            ["x0", "ref", "vref", "u_last", "xbar", "ubar", "zx", "lx", "zu", "lu", "dist"],
+            ["x0", "ref", "vref", "u_last", "xbar", "ubar", "zx", "lx", "zu", "lu", "dist", "w"],
             ["xbar1", "ubar1", "zx1", "lx1", "zu1", "lu1", "u", "res"])
 
     def _gdx(self, N):
@@ -373,9 +463,11 @@ class Nmpc:
         s = ca.fmin(1.0, self.cfg.carrot / dist)
         return ca.vertcat(x0[0:3] + s * e, ref_in[3])
 
-    def solve(self, x0, ref, vref, u_last, start, dist=None):
-        """One RTI step (numeric or MX): returns (xbar, ubar, zx, lx, zu, lu, u, res)."""
-        return self.rti(x0, ref, vref, u_last, *start, ca.DM.zeros(3) if dist is None else dist)
+    def solve(self, x0, ref, vref, u_last, start, dist=None, w=None):
+        """One RTI step (numeric or MX): returns (xbar, ubar, zx, lx, zu, lu, u, res).
+        ``w``: cost-weight parameters (``WEIGHTS``; None: the Config's)."""
+        return self.rti(x0, ref, vref, u_last, *start, ca.DM.zeros(3) if dist is None else dist,
+                        self.weights_default() if w is None else w)
 
     # -- the FMU's discrete state and its update ------------------------------------------
     def layout(self):
@@ -412,7 +504,7 @@ class Nmpc:
         xc = ca.MX.sym("xc", 0, 1)
         xd = ca.MX.sym("xd", nxd)
         u = ca.MX.sym("u", len(INPUTS))
-        p = ca.MX.sym("p", 0, 1)
+        p = ca.MX.sym("p", len(WEIGHTS))    # the FMU's parameters = the cost weights
         h = ca.MX.sym("h")
         get = lambda k: xd[L[k]]
         idx = {n: i for i, n in enumerate(INPUTS)}
@@ -433,6 +525,7 @@ class Nmpc:
         # solve branch, as a Function so that if_else can skip it between samples
         xd_s, x0_s, ref_s, vr_s = (ca.MX.sym("xd", nxd), ca.MX.sym("x0", self.nx),
                                    ca.MX.sym("ref", 4), ca.MX.sym("vref", 3))
+        p_s = ca.MX.sym("p", len(WEIGHTS))
         g_ = lambda k: xd_s[L[k]]
         init_s = g_("initialized")[0] > 0.5
         mat = lambda k, n: ca.reshape(g_(k), n, N)
@@ -447,7 +540,8 @@ class Nmpc:
         upd_d = ca.logic_and(g_("pred_valid")[0] > 0.5, x0_s[2] > c.dist_z_min)
         d_new = g_("dist") + c.dist_gain * (x0_s[3:6] - g_("v_pred")) / c.dt
         d_new = ca.if_else(upd_d, ca.fmin(ca.fmax(d_new, -c.dist_max), c.dist_max), g_("dist"))
-        Xn, Un, zx, lx, zu, lu, u_new, res = self.solve(x0_s, ref_s, vr_s, u_last, start, d_new)
+        Xn, Un, zx, lx, zu, lu, u_new, res = self.solve(x0_s, ref_s, vr_s, u_last, start, d_new,
+                                                        p_s)
         sol = ca.vertcat(*[ca.vec(m_) for m_ in (Xn, Un, zx, lx, zu, lu)])
         # a NaN anywhere makes the sum NaN and the comparison false (fmax would drop it)
         ok = ca.sum1(ca.fabs(ca.vertcat(sol, u_new))) <= 1e30
@@ -461,7 +555,7 @@ class Nmpc:
         u_app = ca.if_else(ok, u_new, u_fb)
         v_pred = self.Fd(x0_s, u_app, d_new)[3:6]
         xd_solved = ca.vertcat(xd_solved, d_new, v_pred, 1)
-        solve_fn = ca.Function("nmpc_solve_step", [xd_s, x0_s, ref_s, vr_s], [xd_solved])
+        solve_fn = ca.Function("nmpc_solve_step", [xd_s, x0_s, ref_s, vr_s, p_s], [xd_solved])
 
         held = ca.vertcat(xd[:L["status"].start], 3, get("iterations"), get("fallback_count"),
                           get("initialized"), t_since, 0, get("solve_count"),
@@ -471,7 +565,7 @@ class Nmpc:
         idle = ca.vertcat(xd[:L["u_cmd"].start], ca.DM.zeros(NU), 2, 0, get("fallback_count"),
                           0, 0, 0, get("solve_count"), ca.DM.zeros(3), ca.DM.zeros(3), 0, 0,
                           ca.DM.zeros(NU), ca.DM.zeros(3), ca.DM.zeros(3), 0)
-        xd_active = ca.if_else(due, solve_fn(xd, x0, ref, v_ref), held, True)
+        xd_active = ca.if_else(due, solve_fn(xd, x0, ref, v_ref, p), held, True)
         # the reference-velocity estimate runs every step while active
         # the wrench estimate follows the command applied over [t, t + h] (exact first order)
         w_act = get("w_act")
@@ -487,7 +581,7 @@ class Nmpc:
         status, fallback_count, solved, qp_residual)."""
         L, nxd = self.layout()
         xc, xd = ca.MX.sym("xc", 0, 1), ca.MX.sym("xd", nxd)
-        u, p = ca.MX.sym("u", len(INPUTS)), ca.MX.sym("p", 0, 1)
+        u, p = ca.MX.sym("u", len(INPUTS)), ca.MX.sym("p", len(WEIGHTS))
         y = ca.vertcat(xd[L["u_cmd"]], xd[L["iterations"]], xd[L["status"]],
                        xd[L["fallback_count"]], xd[L["solved"]], xd[L["qp_residual"]])
         return ca.Function("nmpc_output", [xc, xd, u, p], [y], ["xc", "xd", "u", "p"], ["y"])
@@ -498,7 +592,7 @@ class Nmpc:
                ("tau_z", "N.m", "commanded yaw torque"))
 
     # -- reference: the same QP solved exactly (Python only; tests and benchmark) ----------
-    def qp_exact(self, x0, ref, vref, u_last, start):
+    def qp_exact(self, x0, ref, vref, u_last, start, w=None):
         """The QP of one RTI step (same linearisation, cost and constraint rows as ``rti``),
         solved to convergence by qpOASES (reference only: not code-generated): returns (dX, dU) as self.nx x N, NU x N arrays."""
         c, N, nD = self.cfg, self.cfg.N, self.nD
@@ -510,7 +604,8 @@ class Nmpc:
         ix = lambda k: k * (self.nx + NU) + NU + np.arange(self.nx)   # dx_{k+1}
         H, gvec = np.zeros((nv, nv)), np.zeros(nv)
         Aeq, beq, Ain, lin, uin = [], [], [], [], []
-        Rw = np.diag(c.r_u)
+        W = self.weights(w)
+        Rw, Rdu, sw = np.diag(W["r_u"]), np.diag(W["r_du"]), self.state_sqrt_weights(w)
         for k in range(N):
             xk = x0 if k == 0 else Xb[:, k - 1]
             A, B, f = (np.array(v) for v in self.lin(xk, Ub[:, k], np.zeros(3)))
@@ -520,14 +615,14 @@ class Nmpc:
             if k > 0:
                 row[:, ix(k - 1)] = A
             Aeq.append(row), beq.append(-(f.ravel() - Xb[:, k]))
-            R = Rw + (np.diag(c.r_du) if k == 0 else 0)
+            R = Rw + (Rdu if k == 0 else 0)
             H[np.ix_(iu(k), iu(k))] += R
             gvec[iu(k)] += Rw @ (Ub[:, k] - self.u_hover)
             if k == 0:
-                gvec[iu(k)] += np.diag(c.r_du) @ (Ub[:, 0] - u_last)
-            wt = c.terminal if k == N - 1 else 1.0
+                gvec[iu(k)] += Rdu @ (Ub[:, 0] - u_last)
+            wt = W["terminal"] if k == N - 1 else 1.0
             Q, q = (np.array(v) for v in self.scost(Xb[:, k], ref[:3] + (k + 1) * c.dt * vref,
-                                                      vref, ref[3], wt))
+                                                      vref, ref[3], wt, sw))
             H[np.ix_(ix(k), ix(k))] += Q
             gvec[ix(k)] += q.ravel()
             G, g = (np.array(v) for v in self.tcon(Xb[:, k]))

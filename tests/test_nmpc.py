@@ -10,7 +10,7 @@ from cyclo_cosim.errors import CliError
 from cyclo_cosim.fmu_build.build import build
 # imported at collection: tests/test_toolchain.py later swaps a temporary package in as
 # `models_src`, so a lazy import inside a test could pick that one up
-from models_src.nmpc_formulation import INPUTS, Config, Nmpc
+from models_src.nmpc_formulation import INPUTS, WEIGHTS, Config, Nmpc
 
 SCENARIO = paths.SCENARIO_DIR / "aerial_pid_vs_nmpc.toml"
 REALS = ("thrust", "tau_x", "tau_y", "tau_z")
@@ -29,7 +29,7 @@ def nmpc():
 
 
 class Slave:
-    def __init__(self, path, tmp):
+    def __init__(self, path, tmp, params=None):
         from fmpy import extract, read_model_description
         from fmpy.fmi2 import FMU2Slave
         md = read_model_description(str(path))
@@ -39,6 +39,8 @@ class Slave:
         self.s.instantiate()
         self.s.setupExperiment(startTime=0.0)
         self.s.enterInitializationMode()
+        if params:
+            self.s.setReal([self.vr[k] for k in params], [float(v) for v in params.values()])
         self.s.exitInitializationMode()
         self.t = 0.0
 
@@ -60,15 +62,25 @@ def _inputs(x, ref, active=1.0):
     return INPUTS, np.array([d.get(k, 0.0) for k in INPUTS])
 
 
-def test_first_move_equals_casadi_python(nmpc_fmu, nmpc, tmp_path):
+# non-default cost weights (FMU parameters): every weight changed
+OTHER_WEIGHTS = dict(w_pos_xy=9.0, w_pos_z=3.0, w_yaw=0.5, w_vel_xy=1.1, w_vel_z=0.3,
+                     w_rate=0.05, w_thrust=7.0, w_torque=5e4, w_dthrust=40.0, w_dtorque=1e4,
+                     w_terminal=2.0)
+
+
+@pytest.mark.parametrize("weights", [None, OTHER_WEIGHTS], ids=["default", "other_weights"])
+def test_first_move_equals_casadi_python(nmpc_fmu, nmpc, tmp_path, weights):
     """The FMU's first command = the RTI step (``Nmpc.rti``: linearisation, Riccati, ADMM)
     evaluated by CasADi from Python on the same problem, and later warm-started moves =
-    nmpc_update evaluated by CasADi in Python."""
+    nmpc_update evaluated by CasADi in Python; at the default weights and with every weight
+    parameter set on the FMU (the same values passed to the Python path)."""
+    assert [w[0] for w in WEIGHTS] == list(OTHER_WEIGHTS)
+    w = nmpc.weights_default() if weights is None else np.array(list(weights.values()))
     x0 = np.r_[0.3, -0.2, 1.0, 0.5, 0.0, -0.2, math.cos(0.1), 0.0, 0.0, math.sin(0.1),
                0.1, -0.2, 0.05]
     ref = np.r_[2.0, 1.0, 2.0, 0.6]  # within the carrot radius: the reference is used as is
     names, u = _inputs(x0, ref)
-    fmu = Slave(nmpc_fmu, tmp_path)
+    fmu = Slave(nmpc_fmu, tmp_path, weights)
     try:
         cmd, ints = fmu.step(names, u, nmpc.cfg.dt)
         # the same problem solved directly: cold start at hover, last command = hover, the
@@ -76,7 +88,7 @@ def test_first_move_equals_casadi_python(nmpc_fmu, nmpc, tmp_path):
         # sample; the closed loop below runs on the prediction model (with the actuator lag)
         q = x0[6:10] / np.linalg.norm(x0[6:10])
         xs = np.r_[x0[:6], q, x0[10:], np.zeros(nmpc.nx - 13)]  # actuator estimate: 0
-        sol = nmpc.solve(xs, ref, np.zeros(3), nmpc.u_hover, nmpc.cold_start(xs))
+        sol = nmpc.solve(xs, ref, np.zeros(3), nmpc.u_hover, nmpc.cold_start(xs), w=w)
         expected = np.array(sol[6]).ravel()
         assert ints[1] == 0 and ints[3] == 1, "first solve accepted and run"
         np.testing.assert_allclose(cmd, expected, rtol=0, atol=1e-6)
@@ -85,14 +97,14 @@ def test_first_move_equals_casadi_python(nmpc_fmu, nmpc, tmp_path):
         upd, out = nmpc.update_function(), nmpc.output_function()
         L, nxd = nmpc.layout()
         xd = np.zeros(nxd)
-        _, xd = upd([], xd, u, [], nmpc.cfg.dt)
+        _, xd = upd([], xd, u, w, nmpc.cfg.dt)
         x = np.array(nmpc.F(xs, cmd)).ravel()
         worst = 0.0
         for _ in range(15):
             names, u = _inputs(x, ref)
             cmd, ints = fmu.step(names, u, nmpc.cfg.dt)
-            _, xd = upd([], xd, u, [], nmpc.cfg.dt)
-            y = np.array(out([], xd, [], [])).ravel()
+            _, xd = upd([], xd, u, w, nmpc.cfg.dt)
+            y = np.array(out([], xd, [], w)).ravel()
             worst = max(worst, float(np.abs(cmd - y[:4]).max()))
             x = np.array(nmpc.F(x, cmd)).ravel()
         assert worst <= 1e-6
@@ -146,10 +158,11 @@ def test_reference_feed_forward_removes_ramp_lag(nmpc_fmu, tmp_path):
     off = Nmpc(Config(ref_ff=False))
     upd, out = off.update_function(), off.output_function()
     xd = [np.zeros(off.layout()[1])]
+    w = off.weights_default()
 
     def vm(x, ref):
-        _, xd[0] = upd([], xd[0], _inputs(x, ref)[1], [], h)
-        return np.array(out([], xd[0], [], [])).ravel()[:4]
+        _, xd[0] = upd([], xd[0], _inputs(x, ref)[1], w, h)
+        return np.array(out([], xd[0], [], w)).ravel()[:4]
     lag_off = ramp(vm)
     tail = slice(200, None)  # steady state: the last 2 s
     assert lag_ff[tail].max() <= 0.05, lag_ff[tail].max()
@@ -224,6 +237,56 @@ def test_constraints_hold_over_aerial_mission(nmpc_mission, nmpc):
     assert aquatic.size, "the FSM never reached the aquatic mode"
     first = d.iloc[aquatic[0]]
     assert abs(first["bus.x"] - 200) < 1.0 and abs(first["bus.y"]) < 1.0 and first["bus.z"] < 0.05
+
+
+def test_gauss_newton_terms_equal_ad_of_the_residual(nmpc):
+    """``Nmpc._gauss_newton`` (written out, for bit-identity with the constant-weight build) =
+    J'J, J'r of ``state_residual`` by AD, at random states and weights."""
+    import casadi as ca
+    rng = np.random.default_rng(3)
+    xs = ca.SX.sym("x", nmpc.nx)
+    for _ in range(20):
+        x = rng.standard_normal(nmpc.nx)
+        pref, vref, yref = rng.standard_normal(3), rng.standard_normal(3), rng.standard_normal()
+        sw = 3 * rng.random(10)
+        r = nmpc.state_residual(xs, pref, vref, yref, sw)
+        J = ca.jacobian(r, xs)
+        ad = ca.Function("ad", [xs], [ca.mtimes(J.T, J), ca.mtimes(J.T, r)])(x)
+        gn = nmpc.scost(x, pref, vref, yref, 1.0, sw)
+        for a, b in zip(ad, gn):
+            np.testing.assert_allclose(np.array(b), np.array(a), rtol=0, atol=1e-12)
+
+
+def test_weights_are_fmu_parameters(nmpc_fmu, nmpc):
+    """The cost weights are fixed parameters of the FMU, unit 1, defaults = Config."""
+    from fmpy import read_model_description
+    md = read_model_description(str(nmpc_fmu))
+    par = {v.name: v for v in md.modelVariables if v.causality == "parameter"}
+    for (name, *_), default in zip(WEIGHTS, nmpc.weights_default()):
+        v = par[name]
+        assert v.variability == "fixed" and v.unit == "1" and v.description
+        assert float(v.start) == default
+    assert nmpc.weights_default()[0] == Config().q_pos[0] == 4.0
+
+
+def test_higher_position_weight_reduces_step_error(nmpc_fmu):
+    """``--set ctrl.w_pos_xy=... ctrl.w_pos_z=...`` on the aerial step (hover at (0, 0, 2), step
+    to (2, 1, 3) at 1 s; plant, mixer, NMPC swapped in): a 16x higher position weight tracks the
+    step faster, so the 3-D position RMSE over the first 5 s is lower (measured: 0.94 m with
+    weights (1, 2), 0.83 m with (16, 32); defaults (4, 8): 0.84 m)."""
+    from cyclo_cosim.master import run_scenario
+    sc = paths.SCENARIO_DIR / "aerial_step.toml"
+
+    def rmse(w):
+        r = run_scenario(sc, sets=[f"ctrl.w_pos_xy={w}", f"ctrl.w_pos_z={2 * w}"],
+                         swaps=[f"ctrl={nmpc_fmu}"], stop=5.0)
+        assert r.status == "ok", r.failure
+        d = dict(zip(r.columns, np.array(r.data).T))
+        assert d["ctrl.fallback_count"].max() == 0
+        return float(np.sqrt(np.mean(sum((d[f"aerial.{a}"] - d[f"ctrl.{a}_ref"]) ** 2
+                                         for a in "xyz"))))
+    low, high = rmse(1.0), rmse(16.0)
+    assert high < low - 0.05, (low, high)
 
 
 def test_swap_refuses_incompatible_fmu(nmpc_fmu):
