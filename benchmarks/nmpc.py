@@ -157,11 +157,34 @@ def main():
           f"{int((tf > 3e-3).sum())} of {tf.size} above 3 ms")
     if args.mission:
         mission(args.mission, tmp)
+    stall_control()
     sp = np.median(tp) / np.median(tf)
     for label, t in (("raw wall clock", tf), ("per-sample min of 3 replays", t_min[1:])):
         goal = np.median(t) <= 1e-3 and t.max() <= 3e-3 and sp >= 5
         print(f"goal (median <= 1 ms, max <= 3 ms, >= 5x), {label}: "
               + ("met" if goal else "NOT met"))
+
+
+def stall_control(n=4000):
+    """Time a fixed, solver-free CPU loop of about one solve's length the same way, to tell
+    the machine's own stalls from the solver's. On this VM such a loop shows rare 10-90 ms
+    stalls counted as user time (no page faults, no steal time reported), like the rare
+    FMU solve-time spikes that replaying the same inputs does not reproduce."""
+    def work():
+        x = 0
+        for i in range(12000):
+            x += i * i
+        return x
+    work()
+    w = []
+    for _ in range(n):
+        t0 = time.perf_counter()
+        work()
+        w.append(time.perf_counter() - t0)
+    w = np.array(w)
+    print(f"control: a fixed {np.median(w) * 1e3:.2f} ms CPU loop (no FMU), {n} times: "
+          f"max {w.max() * 1e3:.2f} ms, {int((w > 3e-3).sum())} above 3 ms, "
+          f"{int((w > 5 * np.median(w)).sum())} above 5x its median")
 
 
 def mission(k, tmp):
