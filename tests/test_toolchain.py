@@ -236,3 +236,13 @@ def test_building_another_models_folder_leaves_the_projects_models_importable(tm
     assert Path(models_src.vehicle.__file__).resolve().parent == paths.MODELS_DIR.resolve()
     assert sys.modules.get("models_src") is before or before is None
     assert str(tmp_path) not in sys.path
+
+
+def test_same_sources_in_another_folder_give_the_same_fmu_bytes(tmp_path):
+    """No path enters an FMU or its hash: a clean clone builds what the golden files record."""
+    a, b = tmp_path / "a", tmp_path / "elsewhere" / "b"
+    B.build(["lag"], (2, 3), models_dir=make_models(a), fmu_dir=a / "fmus")
+    B.build(["lag"], (2, 3), models_dir=make_models(b), fmu_dir=b / "fmus")
+    for fmi in (2, 3):
+        rel = Path(f"fmi{fmi}") / "lag.fmu"
+        assert (a / "fmus" / rel).read_bytes() == (b / "fmus" / rel).read_bytes()

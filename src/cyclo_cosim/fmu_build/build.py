@@ -3,7 +3,8 @@
 An FMU is rebuilt only when its content hash changes. The hash covers the model's file and
 every ``models_src`` module it imports (found from its import statements, transitively), the
 non-Python files in ``models_src`` (parameter tables, hand-written C), this package's own
-sources and templates, the FMI version and the compiler/CasADi/fmpy versions. The hash is the
+sources and templates, the FMI version, the compiler and CasADi versions and the FMI headers'
+contents — never a path, so any checkout builds the same bytes. The hash is the
 FMU's GUID / instantiation token and the zip comment, so a stale FMU is detected by reading
 the zip's comment only.
 
@@ -101,8 +102,12 @@ def _toolchain_files() -> list[Path]:
 
 def content_hash(name: str, fmi: int, models_dir: Path) -> str:
     h = hashlib.sha256()
-    for tag in (f"fmi{fmi}", ca.__version__, compiler_version(), str(fmi_headers())):
+    for tag in (f"fmi{fmi}", ca.__version__, compiler_version()):
         h.update(tag.encode() + b"\0")
+    # The headers' contents, not their path: the same sources give the same FMU in any
+    # checkout or virtual environment (golden sidecars record FMU hashes).
+    for f in sorted(fmi_headers().glob("fmi*.h")):
+        h.update(f.name.encode() + b"\0" + f.read_bytes() + b"\0")
     for f in source_files(name, models_dir) + _toolchain_files():
         h.update(f.name.encode() + b"\0" + f.read_bytes() + b"\0")
     return h.hexdigest()
