@@ -24,13 +24,12 @@ from __future__ import annotations
 import fnmatch
 import json
 import math
-import os
-import tempfile
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
 import numpy as np
 
+from .atomic import atomic_path, write_atomic
 from .errors import CliError
 
 DEFAULT_RTOL = 1e-3
@@ -308,29 +307,6 @@ def format_report(cmp: Comparison) -> str:
     return "\n".join(lines) + "\n"
 
 
-def _umask_mode():
-    mask = os.umask(0o022)
-    os.umask(mask)
-    return 0o666 & ~mask
-
-
-def _atomic_write(path: Path, data: bytes):
-    """Write ``data`` to a temp file beside ``path`` and rename it into place (mode as for
-    ``open``: 0666 minus umask, unlike mkstemp's 0600)."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "wb") as f:
-            f.write(data)
-        os.chmod(tmp, _umask_mode())
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
-
-
 def plot_signal(cmp: Comparison, signal: str, path, result=None, reference=None):
     """PNG: result vs reference with the band (top), deviation vs band (bottom)."""
     import matplotlib
@@ -366,17 +342,11 @@ def plot_signal(cmp: Comparison, signal: str, path, result=None, reference=None)
     ax2.legend(loc="best", fontsize=8)
     fig.tight_layout()
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".png")
-    os.close(fd)
     try:
-        fig.savefig(tmp, dpi=90)
-        os.chmod(tmp, _umask_mode())
-        os.replace(tmp, path)
+        with atomic_path(path) as tmp:
+            fig.savefig(tmp, dpi=90, format="png")
     finally:
         plt.close(fig)
-        if os.path.exists(tmp):
-            os.unlink(tmp)
     return path
 
 
@@ -384,8 +354,8 @@ def write_report(cmp: Comparison, out_dir, plot=True) -> dict:
     """Write report.md, summary.json and (``plot``) worst_signal.png into ``out_dir``."""
     out = Path(out_dir)
     files = {"report": out / "report.md", "summary": out / "summary.json"}
-    _atomic_write(files["report"], format_report(cmp).encode())
-    _atomic_write(files["summary"],
+    write_atomic(files["report"], format_report(cmp).encode())
+    write_atomic(files["summary"],
                   (json.dumps(cmp.to_dict(), indent=2, allow_nan=True) + "\n").encode())
     if plot and cmp.worst is not None:
         files["plot"] = plot_signal(cmp, cmp.worst.signal, out / "worst_signal.png")

@@ -23,7 +23,8 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
 from . import paths
-from .compare import _atomic_write, compare_files, write_report
+from .atomic import write_atomic
+from .compare import compare_files, write_report
 from .errors import CliError
 
 GOLDEN_DIR = paths.ROOT / "tests" / "golden"
@@ -181,8 +182,8 @@ def update(selected=None, golden_dir=None, log=print) -> dict:
         meta["versions"] = {k: v for k, v in (meta["versions"] or {}).items()
                             if k != "platform"}
         out_dir.mkdir(parents=True, exist_ok=True)
-        _atomic_write(golden_csv(name, out_dir), text.encode())
-        _atomic_write(out_dir / f"{name}.json", (json.dumps(meta, indent=1) + "\n").encode())
+        write_atomic(golden_csv(name, out_dir), text.encode())
+        write_atomic(out_dir / f"{name}.json", (json.dumps(meta, indent=1) + "\n").encode())
         done[name] = str(golden_csv(name, out_dir))
         log(f"{name}: {meta['rows']} rows x {len(ref.signals)} signals -> {done[name]}")
     return done

@@ -14,14 +14,13 @@ a reader never sees half a file and a crash never leaves one behind.
 from __future__ import annotations
 
 import json
-import os
 import platform
 import sys
-import tempfile
 from importlib import metadata
 from pathlib import Path
 
 import numpy as np
+from .atomic import write_atomic
 
 FORMAT = "cyclo-cosim-results/1"
 
@@ -81,27 +80,12 @@ def sidecar(result, scenario=None) -> dict:
     return meta
 
 
-def _atomic_write(path: Path, text: str):
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "w", newline="\n") as f:
-            f.write(text)
-        os.replace(tmp, path)
-    except BaseException:
-        try:
-            os.unlink(tmp)
-        except FileNotFoundError:
-            pass
-        raise
-
-
 def write(csv_path, result, scenario=None):
     """Write ``csv_path`` and its sidecar; returns (csv_path, sidecar_path)."""
     csv_path = Path(csv_path)
-    _atomic_write(csv_path, csv_text(result))
+    write_atomic(csv_path, csv_text(result))
     side = sidecar_path(csv_path)
-    _atomic_write(side, json.dumps(sidecar(result, scenario), indent=2) + "\n")
+    write_atomic(side, json.dumps(sidecar(result, scenario), indent=2) + "\n")
     return csv_path, side
 
 
@@ -135,7 +119,7 @@ def write_unfinished(csv_path, scenario, reason, wall_time):
         "versions": versions(),
     }
     side = sidecar_path(csv_path)
-    _atomic_write(side, json.dumps(meta, indent=2) + "\n")
+    write_atomic(side, json.dumps(meta, indent=2) + "\n")
     return side
 
 

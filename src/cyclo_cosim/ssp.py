@@ -11,13 +11,13 @@ the archive back into the same scenario.
 from __future__ import annotations
 
 import atexit
-import os
 import shutil
 import tempfile
 import zipfile
 from pathlib import Path
 from xml.etree import ElementTree as ET
 
+from .atomic import atomic_path
 from .errors import CliError
 
 NS = {
@@ -106,18 +106,10 @@ def export(sc, out_path):
         raise CliError(f"{sc.path}: inputs: external CSV inputs cannot be exported to SSP")
     out_path = Path(out_path)
     xml, resources = ssd_xml(sc)
-    out_path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=out_path.parent, suffix=".ssp.tmp")
-    os.close(fd)
-    try:
-        with zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as zf:
-            _add(zf, "SystemStructure.ssd", xml)
-            for name, path in sorted(resources.items()):
-                _add(zf, name, Path(path).read_bytes())
-        os.replace(tmp, out_path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+    with atomic_path(out_path) as tmp, zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as zf:
+        _add(zf, "SystemStructure.ssd", xml)
+        for name, path in sorted(resources.items()):
+            _add(zf, name, Path(path).read_bytes())
     return out_path
 
 

@@ -50,13 +50,13 @@ import os
 import signal
 import subprocess
 import sys
-import tempfile
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
+from .atomic import atomic_path, write_atomic
 from .errors import CliError
 
 STATS = ("final", "min", "max", "mean", "rms")
@@ -252,11 +252,6 @@ def compute_metrics(csv_path, metrics, signals=None) -> dict:
 
 # -- one run (executed inside a Dask worker) -------------------------------------------------
 
-def _atomic_write(path: Path, text: str):
-    from .compare import _atomic_write as write
-    write(path, text.encode())
-
-
 def _tail(text: str, n=5) -> str:
     lines = [ln for ln in text.strip().splitlines() if ln.strip()]
     return " | ".join(lines[-n:])
@@ -338,7 +333,7 @@ def run_task(task: dict) -> dict:
         "metrics": compute_metrics(csv, task["metrics"], task.get("metric_signals"))
         if csv.exists() else {},
     }
-    _atomic_write(rec_path, json.dumps(record, indent=1, allow_nan=True) + "\n")
+    write_atomic(rec_path, json.dumps(record, indent=1, allow_nan=True) + "\n")
     return record
 
 
@@ -496,7 +491,7 @@ def run_sweep(sweep: Sweep, out_dir, scheduler=None, workers=2, progress=True, c
         client, cluster = make_client(scheduler, workers)
     try:
         runs.mkdir(parents=True, exist_ok=True)
-        _atomic_write(out / "sweep.json", json.dumps({**spec, "points": pts}, indent=1) + "\n")
+        write_atomic(out / "sweep.json", json.dumps({**spec, "points": pts}, indent=1) + "\n")
         _remove_stale(runs, len(pts), width)
         if tasks:
             _execute(client, tasks, records, len(pts), len(records), progress)
@@ -565,15 +560,6 @@ def _write_summary(df, out: Path):
     import pyarrow as pa
     import pyarrow.parquet as pq
 
-    from .compare import _umask_mode
-
-    _atomic_write(out / "summary.csv", df.to_csv(index=False, float_format="%.17g"))
-    fd, tmp = tempfile.mkstemp(dir=out, prefix=".summary.parquet.", suffix=".tmp")
-    os.close(fd)
-    try:
-        pq.write_table(pa.Table.from_pandas(df, preserve_index=False), tmp)
-        os.chmod(tmp, _umask_mode())
-        os.replace(tmp, out / "summary.parquet")
-    finally:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
+    write_atomic(out / "summary.csv", df.to_csv(index=False, float_format="%.17g"))
+    with atomic_path(out / "summary.parquet") as tmp:
+        pq.write_table(pa.Table.from_pandas(df, preserve_index=False), str(tmp))

@@ -16,7 +16,6 @@ from __future__ import annotations
 import ast
 import hashlib
 import importlib
-import os
 import platform
 import sys
 import tempfile
@@ -30,6 +29,7 @@ from pathlib import Path
 import casadi as ca
 
 from .. import paths
+from ..atomic import atomic_path
 from . import codegen, render
 from .compile import CompileError, compile_shared, compiler_version, fmi_headers
 from .model import Model, ModelError
@@ -176,21 +176,13 @@ def load_model(name: str, models_dir: Path) -> Model:
 
 
 def _zip_atomic(files: dict[str, bytes], target: Path, comment: str) -> None:
-    target.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{target.stem}.", suffix=".tmp", dir=target.parent)
-    os.close(fd)
-    try:
-        with zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as z:
-            for arcname in sorted(files):
-                info = zipfile.ZipInfo(arcname, date_time=(1980, 1, 1, 0, 0, 0))
-                info.compress_type = zipfile.ZIP_DEFLATED
-                info.external_attr = 0o644 << 16
-                z.writestr(info, files[arcname])
-            z.comment = comment.encode()
-        os.replace(tmp, target)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+    with atomic_path(target) as tmp, zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as z:
+        for arcname in sorted(files):
+            info = zipfile.ZipInfo(arcname, date_time=(1980, 1, 1, 0, 0, 0))
+            info.compress_type = zipfile.ZIP_DEFLATED
+            info.external_attr = 0o644 << 16
+            z.writestr(info, files[arcname])
+        z.comment = comment.encode()
 
 
 def _package(model: Model, gen: codegen.Generated, fmi: int, digest: str, workdir: Path,

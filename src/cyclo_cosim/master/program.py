@@ -19,12 +19,12 @@ import hashlib
 import math
 import os
 import subprocess
-import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
+from ..atomic import atomic_path
 from .fmu_instance import TYPE_CODE, TYPES
 
 OP_SET, OP_GET, OP_STEP, OP_EXT = 1, 2, 3, 4
@@ -155,12 +155,9 @@ class Kernel:
             cache = Path(os.environ.get("XDG_CACHE_HOME", Path.home() / ".cache")) / "cyclo-cosim"
             so = cache / f"kernel-{digest}.so"
             if not so.exists():
-                cache.mkdir(parents=True, exist_ok=True)
-                fd, tmp = tempfile.mkstemp(dir=cache, suffix=".so")
-                os.close(fd)
-                subprocess.run(["gcc", "-O2", "-fPIC", "-shared", "-o", tmp, str(src), "-lm"],
-                               check=True, capture_output=True)
-                os.replace(tmp, so)
+                with atomic_path(so) as tmp:
+                    subprocess.run(["gcc", "-O2", "-fPIC", "-shared", "-o", str(tmp), str(src),
+                                    "-lm"], check=True, capture_output=True)
             lib = ctypes.CDLL(str(so))
             lib.cosim_run.restype = ctypes.c_int64
             cls._lib = lib

@@ -1,0 +1,45 @@
+"""Atomic file output: write a temporary file beside the target, then rename it into place.
+
+Every file the workbench produces (FMUs, result CSVs and sidecars, reports, plots, SSP
+archives, sweep tables) goes through here, so a failed or interrupted write never leaves half a
+file under the target's name, and every file gets the mode ``open()`` would give it (0666 minus
+the umask) rather than ``mkstemp``'s private 0600.
+"""
+import os
+import tempfile
+from contextlib import contextmanager
+from pathlib import Path
+
+
+def _open_mode() -> int:
+    mask = os.umask(0o022)
+    os.umask(mask)
+    return 0o666 & ~mask
+
+
+# Read once at import: os.umask can only be read by setting it, which is not thread-safe.
+_MODE = _open_mode()
+
+
+@contextmanager
+def atomic_path(target):
+    """Yield a temporary path beside ``target`` for a writer to fill; when the block ends
+    normally it replaces ``target``, otherwise it is removed."""
+    target = Path(target)
+    target.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=target.parent, prefix=f".{target.name}.", suffix=".tmp")
+    os.close(fd)
+    try:
+        yield Path(tmp)
+        os.chmod(tmp, _MODE)
+        os.replace(tmp, target)
+    finally:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+
+
+def write_atomic(target, data) -> Path:
+    """Write ``data`` (str, UTF-8 with ``\\n`` line ends as given, or bytes) to ``target``."""
+    with atomic_path(target) as tmp:
+        tmp.write_bytes(data.encode() if isinstance(data, str) else data)
+    return Path(target)
