@@ -68,6 +68,12 @@ def test_boolean_and_integer_signals_cross_the_master(demo, tmp_path, fmi):
     assert np.array_equal(r.column("cnt.enable"), above)
     text = results.csv_text(r)
     assert ",1," in text or ",0," in text  # integers written as integers
+    # The in-memory frame is what reading the CSV back gives: same columns, dtypes, values.
+    import pandas as pd
+    csv = tmp_path / "r.csv"
+    results.write(csv, r)
+    back = pd.read_csv(csv)
+    pd.testing.assert_frame_equal(r.frame(), back, check_exact=True)
 
 
 def test_no_drift_over_a_million_steps(demo, tmp_path):

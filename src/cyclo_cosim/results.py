@@ -130,10 +130,3 @@ def read(csv_path):
         rows = [[float(x) for x in line.split(",")] for line in f if line.strip()]
     arr = np.array(rows, dtype=float).reshape(-1, len(header))
     return header[1:], arr[:, 0], arr[:, 1:]
-
-
-def read_frame(csv_path):
-    """The result CSV as a pandas DataFrame indexed by time (exact round trip)."""
-    import pandas as pd
-
-    return pd.read_csv(csv_path, float_precision="round_trip").set_index("time")

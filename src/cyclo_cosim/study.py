@@ -35,7 +35,8 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from . import paths
+from . import paths, results
+from .atomic import atomic_path, write_atomic
 from .analysis import metrics as M
 
 CTRL = "ctrl_aerial"
@@ -54,7 +55,7 @@ ACC = (-5.0, 15.0)
 
 
 def _run(scenario, swaps, extra, out_csv):
-    from . import results, scenario as S
+    from . import scenario as S
     from .master import simulate
     sc = S.load(scenario, swaps=swaps)
     if sc.system.record is not None:
@@ -65,7 +66,7 @@ def _run(scenario, swaps, extra, out_csv):
         raise RuntimeError(f"{scenario} with {swaps or 'no swap'}: run {res.status}: "
                            f"{res.failure}")
     results.write(out_csv, res, sc)
-    return pd.DataFrame(res.data, columns=res.columns).assign(time=res.times)
+    return res.frame()
 
 
 def _setpoints(df, min_hold):
@@ -212,8 +213,7 @@ def plot_steps(steps_by_ctrl: dict, path: Path):
         ax.legend(loc="best")
     np.atleast_1d(axes)[-1].set_xlabel("time [s]")
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    _save(fig, path)
 
 
 def plot(frames: dict, path: Path):
@@ -240,8 +240,7 @@ def plot(frames: dict, path: Path):
     axes[-1].set_xlabel("time [s]")
     fig.suptitle("aerial mission: PID vs NMPC")
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    _save(fig, path)
 
 
 def run_study(scenario, out_dir, nmpc_fmu=None) -> pd.DataFrame:
@@ -261,17 +260,26 @@ def run_study(scenario, out_dir, nmpc_fmu=None) -> pd.DataFrame:
     (out_dir / "steps").mkdir(exist_ok=True)
     for k, st in steps.items():
         for name, res in st.items():
-            pd.DataFrame(res.data, columns=res.columns).assign(time=res.times).to_csv(
-                out_dir / "steps" / f"{k.lower()}_{name.replace(' ', '_')}.csv", index=False)
+            results.write(out_dir / "steps" / f"{k.lower()}_{name.replace(' ', '_')}.csv", res)
     table = pd.DataFrame({k: {**metrics(df, mass), **step_metrics(steps[k], mass)}
                           for k, df in frames.items()})
     table.index.name = "metric"
-    table.to_csv(out_dir / "comparison.csv")
-    (out_dir / "comparison.md").write_text(
-        f"# PID vs NMPC: {Path(scenario).name}\n\n" + _markdown(table) + "\n")
+    write_atomic(out_dir / "comparison.csv", table.to_csv())
+    write_atomic(out_dir / "comparison.md",
+                 f"# PID vs NMPC: {Path(scenario).name}\n\n" + _markdown(table) + "\n")
     plot(frames, out_dir / "tracking_xyz.png")
     plot_steps(steps, out_dir / "steps.png")
     return table
+
+
+def _save(fig, path):
+    import matplotlib.pyplot as plt
+
+    try:
+        with atomic_path(path) as tmp:
+            fig.savefig(tmp, dpi=110, format="png")
+    finally:
+        plt.close(fig)
 
 
 def _markdown(table: pd.DataFrame) -> str:

@@ -16,6 +16,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
+from ..atomic import atomic_path
 from .columns import MODE_NAMES, Columns  # noqa: E402
 from .metrics import segments  # noqa: E402
 
@@ -30,8 +31,11 @@ def _shade_modes(ax, df, cols):
 
 def _save(fig, path):
     fig.tight_layout()
-    fig.savefig(path, dpi=110, metadata={"Software": None})
-    plt.close(fig)
+    try:
+        with atomic_path(path) as tmp:
+            fig.savefig(tmp, dpi=110, format="png", metadata={"Software": None})
+    finally:
+        plt.close(fig)
     return path
 
 

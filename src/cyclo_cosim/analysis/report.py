@@ -15,6 +15,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from ..atomic import write_atomic
 from . import metrics
 from .columns import MODE_NAMES, Columns
 
@@ -104,14 +105,14 @@ def write_report(df: pd.DataFrame, out_dir, cols: Columns, title="Result report"
     out.mkdir(parents=True, exist_ok=True)
     phases, modes = phase_table(df, cols), mode_table(df, cols)
     paths = {"phases": out / "phases.csv", "modes": out / "modes.csv", "report": out / "report.md"}
-    phases.to_csv(paths["phases"], index=False, float_format="%.6g")
-    modes.to_csv(paths["modes"], index=False, float_format="%.6g")
+    write_atomic(paths["phases"], phases.to_csv(index=False, float_format="%.6g"))
+    write_atomic(paths["modes"], modes.to_csv(index=False, float_format="%.6g"))
     md = [f"# {title}", ""]
     if source:
         md += [f"Source: `{source}`", ""]
     if checks is not None:
         paths["criteria"] = out / "criteria.csv"
-        checks.to_csv(paths["criteria"], index=False, float_format="%.6g")
+        write_atomic(paths["criteria"], checks.to_csv(index=False, float_format="%.6g"))
         verdict = "PASS" if bool(checks["passed"].all()) else "FAIL"
         md += [f"## Pass criteria: {verdict}", "", _md_table(checks, "{:.4g}"), ""]
     md += ["## Phases", "",
@@ -120,5 +121,5 @@ def write_report(df: pd.DataFrame, out_dir, cols: Columns, title="Result report"
            f"{BAND_MIN} m); effort_omega = sum of the integral of omega_i^2 dt (rad^2/s), "
            "effort_thrust = integral of thrust^2 dt (N^2 s).", "", _md_table(phases), "",
            "## Time per mode", "", _md_table(modes), ""]
-    paths["report"].write_text("\n".join(md))
+    write_atomic(paths["report"], "\n".join(md))
     return paths

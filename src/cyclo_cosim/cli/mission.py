@@ -28,7 +28,6 @@ def run(args):
     import time
     from pathlib import Path
 
-    import pandas as pd
 
     from .. import results, scenario
     from ..analysis import criteria
@@ -49,7 +48,7 @@ def run(args):
               f"'{f.get('instance')}': {f.get('reason')} (partial results: {csv_path})",
               file=sys.stderr)
         return 1
-    df = pd.read_csv(csv_path)
+    df = result.frame()
     paths, checks = make_report(df, mission_columns(), out, csv_path, True, not args.no_plots)
     sim_t = result.stop - result.start
     print(f"mission: {result.steps} steps of {result.step:g} s ({sim_t:g} s simulated) in "

@@ -92,6 +92,17 @@ class SimResult:
     def column(self, name):
         return self.data[:, self.columns.index(name)]
 
+    def frame(self):
+        """The recorded signals as a pandas DataFrame, ``time`` first, Integer and Boolean
+        columns as integers: what reading the result CSV back gives, without the file."""
+        import pandas as pd
+
+        types = self.types or ["Real"] * len(self.columns)
+        cols = {"time": self.times}
+        for j, (name, kind) in enumerate(zip(self.columns, types)):
+            cols[name] = self.data[:, j] if kind == "Real" else self.data[:, j].astype(np.int64)
+        return pd.DataFrame(cols)
+
 
 def to_ticks(seconds, key):
     """Exact decimal seconds -> integer ns; refuses what 1 ns ticks cannot represent."""
