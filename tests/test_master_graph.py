@@ -1,4 +1,5 @@
 """Connection graph, schedule, delays, algebraic loops and ticks: no FMU needed."""
+import numpy as np
 import pytest
 
 from cyclo_cosim.errors import CliError
@@ -113,3 +114,14 @@ def test_time_from_ticks_does_not_drift_over_a_million_steps():
     for _ in range(k):
         t += 1e-3
     assert t != 1000.0
+
+
+@pytest.mark.parametrize("start, step", [(0, 20_000_000), (-3_000_000_000, 1_000),
+                                         (123_456_789, 7), (2**53 - 1_000, 3)])
+def test_tick_times_equal_exact_integer_division(start, step):
+    """Vectorised times are the correctly rounded doubles of the exact tick counts, also
+    where the ticks cross 2**53 and float64 could no longer hold them."""
+    from cyclo_cosim.master.algorithm import tick_times
+    k = np.arange(5000)
+    expected = [(start + int(i) * step) / 10**9 for i in k]
+    assert tick_times(start, step, k).tolist() == expected

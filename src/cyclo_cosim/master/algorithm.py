@@ -115,6 +115,17 @@ def to_ticks(seconds, key):
     return int(d)
 
 
+def tick_times(start_tick, step_tick, steps):
+    """t_k = (start_tick + k step_tick) / 1e9 s for the step indices ``steps``: each the
+    correctly rounded double of the exact tick count, as Python's int division gives it.
+    Vectorised while the ticks convert to float64 exactly (below 2**53 ns, about 104 days)."""
+    steps = np.asarray(steps, dtype=np.int64)
+    ticks = start_tick + steps * step_tick
+    if ticks.size and max(abs(int(ticks.min())), abs(int(ticks.max()))) >= 2**53:
+        return np.array([(start_tick + int(k) * step_tick) / TICKS_PER_SECOND for k in steps])
+    return ticks / TICKS_PER_SECOND
+
+
 class Resolved:
     """A System checked against its FMUs' modelDescriptions: everything but live instances."""
 
@@ -188,9 +199,8 @@ def simulate(system: System, progress=False, kernel="auto", models=None) -> SimR
     use_c = kernel == "c" or (kernel == "auto" and Kernel.available())
     prog = build_program(r.plan, r.models, system.connections, r.record, r.ext_keys)
     recorder = Recorder(r.record, r.nsteps, system.decimation)
-    times = np.array([(r.start_tick + k * r.step_tick) / TICKS_PER_SECOND
-                      for k in range(r.nsteps + 1)]) if r.nsteps < 5_000_000 else None
-    ext_table = system.external.at(times[:-1]) if system.external else None
+    ext_table = (system.external.at(tick_times(r.start_tick, r.step_tick, np.arange(r.nsteps)))
+                 if system.external else None)
     instances = [FmuInstance(n, m) for n, m in r.models.items()]
     by_name = {i.name: i for i in instances}
     status, failure = "ok", None
@@ -217,9 +227,7 @@ def simulate(system: System, progress=False, kernel="auto", models=None) -> SimR
         for m in r.models.values():
             m.cleanup()  # extracted again (lazily) if the model is run once more
     wall = _time.perf_counter() - t0
-    steps = recorder.row_steps()
-    row_times = times[steps] if times is not None else \
-        (r.start_tick + steps * r.step_tick) / TICKS_PER_SECOND
+    row_times = tick_times(r.start_tick, r.step_tick, recorder.row_steps())
     return SimResult(status, list(r.record), row_times, recorder.table().copy(),
                      system.algorithm, system.step, system.start, system.stop, wall, done,
                      r.plan, {n: {"path": str(m.path), "sha256": m.sha256, "fmi": m.fmi}
