@@ -195,6 +195,30 @@ def test_incremental_rebuilds_only_on_relevant_change(tmp_path):
     assert (fmus / "fmi2" / "lag.fmu").read_bytes() == data  # same sources, same bytes
 
 
+def test_a_change_that_alters_no_generated_text_keeps_the_fmu_bytes(tmp_path):
+    """The FMU is named by its content, not by the files that might have changed it: a new
+    file in models_src (it enters every model's source key) makes the build look again, find
+    the same generated texts and only re-key the FMU; its bytes (and so every golden sha256)
+    stay the same."""
+    models = make_models(tmp_path)
+    fmus = tmp_path / "fmus"
+    B.build(["lag"], (2,), models_dir=models, fmu_dir=fmus)
+    fmu = fmus / "fmi2" / "lag.fmu"
+    data, key = fmu.read_bytes(), B.key_path(fmu).read_text()
+    (models / "notes.txt").write_text("a file every model's source key covers\n")
+    assert [r.built for r in B.build(["lag"], (2,), models_dir=models, fmu_dir=fmus)] == [False]
+    assert fmu.read_bytes() == data and B.key_path(fmu).read_text() != key
+    assert B.is_current(fmu, B.source_key("lag", 2, models))
+    # the GUID is the content digest, also stored as the zip comment
+    md = read_model_description(str(fmu))
+    assert md.guid.strip("{}").replace("-", "") == B.fmu_digest(fmu)[:32]
+    # a tampered FMU (other content than its key file says) is rebuilt
+    with zipfile.ZipFile(fmu, "a") as z:
+        z.comment = b"0" * 64
+    assert [r.built for r in B.build(["lag"], (2,), models_dir=models, fmu_dir=fmus)] == [True]
+    assert fmu.read_bytes() == data
+
+
 @pytest.mark.parametrize("fault, message", [
     ('m.output("x", x, "m")', "duplicate variable 'x'"),
     ('m.parameter("gain", 2.0)', "variable 'gain' has no unit"),

@@ -1,12 +1,22 @@
 """Build FMUs from ``models_src/``: discover, hash, generate, compile, zip — incrementally.
 
-An FMU is rebuilt only when its content hash changes. The hash covers the model's file and
-every ``models_src`` module it imports (found from its import statements, transitively), the
-non-Python files in ``models_src`` (parameter tables, hand-written C), this package's own
-sources and templates, the FMI version, the compiler and CasADi versions and the FMI headers'
-contents — never a path, so any checkout builds the same bytes. The hash is the
-FMU's GUID / instantiation token and the zip comment, so a stale FMU is detected by reading
-the zip's comment only.
+Two hashes, with two jobs:
+
+* the **source key** decides whether to look again: it covers the model's file and every
+  ``models_src`` module it imports (found from its import statements, transitively), the
+  non-Python files in ``models_src`` (parameter tables, ``units.toml``, hand-written C), this
+  package's own sources and templates, the FMI version, the compiler and CasADi versions and
+  the FMI headers' contents — never a path. It is kept beside the FMU (``NAME.fmu.key``).
+* the **content digest** names the FMU: it covers exactly what the FMU is made of — the
+  generated C, the rendered wrapper and model description (with the GUID left out), the FMI
+  version, compiler, flags and headers. It is the FMU's GUID / instantiation token and the
+  zip comment.
+
+So an edit that changes no generated text (an error message of the toolchain, a unit added
+to the registry or to a project's ``units.toml`` that this model does not use) re-keys the FMU
+without recompiling it and leaves its bytes — and every golden file that records its sha256 —
+unchanged. A model that does use the new unit gets it in its ``<UnitDefinitions>`` and so a
+new digest.
 
 Zips are written with fixed timestamps in sorted order (same sources, same bytes) to a temp
 file and renamed into place: a failed build leaves no partial ``.fmu`` behind.
@@ -29,9 +39,9 @@ from pathlib import Path
 import casadi as ca
 
 from .. import paths
-from ..atomic import atomic_path
+from ..atomic import atomic_path, write_atomic
 from . import codegen, render
-from .compile import CompileError, compile_shared, compiler_version, fmi_headers
+from .compile import CFLAGS, CompileError, compile_shared, compiler_version, fmi_headers
 from .model import Model, ModelError
 
 PLATFORM = {2: "linux64", 3: "x86_64-linux"} if platform.machine() == "x86_64" else \
@@ -100,7 +110,8 @@ def _toolchain_files() -> list[Path]:
     return sorted(list(here.glob("*.py")) + list((here / "templates").glob("*")))
 
 
-def content_hash(name: str, fmi: int, models_dir: Path) -> str:
+def source_key(name: str, fmi: int, models_dir: Path) -> str:
+    """Hash of everything that could change the FMU (cheap: no model is loaded)."""
     h = hashlib.sha256()
     for tag in (f"fmi{fmi}", ca.__version__, compiler_version()):
         h.update(tag.encode() + b"\0")
@@ -113,12 +124,38 @@ def content_hash(name: str, fmi: int, models_dir: Path) -> str:
     return h.hexdigest()
 
 
-def is_current(fmu: Path, digest: str) -> bool:
+def content_digest(fmi: int, texts: dict[str, bytes]) -> str:
+    """Hash of what an FMU is made of: its texts (GUID left out) and how they are compiled."""
+    h = hashlib.sha256()
+    for tag in (f"fmi{fmi}", compiler_version(), " ".join(CFLAGS)):
+        h.update(tag.encode() + b"\0")
+    for f in sorted(fmi_headers().glob("fmi*.h")):
+        h.update(f.name.encode() + b"\0" + f.read_bytes() + b"\0")
+    for name in sorted(texts):
+        h.update(name.encode() + b"\0" + texts[name] + b"\0")
+    return h.hexdigest()
+
+
+def key_path(fmu: Path) -> Path:
+    """Where the source key of ``fmu`` is kept (``NAME.fmu.key``: key and content digest)."""
+    return fmu.with_name(fmu.name + ".key")
+
+
+def fmu_digest(fmu: Path) -> str | None:
     try:
         with zipfile.ZipFile(fmu) as z:
-            return z.comment.decode() == digest
-    except (OSError, zipfile.BadZipFile):
+            return z.comment.decode()
+    except (OSError, zipfile.BadZipFile, UnicodeDecodeError):
+        return None
+
+
+def is_current(fmu: Path, key: str) -> bool:
+    """The FMU exists, was made from sources with this key, and is the FMU that key made."""
+    try:
+        stored_key, digest = key_path(fmu).read_text().split()
+    except (OSError, ValueError):
         return False
+    return stored_key == key and fmu_digest(fmu) == digest
 
 
 def _package_modules(package: str) -> dict:
@@ -185,39 +222,57 @@ def _zip_atomic(files: dict[str, bytes], target: Path, comment: str) -> None:
         z.comment = comment.encode()
 
 
-def _package(model: Model, gen: codegen.Generated, fmi: int, digest: str, workdir: Path,
-             target: Path) -> None:
-    """Render, compile and zip one FMU for one FMI version."""
+def _texts(model: Model, gen: codegen.Generated, fmi: int, guid: str, workdir: Path) -> dict:
+    """The FMU's files other than the binary: archive name -> bytes."""
     name = model.name
-    guid = "{" + str(uuid.UUID(digest[:32])) + "}"
     wrapper = f"{name}_fmi{fmi}.c"
     sources = [wrapper, f"{name}_casadi.c"]
     ctx = render.context(model, gen, guid, sources)
-    src = workdir / f"fmi{fmi}"
-    src.mkdir()
-    (src / wrapper).write_text(render.render(f"fmi{fmi}.c.j2", ctx))
+    files = {"modelDescription.xml": render.render(f"modelDescription{fmi}.xml.j2",
+                                                   ctx).encode(),
+             f"sources/{wrapper}": render.render(f"fmi{fmi}.c.j2", ctx).encode()}
     for f in (f"{name}_casadi.c", f"{name}_casadi.h"):
-        (src / f).write_bytes((workdir / "casadi" / f).read_bytes())
-    lib = src / f"{name}.so"
-    compile_shared([src / s for s in sources], [fmi_headers(), src], lib,
-                   f"model '{name}' (FMI {fmi})")
-    files = {
-        "modelDescription.xml": render.render(f"modelDescription{fmi}.xml.j2", ctx).encode(),
-        f"binaries/{PLATFORM[fmi]}/{name}.so": lib.read_bytes(),
-    }
-    for f in sources + [f"{name}_casadi.h"]:
-        files[f"sources/{f}"] = (src / f).read_bytes()
+        files[f"sources/{f}"] = (workdir / "casadi" / f).read_bytes()
     if fmi == 3:
         files["sources/buildDescription.xml"] = render.render("buildDescription.xml.j2",
                                                               ctx).encode()
-    _zip_atomic(files, target, digest)
+    return files
+
+
+_NO_GUID = "{00000000-0000-0000-0000-000000000000}"
+
+
+def _package(model: Model, gen: codegen.Generated, fmi: int, key: str, workdir: Path,
+             target: Path, force: bool = False) -> bool:
+    """Render, compile and zip one FMU for one FMI version; False when the FMU at ``target``
+    already has exactly this content (it is only re-keyed)."""
+    name = model.name
+    digest = content_digest(fmi, _texts(model, gen, fmi, _NO_GUID, workdir))
+    if force or fmu_digest(target) != digest:
+        guid = "{" + str(uuid.UUID(digest[:32])) + "}"
+        files = _texts(model, gen, fmi, guid, workdir)
+        src = workdir / f"fmi{fmi}"
+        src.mkdir()
+        for arc, data in files.items():
+            if arc.startswith("sources/"):
+                (src / arc[len("sources/"):]).write_bytes(data)
+        lib = src / f"{name}.so"
+        compile_shared([src / f"{name}_fmi{fmi}.c", src / f"{name}_casadi.c"],
+                       [fmi_headers(), src], lib, f"model '{name}' (FMI {fmi})")
+        files[f"binaries/{PLATFORM[fmi]}/{name}.so"] = lib.read_bytes()
+        _zip_atomic(files, target, digest)
+        built = True
+    else:
+        built = False
+    write_atomic(key_path(target), f"{key}\n{digest}\n".encode())
+    return built
 
 
 def _timed(fn, *args):
     import time
     t0 = time.perf_counter()
-    fn(*args)
-    return time.perf_counter() - t0
+    out = fn(*args)
+    return out, time.perf_counter() - t0
 
 
 def build(names: list[str] | None = None, fmi_versions=(2, 3), models_dir: Path | None = None,
@@ -237,11 +292,11 @@ def build(names: list[str] | None = None, fmi_versions=(2, 3), models_dir: Path 
         todo = []
         for fmi in fmi_versions:
             target = paths.fmu_path(name, fmi, fmu_dir)
-            digest = content_hash(name, fmi, models_dir)
-            if not force and is_current(target, digest):
+            key = source_key(name, fmi, models_dir)
+            if not force and is_current(target, key):
                 results.append(BuildResult(name, fmi, target, False))
             else:
-                todo.append((fmi, digest, target))
+                todo.append((fmi, key, target))
         if todo:
             jobs_todo.append((name, todo))
 
@@ -257,11 +312,12 @@ def build(names: list[str] | None = None, fmi_versions=(2, 3), models_dir: Path 
             work = Path(tmp) / name
             codegen.generate_c(model, fns, work / "casadi")
             t_gen = (time.perf_counter() - t0) / len(todo)
-            for fmi, digest, target in todo:
+            for fmi, key, target in todo:
                 futures.append((name, fmi, target, t_gen, pool.submit(
-                    _timed, _package, model, gen, fmi, digest, work, target)))
+                    _timed, _package, model, gen, fmi, key, work, target, force)))
         for name, fmi, target, t_gen, fut in futures:
-            results.append(BuildResult(name, fmi, target, True, t_gen + fut.result()))
+            built, seconds = fut.result()
+            results.append(BuildResult(name, fmi, target, built, t_gen + seconds))
     return results
 
 
