@@ -41,6 +41,7 @@ import casadi as ca
 from .. import paths
 from ..atomic import atomic_path, write_atomic
 from . import codegen, render
+from . import units as _units
 from .compile import CFLAGS, CompileError, compile_shared, compiler_version, fmi_headers
 from .model import Model, ModelError
 
@@ -193,6 +194,23 @@ def _models_package(models_dir: Path):
             sys.modules.update(saved)
 
 
+_TRUTH_VALUE = "Cannot compute the truth value of a CasADi"
+
+
+def _where_in_models(err: BaseException, models_dir: Path) -> str:
+    """'file:line: code' of the innermost traceback frame in ``models_dir``, else ''."""
+    import traceback
+    here = ""
+    for fr in traceback.extract_tb(err.__traceback__):
+        try:
+            inside = Path(fr.filename).resolve().is_relative_to(models_dir.resolve())
+        except OSError:
+            inside = False
+        if inside:
+            here = f"{fr.filename}:{fr.lineno}: {(fr.line or '').strip()}"
+    return here
+
+
 def load_model(name: str, models_dir: Path) -> Model:
     """Import ``models_src/NAME.py`` as ``models_src.NAME`` and call its ``define()``."""
     try:
@@ -202,8 +220,21 @@ def load_model(name: str, models_dir: Path) -> Model:
     except ModelError:
         raise
     except Exception as err:
+        at = _where_in_models(err, models_dir)
+        if _TRUTH_VALUE in str(err):
+            raise ModelError(
+                f"model '{name}': Python control flow on a symbolic value"
+                + (f" at {at}" if at else "") + ": an `if`, `while`, `and`/`or`/`not`, "
+                "`min`/`max` or comparison chain needs a number, but a model's inputs, "
+                "states and parameters are CasADi symbols evaluated later, at every step. "
+                "Use ca.if_else(cond, a, b), ca.fmin/ca.fmax, ca.logic_and/ca.logic_or "
+                "(or ctrl_util.clamp) instead") from None
         raise BuildError(f"model '{name}' ({models_dir / name}.py): {type(err).__name__}: "
-                         f"{err}") from err
+                         f"{err}" + (f" (at {at})" if at else "")) from err
+    try:
+        model.project_units = _units.project_units(models_dir)
+    except _units.UnitError as err:
+        raise BuildError(str(err)) from None
     if not isinstance(model, Model):
         raise BuildError(f"model '{name}': define() returned {type(model).__name__}, not Model")
     if model.name != name:

@@ -7,6 +7,11 @@ The FMI wrapper calls exactly these generated functions (all take and return den
     NAME_step(xc, xd, u, p, hs)   -> xc1            one RK4 sub-step plus projection
     NAME_output(xc, xd, u, p)     -> y              outputs (timer outputs excluded)
 
+A model that reads ``Model.time`` gets one more trailing argument ``t`` on update, step and
+output (the step's start, the sub-step's start, the current time); RK4 evaluates the
+derivatives at the stage times. Models that do not read time keep exactly these signatures,
+so their generated C (and FMU bytes) do not change.
+
 The RK4 step is written in SX here rather than with a CasADi integrator, because integrators
 cannot be code-generated (their C contains ``#error``). The generated C needs only libc/libm.
 A model may supply its own update/output Functions (``Model.update_function``/
@@ -34,6 +39,14 @@ class Generated:
 
 def _vec(syms):
     return ca.vertcat(*syms) if syms else ca.SX(0, 1)
+
+
+def _rk4_timed(f, x, t, h):
+    k1 = f(x, t)
+    k2 = f(x + h / 2 * k1, t + h / 2)
+    k3 = f(x + h / 2 * k2, t + h / 2)
+    k4 = f(x + h * k3, t + h)
+    return x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
 
 
 def _rk4(f, x, h):
@@ -68,28 +81,38 @@ def make_functions(model: Model) -> dict[str, ca.Function]:
     init = ca.Function(f"{name}_init", [p], [starts(model.continuous), starts(model.discrete)],
                        ["p"], ["xc0", "xd0"])
 
+    timed = model.uses_time
+    t = model.time
+    targ, tname = ([t], ["t"]) if timed else ([], [])
+
     update = _renamed(getattr(model, "update_function", None), f"{name}_update")
     if update is None:
         def jumped(states):
             return _vec([s.update if s.update is not None else s.sym for s in states])
-        update = ca.Function(f"{name}_update", args + [h],
+        update = ca.Function(f"{name}_update", args + [h] + targ,
                              [jumped(model.continuous), jumped(model.discrete)],
-                             names + ["h"], ["xc1", "xd1"])
+                             names + ["h"] + tname, ["xc1", "xd1"])
 
     hs = ca.SX.sym("hs")
     if model.continuous:
-        rhs = ca.Function("rhs", args, [_vec([s.derivative for s in model.continuous])])
-        proj = ca.Function("proj", args, [_vec([s.projection if s.projection is not None
-                                                 else s.sym for s in model.continuous])])
-        x1 = proj(_rk4(lambda x: rhs(x, xd, u, p), xc, hs), xd, u, p)
+        rhs = ca.Function("rhs", args + targ,
+                          [_vec([s.derivative for s in model.continuous])])
+        proj = ca.Function("proj", args + targ, [_vec([s.projection if s.projection is not None
+                                                        else s.sym for s in model.continuous])])
+        if timed:
+            x1 = proj(_rk4_timed(lambda x, tt: rhs(x, xd, u, p, tt), xc, t, hs), xd, u, p,
+                      t + hs)
+        else:
+            x1 = proj(_rk4(lambda x: rhs(x, xd, u, p), xc, hs), xd, u, p)
     else:
         x1 = xc
-    step = ca.Function(f"{name}_step", args + [hs], [x1], names + ["hs"], ["xc1"])
+    step = ca.Function(f"{name}_step", args + [hs] + targ, [x1], names + ["hs"] + tname,
+                       ["xc1"])
 
     output = _renamed(getattr(model, "output_function", None), f"{name}_output")
     if output is None:
         ys = [v.expr for v in model.of("output") if not v.timer]
-        output = ca.Function(f"{name}_output", args, [_vec(ys)], names, ["y"])
+        output = ca.Function(f"{name}_output", args + targ, [_vec(ys)], names + tname, ["y"])
     return {"init": init, "update": update, "step": step, "output": output}
 
 
@@ -100,12 +123,12 @@ def structure(model: Model, fns: dict[str, ca.Function]) -> Generated:
     outs = [v.name for v in model.of("output") if not v.timer]
     out = fns["output"]
     # Feedthrough: output y as a function of u only (states are not inputs of the FMU).
-    xc, xd, u, p = out.mx_in()
-    y = out(xc, xd, u, p)
-    f_u = ca.Function("f_u", [u, xc, xd, p], [y])
+    xc, xd, u, p, *t = out.mx_in()  # t: the time argument of a model that reads time
+    y = out(xc, xd, u, p, *t)
+    f_u = ca.Function("f_u", [u, xc, xd, p, *t], [y])
     # At initialization the states are init(p): dependencies on inputs and parameters.
     xc0, xd0 = fns["init"](p)
-    f_init = ca.Function("f_init", [u, p, xc, xd], [out(xc0, xd0, u, p)])
+    f_init = ca.Function("f_init", [u, p, xc, xd, *t], [out(xc0, xd0, u, p, *t)])
     feed, init_dep = {}, {}
     declared = model.feedthrough
     if declared is not None:

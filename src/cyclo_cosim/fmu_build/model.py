@@ -18,14 +18,22 @@ Execution contract of every FMU built from a ``Model`` (FMI ``doStep(t, h)``):
 
 Initial states are the states' ``start`` expressions, which may use parameters; they are
 re-evaluated until ``exitInitializationMode``, so parameters set during initialization count.
+
+Symbols an expression may use: parameters, inputs and states; ``Model.time`` (the simulation
+time: ``t`` in ``update``, the RK4 stage time in ``derivative``/``projection``, the current time
+in outputs); ``Model.h`` (the communication step) in ``update`` only. Anything else is a model
+error naming the symbol, the expression and the closest declared names. A discrete controller
+computes its command in ``update`` and holds it in a discrete state that an output reads, so the
+command is constant over the step (sample-and-hold); see docs/architecture.md.
 """
 from __future__ import annotations
 
+import difflib
 from dataclasses import dataclass, field
 
 import casadi as ca
 
-from .units import UNITS
+from . import units as _units
 
 CAUSALITIES = ("parameter", "input", "output")
 TYPES = ("Real", "Integer", "Boolean")
@@ -73,6 +81,12 @@ class Model:
     states: list[State] = field(default_factory=list)
     # Free symbol for the communication step size, usable in update expressions.
     h: ca.SX = field(default_factory=lambda: ca.SX.sym("h"))
+    # Free symbol for the simulation time, usable in every expression but start values.
+    time: ca.SX = field(default_factory=lambda: ca.SX.sym("time"))
+    # Units defined by this model (Model.unit) and by the project (models_src/units.toml,
+    # set by the build): name -> (exponents, factor, offset).
+    units: dict = field(default_factory=dict)
+    project_units: dict = field(default_factory=dict, repr=False)
     # Hand-written C run at the end of every doStep, with the instance as `c` (see wrapper
     # template); for purpose-built test FMUs (faults) and instrumentation, not for equations.
     c_after_step: str = ""
@@ -105,6 +119,33 @@ class Model:
                        expr=ca.SX(expr))
         self._add(var)
         return var.expr
+
+    def unit(self, name, factor=None, offset=None, **exponents):
+        """Define a unit for this model, e.g. ``m.unit("rpm", rad=1, s=-1, factor=pi/30)``
+        (SI base-unit exponents: kg, m, s, A, K, mol, cd, rad)."""
+        spec = dict(exponents, **{k: v for k, v in (("factor", factor), ("offset", offset))
+                                  if v is not None})
+        try:
+            new = {name: _units.check_definition(name, spec, f"model '{self.name}'")}
+            _units.merge(self.units, new, f"model '{self.name}'")
+        except _units.UnitError as err:
+            raise ModelError(str(err)) from None
+
+    def unit_table(self) -> dict:
+        """Every unit this model may use: built in, the project's, its own."""
+        table = _units.builtin()
+        try:
+            _units.merge(table, self.project_units, "models_src/units.toml")
+            _units.merge(table, self.units, f"model '{self.name}'")
+        except _units.UnitError as err:
+            raise ModelError(str(err)) from None
+        return table
+
+    @property
+    def uses_time(self) -> bool:
+        """Whether any expression reads ``Model.time`` (the generated functions then take it)."""
+        return any(ca.depends_on(e, self.time) for _, e in self._expressions()
+                   if e.numel() and not e.is_constant())
 
     def timer_output(self, name, description="wall time of the last update call"):
         """An output the wrapper sets to the wall-clock seconds spent in the last update."""
@@ -143,11 +184,14 @@ class Model:
         return [s for s in self.states if s.kind == "discrete"]
 
     def check(self):
-        """Reject what would make an invalid FMU; every message names model and variable."""
+        """Reject what would make an invalid FMU; every message names model and variable and,
+        where it can, what to do instead."""
         where = f"model '{self.name}'"
         if not self.name.isidentifier():
             raise ModelError(f"{where}: name must be a C identifier")
         seen = set()
+        table = self.unit_table()
+        unknown = []
         for v in self.variables:
             if v.name in seen or v.name in ("time", "solver_step"):
                 raise ModelError(f"{where}: duplicate variable '{v.name}'")
@@ -161,32 +205,71 @@ class Model:
                 if not v.unit:
                     raise ModelError(f"{where}: variable '{v.name}' has no unit "
                                      "(use '1' for dimensionless)")
-                if v.unit not in UNITS:
-                    raise ModelError(f"{where}: variable '{v.name}' has unknown unit "
-                                     f"'{v.unit}' (known: {', '.join(sorted(UNITS))})")
+                if v.unit not in table:
+                    unknown.append((f"variable '{v.name}'", v.unit))
             elif v.unit:
                 raise ModelError(f"{where}: {v.type} variable '{v.name}' cannot have a unit")
         for s in self.states:
             if s.kind == "continuous" and s.derivative is None:
-                raise ModelError(f"{where}: continuous state '{s.name}' has no derivative")
-            if s.unit is not None and s.unit not in UNITS:
-                raise ModelError(f"{where}: state '{s.name}' has unknown unit '{s.unit}'")
+                raise ModelError(f"{where}: continuous state '{s.name}' has no derivative "
+                                 f"(add m.derivative('{s.name}', ...), or declare it "
+                                 "discrete=True and give it an m.update)")
+            if s.unit is not None and s.unit not in table:
+                unknown.append((f"state '{s.name}'", s.unit))
+        if unknown:
+            raise ModelError(f"{where}: " + _units.unknown_message(unknown, table))
         if not self.of("output"):
             raise ModelError(f"{where}: no outputs")
-        known = self._symbols()
-        for v in self.of("output"):
-            if v.timer:
-                continue
-            try:
-                ca.Function("check", known, [v.expr])
-            except RuntimeError as err:
-                raise ModelError(f"{where}: output '{v.name}' uses symbols that are not "
-                                 f"parameters, inputs or states ({err})") from None
+        self._check_free_symbols(where)
         return self
 
-    def _symbols(self):
-        return ([v.sym for v in self.of("parameter")] + [v.sym for v in self.of("input")]
-                + [s.sym for s in self.states] + [self.h])
+    def _expressions(self):
+        """(role, expression) of every equation, for checks and dependency analysis."""
+        for v in self.of("output"):
+            if not v.timer and v.expr is not None:
+                yield f"output '{v.name}'", v.expr
+        for s in self.states:
+            yield f"start of state '{s.name}'", ca.SX(s.start)
+            for kind in ("derivative", "update", "projection"):
+                e = getattr(s, kind)
+                if e is not None:
+                    yield f"{kind} of state '{s.name}'", e
+
+    def _check_free_symbols(self, where):
+        params = [v.sym for v in self.of("parameter")]
+        declared = params + [v.sym for v in self.of("input")] + [s.sym for s in self.states]
+        allowed = {"start": params,
+                   "update": declared + [self.h, self.time],
+                   "other": declared + [self.time]}
+        names = [v.name for v in self.variables if v.sym is not None] + \
+            [s.name for s in self.states] + ["h", "time"]
+        for role, expr in self._expressions():
+            kind = role.split()[0] if role.split()[0] in ("start", "update") else "other"
+            ok = {hash(x) for x in allowed[kind]}
+            free = [x for x in ca.symvar(expr) if hash(x) not in ok]
+            if not free:
+                continue
+            bad = free[0].name()
+            if kind == "start":
+                what = "parameters (initial states are computed from parameters only)"
+            elif kind == "update":
+                what = "parameters, inputs, states, m.h or m.time"
+            else:
+                what = ("parameters, inputs, states or m.time (m.h only in update)"
+                        if hash(free[0]) != hash(self.h) else
+                        "parameters, inputs, states or m.time; m.h, the step size, exists "
+                        "only in update")
+            same = bad in names and hash(free[0]) not in {hash(x) for x in
+                                                          allowed["update"]}
+            hint = (f"; '{bad}' is declared, but this is another symbol of that name (made "
+                    "with ca.SX.sym?): use the symbol m.parameter/m.input/m.state returned"
+                    if same and bad not in ("h",) else "")
+            close = difflib.get_close_matches(bad, names, n=3, cutoff=0.6)
+            near = f" (closest declared: {', '.join(close)})" if close and not hint else ""
+            others = ", ".join(f"'{x.name()}'" for x in free[1:])
+            raise ModelError(f"{where}: {role} uses '{bad}'"
+                             + (f" (and {others})" if others else "")
+                             + f", which is not one of the model's {what}{near}{hint}")
 
     def _add(self, var):
         self.variables.append(var)
@@ -198,4 +281,9 @@ class Model:
                     raise ModelError(f"model '{self.name}': state '{name}' is {s.kind}, "
                                      f"not {kind}")
                 return s
-        raise ModelError(f"model '{self.name}': no state '{name}'")
+        names = [s.name for s in self.states]
+        close = difflib.get_close_matches(name, names, n=3, cutoff=0.6)
+        raise ModelError(f"model '{self.name}': no state '{name}'"
+                         + (f" (closest: {', '.join(close)})" if close else "")
+                         + f"; declare it first with m.state('{name}', ...)"
+                         + (f" (states: {', '.join(names)})" if names else ""))

@@ -15,7 +15,7 @@ import jinja2
 from .. import __version__
 from .codegen import Generated
 from .model import Model
-from .units import FACTORS, UNITS
+from .units import xml_rows
 
 TEMPLATES = Path(__file__).parent / "templates"
 _ENV = jinja2.Environment(loader=jinja2.FileSystemLoader(TEMPLATES), keep_trailing_newline=True,
@@ -96,10 +96,10 @@ def rows(model: Model, gen: Generated) -> list[Row]:
     return out
 
 
-def _units(table):
-    used = sorted({r.unit for r in table if r.unit} | {"s"})
-    return [{"name": u, "exponents": sorted(UNITS[u].items()), "factor": FACTORS.get(u)}
-            for u in used]
+def _units(model, table):
+    """Only the units the variables use (and s for time): a unit defined but unused changes
+    no model description, so no FMU."""
+    return xml_rows({r.unit for r in table if r.unit} | {"s"}, model.unit_table())
 
 
 def context(model: Model, gen: Generated, guid: str, sources: list[str]) -> dict:
@@ -112,7 +112,7 @@ def context(model: Model, gen: Generated, guid: str, sources: list[str]) -> dict
         "variables": table,
         "outputs": [r for r in table if r.causality == "output"],
         "timers": [r for r in table if r.kind == "T"],
-        "units": _units(table),
+        "units": _units(model, table),
         "np": len(model.of("parameter")),
         "nu": len(model.of("input")),
         "ny": sum(1 for r in table if r.kind == "y"),
@@ -121,6 +121,7 @@ def context(model: Model, gen: Generated, guid: str, sources: list[str]) -> dict
         "nxd": len(model.discrete),
         "continuous": model.continuous,
         "c_after_step": model.c_after_step,
+        "uses_time": model.uses_time,
         "sources": sources,
         "fmi3_stubs": fmi3_stubs(),
     }

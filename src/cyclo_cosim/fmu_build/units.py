@@ -1,10 +1,34 @@
-"""Units the toolchain knows, with their SI base-unit exponents for ``<UnitDefinitions>``.
+"""Units a model may use, with their SI base-unit exponents for ``<UnitDefinitions>``.
 
-A variable whose unit is not listed here fails the build: an FMU with an undefined unit is
-refused by ``fmpy.read_model_description``, so the error is raised where it can be fixed.
+Three places define units, looked up in this order of precedence (a name defined twice with
+different meanings is an error, never a silent override):
+
+1. ``UNITS`` below: the SI base units and the usual SI-derived units (mechanics, electrics,
+   power, energy), built in;
+2. the project's ``models_src/units.toml``, one line per unit::
+
+       rpm = { rad = 1, s = -1, factor = 0.10471975511965977 }
+       "V.s/rad" = { kg = 1, m = 2, s = -2, A = -1, rad = -1 }
+
+3. ``Model.unit(name, factor=..., **exponents)`` in one model's ``define()``.
+
+Only the units a model's variables use go into its model description (plus ``s`` for time),
+and the FMU's hash covers the model description, so defining a new unit changes only the FMUs
+that use it. A variable whose unit is not defined fails the build: ``fmpy`` refuses an FMU
+with an undefined unit, so the error is raised where it can be fixed, listing every unknown
+unit of the model at once.
 """
+from __future__ import annotations
 
-# name -> (exponents of kg, m, s, A, K, mol, cd, rad), factor
+import difflib
+import math
+import tomllib
+from pathlib import Path
+
+# The FMI <BaseUnit> exponents.
+BASE = ("kg", "m", "s", "A", "K", "mol", "cd", "rad")
+
+# name -> exponents of the base units (factor 1 unless listed in FACTORS)
 UNITS = {
     "1": {},
     "s": {"s": 1},
@@ -30,7 +54,137 @@ UNITS = {
     "ms": {"s": 1},
     "N.s2/rad2": {"kg": 1, "m": 1, "rad": -2},  # rotor thrust coefficient k_T
     "N.m.s2/rad2": {"kg": 1, "m": 2, "rad": -2},  # rotor torque coefficient
+    # SI base units not listed above
+    "A": {"A": 1},
+    "K": {"K": 1},
+    "mol": {"mol": 1},
+    "cd": {"cd": 1},
+    # geometry, mechanics
+    "m2": {"m": 2},
+    "m3": {"m": 3},
+    "kg/m3": {"kg": 1, "m": -3},
+    "Hz": {"s": -1},
+    "Pa": {"kg": 1, "m": -1, "s": -2},
+    "J": {"kg": 1, "m": 2, "s": -2},
+    "N/m": {"kg": 1, "s": -2},
+    "N.m/rad": {"kg": 1, "m": 2, "s": -2, "rad": -1},  # torsional stiffness
+    "N.m.s/rad": {"kg": 1, "m": 2, "s": -1, "rad": -1},  # rotational damping
+    "kg.m2/s": {"kg": 1, "m": 2, "s": -1},  # angular momentum
+    # electrics
+    "V": {"kg": 1, "m": 2, "s": -3, "A": -1},
+    "Ohm": {"kg": 1, "m": 2, "s": -3, "A": -2},
+    "H": {"kg": 1, "m": 2, "s": -2, "A": -2},
+    "F": {"kg": -1, "m": -2, "s": 4, "A": 2},
+    "C": {"s": 1, "A": 1},
+    "Wb": {"kg": 1, "m": 2, "s": -2, "A": -1},
+    "T": {"kg": 1, "s": -2, "A": -1},
+    "S": {"kg": -1, "m": -2, "s": 3, "A": 2},
+    "N.m/A": {"kg": 1, "m": 2, "s": -2, "A": -1},  # motor torque constant
+    "V.s/rad": {"kg": 1, "m": 2, "s": -2, "A": -1, "rad": -1},  # back-EMF constant
+    "V/A": {"kg": 1, "m": 2, "s": -3, "A": -2},
+    "A/V": {"kg": -1, "m": -2, "s": 3, "A": 2},
+    "V/(rad/s)": {"kg": 1, "m": 2, "s": -2, "A": -1, "rad": -1},
+    "A/(rad/s)": {"s": 1, "A": 1, "rad": -1},  # PI gain of a speed loop with current output
+    "V.s": {"kg": 1, "m": 2, "s": -2, "A": -1},
+    # non-SI with a factor
+    "deg": {"rad": 1},
+    "rpm": {"rad": 1, "s": -1},
+    "min": {"s": 1},
+    "h": {"s": 1},
+    "kW": {"kg": 1, "m": 2, "s": -3},
+    "mA": {"A": 1},
+    "degC": {"K": 1},
 }
 
-# FMI <BaseUnit> takes a factor for non-SI units.
-FACTORS = {"ms": 1e-3}
+# FMI <BaseUnit> factor (and offset) for non-SI units: value_SI = factor * value + offset.
+FACTORS = {"ms": 1e-3, "deg": math.pi / 180, "rpm": math.pi / 30, "min": 60.0, "h": 3600.0,
+           "kW": 1e3, "mA": 1e-3}
+OFFSETS = {"degC": 273.15}
+
+
+class UnitError(ValueError):
+    """A unit definition (units.toml or Model.unit) is malformed or contradicts another."""
+
+
+def definition(exponents: dict, factor: float | None = None, offset: float | None = None):
+    """The normalised form two definitions are compared in."""
+    return ({k: int(v) for k, v in sorted(exponents.items()) if v},
+            None if factor in (None, 1, 1.0) else float(factor),
+            None if offset in (None, 0, 0.0) else float(offset))
+
+
+def builtin() -> dict:
+    """name -> (exponents, factor, offset) of the built-in units."""
+    return {n: definition(e, FACTORS.get(n), OFFSETS.get(n)) for n, e in UNITS.items()}
+
+
+def check_definition(name, spec: dict, where: str):
+    """Validate one ``{base: exponent, factor: f, offset: o}`` table; returns a definition."""
+    if not isinstance(name, str) or not name or any(c.isspace() or c in "\"<>&" for c in name):
+        raise UnitError(f"{where}: bad unit name {name!r}")
+    if not isinstance(spec, dict):
+        raise UnitError(f"{where}: unit '{name}' must be a table like "
+                        f"{{ kg = 1, m = 2, s = -3, A = -1 }}, got {spec!r}")
+    bad = [k for k in spec if k not in BASE + ("factor", "offset")]
+    if bad:
+        raise UnitError(f"{where}: unit '{name}': unknown key(s) {', '.join(map(repr, bad))} "
+                        f"(base units: {', '.join(BASE)}; also factor, offset)")
+    exps = {}
+    for k in BASE:
+        if k in spec:
+            v = spec[k]
+            if isinstance(v, bool) or not isinstance(v, int):
+                raise UnitError(f"{where}: unit '{name}': exponent {k} = {v!r} is not an integer")
+            exps[k] = v
+    for k in ("factor", "offset"):
+        v = spec.get(k)
+        if v is not None and (isinstance(v, bool) or not isinstance(v, (int, float))
+                              or not math.isfinite(v) or (k == "factor" and v <= 0)):
+            raise UnitError(f"{where}: unit '{name}': {k} = {v!r} is not a "
+                            f"{'positive ' if k == 'factor' else ''}finite number")
+    return definition(exps, spec.get("factor"), spec.get("offset"))
+
+
+def merge(into: dict, new: dict, where: str) -> dict:
+    """Add ``new`` definitions to ``into``; the same name with another meaning is an error."""
+    clash = [n for n, d in new.items() if n in into and into[n] != d]
+    if clash:
+        raise UnitError(f"{where}: unit(s) {', '.join(map(repr, clash))} already defined "
+                        f"differently (built in or in units.toml); use another name")
+    into.update(new)
+    return into
+
+
+def project_units(models_dir: Path) -> dict:
+    """The units of ``models_dir/units.toml`` (none when there is no such file)."""
+    path = Path(models_dir) / "units.toml"
+    if not path.is_file():
+        return {}
+    try:
+        data = tomllib.loads(path.read_text())
+    except tomllib.TOMLDecodeError as err:
+        raise UnitError(f"{path}: {err}") from None
+    return {n: check_definition(n, spec, str(path)) for n, spec in data.items()}
+
+
+def unknown_message(unknown: list[tuple[str, str]], known) -> str:
+    """'x' has unknown unit 'V' ... for every (what, unit), with close known names and the
+    way to define one."""
+    parts = []
+    for what, unit in unknown:
+        close = difflib.get_close_matches(unit, list(known), n=3, cutoff=0.5)
+        parts.append(f"{what} has unknown unit '{unit}'"
+                     + (f" (closest known: {', '.join(close)})" if close else ""))
+    return ("; ".join(parts) + ". Define a unit in models_src/units.toml, e.g. "
+            "'furlong = { m = 1, factor = 201.168 }', or in define() with "
+            "m.unit('furlong', m=1, factor=201.168)")
+
+
+def xml_rows(used, table: dict) -> list[dict]:
+    """The ``<Unit>`` entries of a model description for the units in ``used``."""
+    rows = []
+    for u in sorted(used):
+        exps, factor, offset = table[u]
+        rows.append({"name": u, "exponents": sorted(exps.items()), "factor": factor,
+                     "offset": offset})
+    return rows
