@@ -73,3 +73,50 @@ def test_golden_update_refuses_a_failed_run(tmp_path, monkeypatch):
     with pytest.raises(CliError, match=r"golden faulty: the run failed at t=0.5 in 'fault'"):
         golden.update(["faulty"], golden_dir=tmp_path, log=lambda *a: None)
     assert list(tmp_path.iterdir()) == []
+
+
+def test_references_are_declared_in_data_not_in_code():
+    """Every reference comes from tests/golden/NAME.toml; the package holds no table."""
+    import inspect
+    assert "aerial_pid_vs_nmpc" not in inspect.getsource(golden) and not hasattr(golden, "_BUS")
+    tomls = sorted(p.stem for p in golden.GOLDEN_DIR.glob("*.toml"))
+    assert tomls == sorted(golden.REFERENCES) and "mission" in tomls
+
+
+def test_golden_add_writes_a_declaration_and_its_table(tmp_path, monkeypatch):
+    monkeypatch.setattr(golden, "REFERENCES", dict(golden.REFERENCES))
+    target = golden.add("terr_short", str(golden.paths.ROOT / "scenarios/golden/terrestrial.toml"),
+                        ["terrestrial.x", "terrestrial.v"], decimate=10, rtol=1e-5,
+                        sets=["run.stop=1"], description="first second", golden_dir=tmp_path,
+                        log=lambda *a: None)
+    ref = golden.parse_reference(target)
+    assert ref == golden.Reference("scenarios/golden/terrestrial.toml",
+                                   ["terrestrial.x", "terrestrial.v"], 10, 1e-5, 1e-6,
+                                   ["run.stop=1"], [], "first second")
+    df = pd.read_csv(tmp_path / "terr_short.csv")
+    assert list(df.columns) == ["time", "terrestrial.x", "terrestrial.v"]
+    assert df["time"].iloc[-1] == 1.0 and len(df) == 11
+    assert json.loads((tmp_path / "terr_short.json").read_text())["rtol"] == 1e-5
+    # a second add of the same name is refused; a signal the run lacks writes nothing
+    from cyclo_cosim.errors import CliError
+    with pytest.raises(CliError, match="exists"):
+        golden.add("terr_short", "scenarios/golden/terrestrial.toml", ["terrestrial.x"],
+                   golden_dir=tmp_path, log=lambda *a: None)
+    with pytest.raises(CliError, match="no signal 'terrestrial.nosuch'"):
+        golden.add("bad", str(golden.paths.ROOT / "scenarios/golden/terrestrial.toml"),
+                   ["terrestrial.nosuch"], sets=["run.stop=0.1"], golden_dir=tmp_path,
+                   log=lambda *a: None)
+    assert not list(tmp_path.glob("bad.*")) and "bad" not in golden.REFERENCES
+
+
+@pytest.mark.parametrize("text, message", [
+    ('scenario = "a.toml"\nsignals = ["x"]\ntolerance = 1\n', "unknown key\\(s\\) tolerance"),
+    ('scenario = "a.toml"\n', "missing signals"),
+    ('scenario = "a.toml"\nsignals = ["x"]\ndecimate = 0\n', "decimate = 0 is not valid"),
+    ('scenario = "a.toml"\nsignals = "x"\n', "signals = 'x' is not valid"),
+])
+def test_bad_reference_declaration_names_file_and_key(tmp_path, text, message):
+    from cyclo_cosim.errors import CliError
+    (tmp_path / "r.toml").write_text(text)
+    with pytest.raises(CliError, match=f"r.toml: {message}"):
+        golden.load_references(tmp_path)

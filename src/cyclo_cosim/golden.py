@@ -1,9 +1,20 @@
 """Golden reference tables for regression tests on FMU outputs (``tests/golden/``).
 
-A reference is a named, deliberately regenerated result table: ``REFERENCES[name]`` says which
-scenario runs (with which ``--set``/``--swap`` overrides), which signals are kept, how much the
-table is decimated and the tolerance band regression tests use. ``cyclo-cosim golden update
-[NAME...]`` runs them and writes
+A reference is a named, deliberately regenerated result table, declared in data: the file
+``tests/golden/NAME.toml`` says which scenario runs (with which ``--set``/``--swap`` overrides),
+which signals are kept, how much the table is decimated and the tolerance band regression tests
+use (``cyclo-cosim golden add NAME SCENARIO --signals ...`` writes one)::
+
+    scenario = "scenarios/golden/aerial.toml"     # relative to the project root
+    signals = ["aerial.x", "aerial.z"]
+    decimate = 2                                   # optional, default 1
+    rtol = 1e-6                                    # optional, default 1e-6
+    atol = 1e-6                                    # optional, default 1e-6
+    sets = []                                      # optional --set overrides
+    swaps = []                                     # optional --swap INSTANCE=FMU
+    description = "..."
+
+``cyclo-cosim golden update [NAME...]`` runs them and writes
 
     tests/golden/NAME.csv    time + the kept signals, every ``decimate``-th row (and the last),
                              floats as repr (exact), small enough to review in a diff
@@ -19,7 +30,8 @@ from __future__ import annotations
 import hashlib
 import json
 import tempfile
-from dataclasses import asdict, dataclass, field
+import tomllib
+from dataclasses import asdict, dataclass, field, fields
 from pathlib import Path
 
 from . import paths
@@ -28,9 +40,6 @@ from .compare import compare_files, write_report
 from .errors import CliError
 
 GOLDEN_DIR = paths.ROOT / "tests" / "golden"
-
-_BUS = ["bus.x", "bus.y", "bus.z", "bus.roll", "bus.pitch", "bus.yaw"]
-
 
 @dataclass
 class Reference:
@@ -48,34 +57,57 @@ class Reference:
         return paths.ROOT / self.scenario
 
 
-REFERENCES = {
-    "aerial": Reference(
-        "scenarios/golden/aerial.toml",
-        ["aerial.x", "aerial.y", "aerial.z", "aerial.vz", "aerial.roll", "aerial.pitch",
-         "aerial.yaw", "aerial.thrust"], decimate=2,
-        description="aerial plant, open-loop rotor profile (climb, roll pulse, yaw pulse, descent)"),
-    "terrestrial": Reference(
-        "scenarios/golden/terrestrial.toml",
-        ["terrestrial.x", "terrestrial.y", "terrestrial.yaw", "terrestrial.v"], decimate=2,
-        description="terrestrial plant, wheel-drive profile (straight, left turn, stop)"),
-    "aquatic": Reference(
-        "scenarios/golden/aquatic.toml",
-        ["aquatic.x", "aquatic.y", "aquatic.yaw", "aquatic.v", "aquatic.servo_act"], decimate=2,
-        description="aquatic plant, rear-rotor + steering profile"),
-    # closed loop with discrete mode switches: a transition moved by one step shows up as a large
-    # local deviation, so the band is wider than for the plants
-    "mission": Reference(
-        "scenarios/mission.toml", ["fsm.mode", "fsm.phase"] + _BUS, decimate=50,
-        rtol=1e-4, atol=1e-4,
-        description="the paper's multimodal mission under PID control (1 s samples)"),
-    "nmpc_study": Reference(
-        "scenarios/aerial_pid_vs_nmpc.toml", ["fsm.mode", "fsm.phase"] + _BUS, decimate=50,
-        rtol=1e-4, atol=1e-4, swaps=["ctrl_aerial=fmus/fmi2/nmpc_aerial.fmu"],
-        sets=["run.stop=75"],
-        description="PID-vs-NMPC study scenario with the NMPC swapped in, first 75 s: drive, "
-                    "take-off, climb to (100,0,100) and the turn towards (200,100,150) (the full "
-                    "250 s take ~25 s; 1 s samples)"),
-}
+_TYPES = {"scenario": (str,), "signals": (list,), "decimate": (int,), "rtol": (int, float),
+          "atol": (int, float), "sets": (list,), "swaps": (list,), "description": (str,)}
+
+
+def parse_reference(path: Path) -> Reference:
+    """One ``NAME.toml`` declaration; unknown keys and wrong types are errors naming the file."""
+    try:
+        data = tomllib.loads(Path(path).read_text())
+    except tomllib.TOMLDecodeError as err:
+        raise CliError(f"{path}: {err}") from None
+    bad = [k for k in data if k not in _TYPES]
+    if bad:
+        raise CliError(f"{path}: unknown key(s) {', '.join(bad)} (known: {', '.join(_TYPES)})")
+    missing = [k for k in ("scenario", "signals") if k not in data]
+    if missing:
+        raise CliError(f"{path}: missing {', '.join(missing)}")
+    for k, v in data.items():
+        ok = isinstance(v, _TYPES[k]) and not isinstance(v, bool)
+        if ok and isinstance(v, list):
+            ok = all(isinstance(x, str) for x in v)
+        if not ok or (k == "decimate" and v < 1) or (k in ("rtol", "atol") and v < 0) \
+                or (k == "signals" and not v):
+            raise CliError(f"{path}: {k} = {v!r} is not valid (expected "
+                           f"{'a positive integer' if k == 'decimate' else 'a list of strings' if _TYPES[k] == (list,) else _TYPES[k][0].__name__}"
+                           f"{', at least one' if k == 'signals' else ''})")
+    if "rtol" in data:
+        data["rtol"] = float(data["rtol"])
+    if "atol" in data:
+        data["atol"] = float(data["atol"])
+    return Reference(**data)
+
+
+def load_references(golden_dir=None) -> dict:
+    """name -> Reference for every ``*.toml`` in the golden folder."""
+    return {f.stem: parse_reference(f) for f in sorted(Path(golden_dir or GOLDEN_DIR)
+                                                          .glob("*.toml"))}
+
+
+def reference_toml(ref: Reference, name: str) -> str:
+    """The ``NAME.toml`` text declaring ``ref`` (what ``golden add`` writes)."""
+    def val(v):
+        if isinstance(v, list):
+            return "[" + ", ".join(val(x) for x in v) + "]"
+        return json.dumps(v) if isinstance(v, str) else repr(v)
+    lines = [f"# golden reference '{name}': `cyclo-cosim golden update {name}` writes "
+             f"{name}.csv/.json"]
+    lines += [f"{f.name} = {val(getattr(ref, f.name))}" for f in fields(ref)]
+    return "\n".join(lines) + "\n"
+
+
+REFERENCES = load_references()
 
 
 def names(selected=None) -> list[str]:
@@ -187,6 +219,42 @@ def update(selected=None, golden_dir=None, log=print) -> dict:
         done[name] = str(golden_csv(name, out_dir))
         log(f"{name}: {meta['rows']} rows x {len(ref.signals)} signals -> {done[name]}")
     return done
+
+
+def add(name, scenario, signals, decimate=1, rtol=1e-6, atol=1e-6, sets=(), swaps=(),
+        description="", golden_dir=None, force=False, log=print) -> Path:
+    """Declare a new reference (``NAME.toml``) and make its table: the scenario is run first,
+    so a bad scenario or signal leaves no declaration behind."""
+    out_dir = Path(golden_dir or GOLDEN_DIR)
+    if not name.replace("-", "_").isidentifier():
+        raise CliError(f"golden add: name '{name}' must be letters, digits, _ or -")
+    target = out_dir / f"{name}.toml"
+    if target.exists() and not force:
+        raise CliError(f"golden add: {target} exists (use --force to replace it)")
+    path = Path(scenario)
+    full = (path if path.is_absolute() else Path.cwd() / path).resolve()
+    if not full.is_file():
+        raise CliError(f"golden add: scenario {scenario} does not exist")
+    try:
+        rel = full.relative_to(paths.ROOT.resolve())
+    except ValueError:
+        raise CliError(f"golden add: scenario {full} is outside the project root "
+                       f"{paths.ROOT} (references are stored relative to it)") from None
+    ref = Reference(rel.as_posix(), list(signals), int(decimate), float(rtol), float(atol),
+                    list(sets), list(swaps), description)
+    old = REFERENCES.get(name)
+    REFERENCES[name] = ref
+    try:
+        update([name], golden_dir=out_dir, log=log)
+    except BaseException:
+        if old is None:
+            REFERENCES.pop(name)
+        else:
+            REFERENCES[name] = old
+        raise
+    write_atomic(target, reference_toml(ref, name).encode())
+    log(f"{name}: declared in {target}")
+    return target
 
 
 def tolerances(name, golden_dir=None):
