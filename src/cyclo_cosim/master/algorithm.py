@@ -217,7 +217,7 @@ def simulate(system: System, progress=False, kernel="auto", models=None) -> SimR
             recorder.record(prog.init_vals[[prog.slots[k] for k in r.record]])
             ex = Executor(prog, instances, r.start_tick, r.step_tick, ext_table, recorder,
                           system.decimation, use_c=use_c)
-            ex.vals[:] = prog.init_vals
+            ex.vals[:len(prog.init_vals)] = prog.init_vals  # vals has >= 1 slot
             t_loop = _time.perf_counter()
             status, failure, done = _step(ex, r, prog, instances, progress)
             step_time = _time.perf_counter() - t_loop
@@ -301,8 +301,7 @@ def _step(ex, r, prog, instances, progress):
             k1 = min(nsteps, k + chunk)
             fail = ex.run(k, k1)
             if fail is not None:
-                return ("terminated" if fail.kind == 3 else "failed",
-                        _describe(fail, r, prog, instances), fail.step)
+                return _stopped(fail, r, prog, instances, ex.recorder)
             if bar is not None:
                 bar.update(k1 - k)
             k = k1
@@ -320,6 +319,40 @@ def _step(ex, r, prog, instances, progress):
     return "ok", None, nsteps
 
 
+def _stopped(fail, r, prog, instances, recorder):
+    """(status, failure, steps done) for the executor's Failure.
+
+    An instance asking to stop (FMI 3 ``terminateSimulation``; FMI 2 ``doStep`` returning
+    Discard with ``fmi2GetBooleanStatus(fmi2Terminated)`` true) ends the run as "terminated";
+    the communication point t+h is kept when the FMU reached it (``lastSuccessfulTime``), as
+    fmpy does. A Discard without termination is a failure, and its row is dropped.
+    """
+    if fail.kind in (1, 2):
+        return "failed", _describe(fail, r, prog, instances), fail.step
+    inst = instances[prog.ops[fail.op][1]]
+    t = (r.start_tick + fail.step * r.step_tick) / TICKS_PER_SECOND
+    t1 = (r.start_tick + (fail.step + 1) * r.step_tick) / TICKS_PER_SECOND
+    if fail.kind == 3:
+        return "terminated", {"time": t1, "instance": inst.name,
+                              "reason": "the FMU requested termination (terminateSimulation) "
+                                        f"in the step {t!r} -> {t1!r}"}, fail.step + 1
+    terminated, last = inst.discard_status()
+    if terminated and last is not None and last >= t1 - 1e-9 * (t1 - t):
+        return "terminated", {"time": t1, "instance": inst.name,
+                              "reason": "the FMU requested termination (doStep returned "
+                                        f"Discard, fmi2Terminated) at {last!r}"}, fail.step + 1
+    if fail.detail:
+        recorder.rows -= 1  # t1 is not a completed communication point
+    if terminated:
+        return "terminated", {"time": t, "instance": inst.name,
+                              "reason": "the FMU requested termination (doStep returned "
+                                        f"Discard, fmi2Terminated) at lastSuccessfulTime "
+                                        f"{last!r}, inside the step {t!r} -> {t1!r}"}, fail.step
+    return "failed", {"time": t, "instance": inst.name,
+                      "reason": f"doStep({t!r}, {r.system.step!r}) returned discard (status 2) "
+                                "and the FMU does not report fmi2Terminated"}, fail.step
+
+
 def _describe(fail, r, prog, instances):
     t = (r.start_tick + fail.step * r.step_tick) / TICKS_PER_SECOND
     code, inst = prog.ops[fail.op][0], prog.ops[fail.op][1]
@@ -335,10 +368,8 @@ def _describe(fail, r, prog, instances):
             instances[inst].state = "fatal"
         else:
             instances[inst].state = "error"
-    elif fail.kind == 2:
+    else:
         var = prog.op_vars[fail.op][fail.detail]
         t1 = (r.start_tick + (fail.step + 1) * r.step_tick) / TICKS_PER_SECOND
         reason = f"output {var.split('.', 1)[1]} is not finite after the step {t!r} -> {t1!r}"
-    else:
-        reason = "the FMU requested termination (terminateSimulation)"
     return {"time": t, "instance": name, "reason": reason}

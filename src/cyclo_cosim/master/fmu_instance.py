@@ -200,7 +200,9 @@ class FmuInstance:
         if self.state == "fatal":
             return  # FMI: no further calls to any function of a fatal instance
         try:
-            if self.state in ("initializing", "stepping"):
+            # FMI 2/3: Terminate only after exitInitializationMode (an instance still in
+            # Initialization Mode, or in error, is freed without it)
+            if self.state == "stepping":
                 s.terminate()
         except Exception:
             pass
@@ -212,6 +214,20 @@ class FmuInstance:
             s.freeLibrary()
         except Exception:
             pass
+
+    def discard_status(self):
+        """After an FMI 2 doStep Discard: (fmi2Terminated, fmi2LastSuccessfulTime or None)."""
+        from fmpy.fmi2 import fmi2LastSuccessfulTime, fmi2Terminated
+
+        try:
+            terminated = bool(self.slave.getBooleanStatus(fmi2Terminated))
+        except Exception:
+            return False, None
+        try:
+            last = float(self.slave.getRealStatus(fmi2LastSuccessfulTime))
+        except Exception:
+            last = None
+        return terminated, last
 
     # -- values (once-per-run path; the stepping kernel uses raw pointers) ----------------------
     def set_values(self, pairs):

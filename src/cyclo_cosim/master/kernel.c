@@ -42,6 +42,10 @@ int64_t cosim_run(const uint64_t *comp, const int64_t *fmi, const uint64_t *dost
     int64_t rc = 0;
     for (int64_t k = k0; k < k1 && rc == 0; k++) {
         double t = (double)(start_tick + k * step_tick) / ticks_per_s;
+        /* an instance that asked to stop (FMI 3 terminateSimulation: rc 3; FMI 2 doStep
+         * Discard, which Python resolves with fmi2GetBooleanStatus: rc 4): the rest of the
+         * step still runs and its row is recorded, then the loop ends. */
+        int64_t stop_rc = 0, stop_op = 0;
         for (int64_t o = 0; o < nops; o++) {
             const int64_t *op = ops + o * OPW;
             int64_t code = op[0], in = op[1], ty = op[2], n = op[3];
@@ -56,11 +60,12 @@ int64_t cosim_run(const uint64_t *comp, const int64_t *fmi, const uint64_t *dost
             if (code == OP_STEP) {
                 if (fmi[in] == 2) {
                     st = ((step2)dostep[in])(c, t, h, 1);
+                    if (st == 2) { if (!stop_rc) { stop_rc = 4; stop_op = o; } continue; }
                 } else {
                     _Bool evt = 0, term = 0, early = 0;
                     double last = 0;
                     st = ((step3)dostep[in])(c, t, h, 1, &evt, &term, &early, &last);
-                    if (st <= 1 && term) { rc = 3; fail[0] = k; fail[1] = o; fail[2] = 0; break; }
+                    if (st <= 1 && term && !stop_rc) { stop_rc = 3; stop_op = o; }
                 }
             } else if (code == OP_SET) {
                 void *f = (void *)setf[in * 3 + ty];
@@ -107,6 +112,9 @@ int64_t cosim_run(const uint64_t *comp, const int64_t *fmi, const uint64_t *dost
             double *r = rec + (*row) * nrec;
             for (int64_t j = 0; j < nrec; j++) r[j] = vals[rec_idx[j]];
             (*row)++;
+        }
+        if (rc == 0 && stop_rc) {
+            rc = stop_rc; fail[0] = k; fail[1] = stop_op; fail[2] = (k + 1) % decim == 0;
         }
     }
     free(rbuf); free(ibuf); free(bbuf);

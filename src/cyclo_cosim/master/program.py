@@ -135,7 +135,8 @@ class Failure:
     step: int  # index k of the step t_k -> t_k+1 that failed
     op: int
     detail: int
-    kind: int  # 1 status, 2 non-finite, 3 terminate requested
+    kind: int  # 1 status, 2 non-finite, 3 terminate requested, 4 FMI 2 doStep Discard
+    # (kinds 3, 4: the step was completed by every other instance; detail = its row was kept)
 
 
 def _ptr(a, ctype):
@@ -256,6 +257,7 @@ class Executor:
         refs = [ctypes.byref(x) for x in (evt, term, early, last)]
         for k in range(k0, k1):
             t = (self.start_tick + k * self.step_tick) / TICKS_PER_SECOND
+            stop = None  # (kind, op) of the first instance asking to stop (see kernel.c)
             for o, (code, fn, comp, fmi, idx, extra, ty) in enumerate(self._calls):
                 if code == OP_EXT:
                     vals[idx] = ext[k, extra:extra + len(idx)]
@@ -263,11 +265,14 @@ class Executor:
                 if code == OP_STEP:
                     if fmi == 2:
                         st = fn(comp, t, h, 1)
+                        if st == 2:
+                            stop = stop or (4, o)
+                            continue
                     else:
                         term.value = False
                         st = fn(comp, t, h, True, *refs)
                         if st <= 1 and term.value:
-                            return Failure(k, o, 0, 3)
+                            stop = stop or (3, o)
                 elif code == OP_SET:
                     vr, buf, n = extra
                     src = vals[idx]
@@ -290,7 +295,10 @@ class Executor:
                         vals[idx] = got
                 if st > 1:
                     return Failure(k, o, st, 1)
-            if (k + 1) % self.decimation == 0:
+            recorded = (k + 1) % self.decimation == 0
+            if recorded:
                 rec.data[rec.rows] = vals[self.rec_idx]
                 rec.rows += 1
+            if stop is not None:
+                return Failure(k, stop[1], int(recorded), stop[0])
         return None

@@ -1,0 +1,298 @@
+"""Hand-written C test FMUs (FMI 2 and 3, Model Exchange + Co-Simulation in one binary).
+
+Each model below is a variable table plus four C snippets; ``build(name, fmi, out_dir)``
+renders ``model.h``, compiles it with ``shell.c`` and zips a real FMU. The models are the
+classic event test cases, written here from their textbook definitions:
+
+* ``bouncing_ball`` -- a state event (height crosses zero), restitution ``e``, comes to rest;
+* ``stair``         -- time events every second (Integer ``counter`` 1, 2, ...), requests
+  termination when the counter reaches 10 (at t = 9);
+* ``van_der_pol``   -- no events, mildly stiff for large ``mu``;
+* ``lowpass``       -- ``x' = (u - x) / tau`` with an input, to connect an ME FMU in a scenario.
+
+Every model also has a Boolean parameter ``fail_init``: exitInitializationMode then fails,
+which the call-sequence tests use. Calls out of sequence print "Illegal call sequence".
+"""
+from __future__ import annotations
+
+import hashlib
+import re
+import uuid
+import zipfile
+from dataclasses import dataclass, field
+from pathlib import Path
+
+HERE = Path(__file__).parent
+
+
+@dataclass
+class V:
+    name: str
+    type: str  # Real | Integer | Boolean
+    causality: str
+    variability: str
+    start: float | None = None
+    initial: str | None = None
+    kind: str = "l"  # p parameter, i input, x state, d derivative, o output, z indicator
+    derivative_of: str | None = None
+
+
+@dataclass
+class CModel:
+    name: str
+    variables: list
+    states: list  # names of continuous states, in order
+    indicators: list = field(default_factory=list)  # names of indicator variables (FMI 3)
+    derivatives: str = ""  # C body: fill dx[] from V_name macros
+    event_indicators: str = ""  # C body: fill z[]
+    init: str = ""  # C body at exitInitializationMode
+    event: str = ""  # C body of one event update (time/state event, event iteration)
+    step_event: str = "return 0;"
+    cs_step: float = 1e-3
+
+
+FAIL = V("fail_init", "Boolean", "parameter", "fixed", 0, "exact", "p")
+
+MODELS = {
+    "bouncing_ball": CModel(
+        "bouncing_ball",
+        [V("h", "Real", "output", "continuous", 1.0, "exact", "x"),
+         V("der(h)", "Real", "local", "continuous", None, None, "d", "h"),
+         V("v", "Real", "output", "continuous", 0.0, "exact", "x"),
+         V("der(v)", "Real", "local", "continuous", None, None, "d", "v"),
+         V("g", "Real", "parameter", "fixed", -9.81, "exact", "p"),
+         V("e", "Real", "parameter", "tunable", 0.7, "exact", "p"),
+         V("resting", "Boolean", "local", "discrete", 0, "exact", "l"),
+         V("ground", "Real", "local", "continuous", None, None, "z"),
+         FAIL],
+        states=["h", "v"], indicators=["ground"],
+        derivatives="dx[0] = V_resting ? 0.0 : V_v; dx[1] = V_resting ? 0.0 : V_g;",
+        event_indicators="z[0] = V_resting ? 1.0 : V_h;",
+        event="if (!V_resting && V_h <= 0.0 && V_v < 0.0) {\n"
+              "  V_h = 0.0; V_v = -V_e * V_v;\n"
+              "  if (V_v < 0.1) { V_v = 0.0; V_resting = 1; }\n"
+              "  m->values_changed = 1;\n}",
+    ),
+    "stair": CModel(
+        "stair",
+        [V("counter", "Integer", "output", "discrete", 1, "exact", "o"), FAIL],
+        states=[],
+        init="m->has_next = 1; m->next_time = floor(m->time) + 1.0;",
+        event="if (time_event_due(m)) {\n"
+              "  V_counter += 1;\n"
+              "  m->next_time = floor(m->time + EPS(m->time)) + 1.0;\n}\n"
+              "m->terminate = V_counter >= 10;",
+    ),
+    "van_der_pol": CModel(
+        "van_der_pol",
+        [V("x0", "Real", "output", "continuous", 2.0, "exact", "x"),
+         V("der(x0)", "Real", "local", "continuous", None, None, "d", "x0"),
+         V("x1", "Real", "output", "continuous", 0.0, "exact", "x"),
+         V("der(x1)", "Real", "local", "continuous", None, None, "d", "x1"),
+         V("mu", "Real", "parameter", "fixed", 1.0, "exact", "p"),
+         FAIL],
+        states=["x0", "x1"],
+        derivatives="dx[0] = V_x1; dx[1] = V_mu * (1.0 - V_x0 * V_x0) * V_x1 - V_x0;",
+    ),
+    "lowpass": CModel(
+        "lowpass",
+        [V("u", "Real", "input", "continuous", 0.0, None, "i"),
+         V("x", "Real", "output", "continuous", 0.0, "exact", "x"),
+         V("der(x)", "Real", "local", "continuous", None, None, "d", "x"),
+         V("tau", "Real", "parameter", "fixed", 0.5, "exact", "p"),
+         FAIL],
+        states=["x"],
+        derivatives="dx[0] = (V_u - V_x) / V_tau;",
+    ),
+}
+
+
+def _cname(name):
+    return re.sub(r"\W", "_", name)
+
+
+def _header(model: CModel, guid: str, fmi: int) -> str:
+    vs = model.variables
+    vr = {v.name: i + 1 for i, v in enumerate(vs)}
+    nv = len(vs) + 1
+    lines = [f'#define MODEL_NAME "{model.name}"', f'#define GUID "{guid}"',
+             f"#define NV {nv}", f"#define NX {len(model.states)}",
+             f"#define NZ {len(model.indicators)}", f"#define CS_STEP {model.cs_step!r}",
+             f"#define FAIL_INIT_VR {vr['fail_init']}"]
+    types = ["'R'"] + [f"'{v.type[0]}'" for v in vs]
+    kinds = ["'t'"] + [f"'{v.kind}'" for v in vs]
+    starts = ["0.0"] + [repr(float(v.start or 0.0)) for v in vs]
+    lines += [f"static const char VTYPE[NV] = {{{', '.join(types)}}};",
+              f"static const char VKIND[NV] = {{{', '.join(kinds)}}};",
+              f"static const double VSTART[NV] = {{{', '.join(starts)}}};"]
+    xs = [str(vr[s]) for s in model.states] or ["0"]
+    dxs = [str(vr[v.name]) for s in model.states for v in vs if v.derivative_of == s] or ["0"]
+    lines += [f"static const int XVR[NX + 1] = {{{', '.join(xs)}, 0}};",
+              f"static const int DXVR[NX + 1] = {{{', '.join(dxs)}, 0}};"]
+    for v in vs:
+        lines.append(f"#define V_{_cname(v.name)} (m->v[{vr[v.name]}])")
+    return "\n".join(lines) + "\n"
+
+
+def _functions(model: CModel) -> str:
+    lines = [
+        f"static void model_derivatives(M* m, double* dx) {{ (void)m; (void)dx; "
+        f"{model.derivatives} }}",
+        f"static void model_indicators(M* m, double* z) {{ (void)m; (void)z; "
+        f"{model.event_indicators} }}",
+        f"static void model_init(M* m) {{ (void)m; {model.init} }}",
+        f"static void model_event(M* m) {{ (void)m;\n{model.event}\n}}",
+        f"static int model_step_event(M* m) {{ (void)m; {model.step_event} }}",
+    ]
+    return "\n".join(lines) + "\n"
+
+
+def _stubs3(shell_text: str, headers: Path) -> str:
+    """Error-returning definitions of every FMI 3 function shell.c does not define."""
+    defined = set(re.findall(r"^\S.*?\bfmi3(\w+)\(", shell_text, re.M))
+    text = re.sub(r"/\*.*?\*/", "", (headers / "fmi3FunctionTypes.h").read_text(), flags=re.S)
+    out = []
+    for m in re.finditer(r"typedef\s+(\w+)\s+fmi3(\w+)TYPE\s*\((.*?)\);", text, re.S):
+        ret, name, args = m.group(1), m.group(2), " ".join(m.group(3).split())
+        if name in defined:
+            continue
+        names = [re.sub(r"\[\]$", "", a.split()[-1]).lstrip("*") for a in args.split(",")]
+        body = " ".join(f"(void){a};" for a in names)
+        value = {"void": "", "fmi3Instance": " return NULL;"}.get(ret, " return fmi3Error;")
+        out.append(f"{ret} fmi3{name}({args}) {{ {body}{value} }}")
+    return "\n".join(out) + "\n"
+
+
+def _stubs2(shell_text: str) -> str:
+    """FMI 2 functions shell.c does not define (FMU state, derivatives): return Error."""
+    sigs = {
+        "GetFMUstate": "fmi2Component c, fmi2FMUstate* s",
+        "SetFMUstate": "fmi2Component c, fmi2FMUstate s",
+        "FreeFMUstate": "fmi2Component c, fmi2FMUstate* s",
+        "SerializedFMUstateSize": "fmi2Component c, fmi2FMUstate s, size_t* n",
+        "SerializeFMUstate": "fmi2Component c, fmi2FMUstate s, fmi2Byte b[], size_t n",
+        "DeSerializeFMUstate": "fmi2Component c, const fmi2Byte b[], size_t n, fmi2FMUstate* s",
+        "GetDirectionalDerivative": "fmi2Component c, const fmi2ValueReference a[], size_t na, "
+                                    "const fmi2ValueReference b[], size_t nb, "
+                                    "const fmi2Real dv[], fmi2Real du[]",
+        "SetRealInputDerivatives": "fmi2Component c, const fmi2ValueReference vr[], size_t n, "
+                                   "const fmi2Integer o[], const fmi2Real v[]",
+        "GetRealOutputDerivatives": "fmi2Component c, const fmi2ValueReference vr[], size_t n, "
+                                    "const fmi2Integer o[], fmi2Real v[]",
+    }
+    out = []
+    for name, args in sigs.items():
+        names = [re.sub(r"\[\]$", "", a.split()[-1]).lstrip("*") for a in args.split(",")]
+        body = " ".join(f"(void){a};" for a in names)
+        out.append(f"fmi2Status fmi2{name}({args}) {{ {body} return fmi2Error; }}")
+    return "\n".join(out) + "\n"
+
+
+def _xml_start(v):
+    if v.start is None:
+        return ""
+    if v.type == "Boolean":
+        return ' start="true"' if v.start else ' start="false"'
+    if v.type == "Integer":
+        return f' start="{int(v.start)}"'
+    return f' start="{float(v.start)!r}"'
+
+
+def model_description(model: CModel, guid: str, fmi: int) -> str:
+    vs = model.variables
+    vr = {v.name: i + 1 for i, v in enumerate(vs)}
+    outputs = [v for v in vs if v.causality == "output"]
+    ders = [v for s in model.states for v in vs if v.derivative_of == s]
+    ini = ders  # derivatives are calculated at initialization; outputs are exact
+    nz = len(model.indicators)
+    if fmi == 2:
+        mv = []
+        for v in vs:
+            init = f' initial="{v.initial}"' if v.initial else ""
+            extra = f' derivative="{vr[v.derivative_of]}"' if v.derivative_of else ""
+            mv.append(f'    <ScalarVariable name="{v.name}" valueReference="{vr[v.name]}" '
+                      f'causality="{v.causality}" variability="{v.variability}"{init}>\n'
+                      f'      <{v.type}{_xml_start(v)}{extra}/>\n    </ScalarVariable>')
+        struct = ["    <Outputs>"] + [f'      <Unknown index="{vr[v.name]}"/>' for v in outputs]
+        struct += ["    </Outputs>"]
+        if ders:
+            struct += ["    <Derivatives>"] + [f'      <Unknown index="{vr[v.name]}"/>'
+                                                for v in ders] + ["    </Derivatives>"]
+        if ini:
+            struct += ["    <InitialUnknowns>"] + [f'      <Unknown index="{vr[v.name]}"/>'
+                                                    for v in ini] + ["    </InitialUnknowns>"]
+        return f"""<?xml version="1.0" encoding="UTF-8"?>
+<fmiModelDescription fmiVersion="2.0" modelName="{model.name}" guid="{guid}"
+  generationTool="cyclo-cosim tests/cfmus" numberOfEventIndicators="{nz}">
+  <ModelExchange modelIdentifier="{model.name}"/>
+  <CoSimulation modelIdentifier="{model.name}" canHandleVariableCommunicationStepSize="true"/>
+  <DefaultExperiment startTime="0" stopTime="3"/>
+  <ModelVariables>
+{chr(10).join(mv)}
+  </ModelVariables>
+  <ModelStructure>
+{chr(10).join(struct)}
+  </ModelStructure>
+</fmiModelDescription>
+"""
+    type3 = {"Real": "Float64", "Integer": "Int32", "Boolean": "Boolean"}
+    mv = ['    <Float64 name="time" valueReference="0" causality="independent" '
+          'variability="continuous"/>']
+    for v in vs:
+        init = f' initial="{v.initial}"' if v.initial else ""
+        extra = f' derivative="{vr[v.derivative_of]}"' if v.derivative_of else ""
+        mv.append(f'    <{type3[v.type]} name="{v.name}" valueReference="{vr[v.name]}" '
+                  f'causality="{v.causality}" variability="{v.variability}"{init}'
+                  f'{_xml_start(v)}{extra}/>')
+    struct = [f'    <Output valueReference="{vr[v.name]}"/>' for v in outputs]
+    struct += [f'    <ContinuousStateDerivative valueReference="{vr[v.name]}"/>' for v in ders]
+    struct += [f'    <InitialUnknown valueReference="{vr[v.name]}"/>' for v in ini]
+    struct += [f'    <EventIndicator valueReference="{vr[n]}"/>' for n in model.indicators]
+    return f"""<?xml version="1.0" encoding="UTF-8"?>
+<fmiModelDescription fmiVersion="3.0" modelName="{model.name}" instantiationToken="{guid}"
+  generationTool="cyclo-cosim tests/cfmus">
+  <ModelExchange modelIdentifier="{model.name}"/>
+  <CoSimulation modelIdentifier="{model.name}" canHandleVariableCommunicationStepSize="true"
+    hasEventMode="false"/>
+  <DefaultExperiment startTime="0" stopTime="3"/>
+  <ModelVariables>
+{chr(10).join(mv)}
+  </ModelVariables>
+  <ModelStructure>
+{chr(10).join(struct)}
+  </ModelStructure>
+</fmiModelDescription>
+"""
+
+
+def build(name: str, fmi: int, out_dir: Path) -> Path:
+    """Compile and zip ``out_dir/fmiN/NAME.fmu`` (cached by content hash)."""
+    from cyclo_cosim.fmu_build.build import PLATFORM
+    from cyclo_cosim.fmu_build.compile import compile_shared, fmi_headers
+
+    model = MODELS[name]
+    shell = (HERE / "shell.c").read_text()
+    digest = hashlib.sha256((shell + repr(model) + str(fmi)).encode()).hexdigest()
+    target = Path(out_dir) / f"fmi{fmi}" / f"{name}.fmu"
+    if target.exists():
+        with zipfile.ZipFile(target) as z:
+            if z.comment.decode() == digest:
+                return target
+    guid = "{" + str(uuid.UUID(digest[:32])) + "}"
+    work = target.parent / f"{name}.src"
+    work.mkdir(parents=True, exist_ok=True)
+    (work / "model.h").write_text(_header(model, guid, fmi))
+    (work / "model_fn.h").write_text(_functions(model))
+    (work / "stubs3.h").write_text(_stubs3(shell, fmi_headers()) if fmi == 3 else "")
+    src = work / "shell.c"
+    text = shell if fmi == 3 else shell.replace("#else\n/* ====", _stubs2(shell) + "#else\n/* ====", 1)
+    src.write_text(f"#define FMI_VERSION {fmi}\n" + text)
+    lib = work / f"{name}.so"
+    compile_shared([src], [fmi_headers(), work], lib, f"test FMU {name} (FMI {fmi})")
+    tmp = target.with_suffix(".tmp")
+    with zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as z:
+        z.writestr("modelDescription.xml", model_description(model, guid, fmi))
+        z.writestr(f"binaries/{PLATFORM[fmi]}/{name}.so", lib.read_bytes())
+        z.comment = digest.encode()
+    tmp.replace(target)
+    return target
