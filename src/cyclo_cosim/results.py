@@ -75,6 +75,7 @@ def sidecar(result, scenario=None) -> dict:
         "order": list(plan.order) if plan is not None else None,
         "delayed_connections": [str(c) for c in plan.delayed] if plan is not None else None,
         "warnings": list(result.warnings),
+        "executor": getattr(result, "executor", None) or None,  # which stepping loop, why
         "versions": versions(),
     }
     return meta

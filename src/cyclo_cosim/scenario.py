@@ -22,10 +22,12 @@ from .errors import CliError
 from .master.algorithm import ExternalInputs, InstanceSpec, Resolved, System
 from .master.fmu_instance import FmuModel
 from .master.graph import parse_connection
+from .master.model_exchange import settings_from_table
 
 TOP_KEYS = {"name", "description", "run", "instances", "connections", "record", "inputs"}
 RUN_KEYS = {"start", "stop", "step", "algorithm"}
-INSTANCE_KEYS = {"fmu", "parameters", "description"}
+INSTANCE_KEYS = {"fmu", "parameters", "description", "interface", "solver", "rtol", "atol",
+                 "max_step", "event_tolerance"}  # interface/solver keys: master/model_exchange
 RECORD_KEYS = {"signals", "decimation"}
 INPUT_KEYS = {"csv", "interpolation"}
 DEFAULT_RUN = {"start": 0.0, "stop": 1.0, "step": 1e-3, "algorithm": "gauss-seidel"}
@@ -101,11 +103,13 @@ def load(path, sets=(), swaps=(), algorithm=None, start=None, stop=None, step=No
     fmu_paths = {}
     for name, inst in instances.items():
         fmu_paths[name] = _fmu_path(base / inst["fmu"], f"{where}: instances.{name}.fmu", build)
-    models = {n: FmuModel(p) for n, p in fmu_paths.items()}
+    me = {n: settings_from_table(inst, f"{where}: instances.{n}")
+          for n, inst in instances.items()}
+    models = {n: FmuModel(p, me[n][0]) for n, p in fmu_paths.items()}
     for item in swaps:
         name, new_path = _parse_swap(item, instances, where)
         new_path = _fmu_path(Path(new_path), f"--swap {item}", build)
-        new_model = FmuModel(new_path)
+        new_model = FmuModel(new_path, me[name][0])
         _check_swap(name, models[name], new_model, connections, instances[name]["parameters"],
                     item)
         models[name] = new_model
@@ -132,7 +136,7 @@ def load(path, sets=(), swaps=(), algorithm=None, start=None, stop=None, step=No
         raise CliError(f"{where}: run.algorithm: expected a string")
     external = _external(data.get("inputs"), base, where)
     system = System(
-        instances=[InstanceSpec(n, fmu_paths[n], dict(instances[n]["parameters"]))
+        instances=[InstanceSpec(n, fmu_paths[n], dict(instances[n]["parameters"]), *me[n])
                    for n in instances],
         connections=connections, start=float(run_v["start"]), stop=float(run_v["stop"]),
         step=float(run_v["step"]), algorithm=run_v["algorithm"], record=signals,

@@ -24,6 +24,7 @@ import numpy as np
 from ..errors import CliError
 from .fmu_instance import FmuCallError, FmuInstance, FmuModel, convert
 from .graph import ALGORITHMS, check_connections, make_plan
+from .model_exchange import MeInstance, MeSettings, check_inputs
 from .observer import Recorder, select_signals
 from .program import TICKS_PER_SECOND, Executor, Kernel, build_program
 
@@ -33,6 +34,8 @@ class InstanceSpec:
     name: str
     fmu: Path
     values: dict = field(default_factory=dict)  # parameter / start values by variable name
+    interface: str = "cs"  # cs | me (Model Exchange: integrated by the master, model_exchange)
+    me: object = None  # model_exchange.MeSettings for interface "me" (None: defaults)
 
 
 @dataclass
@@ -88,6 +91,7 @@ class SimResult:
     types: list = field(default_factory=list)  # per column: Real | Integer | Boolean
     decimation: int = 1
     step_time: float = 0.0  # wall time (s) of the stepping loop alone (no init, no teardown)
+    executor: dict = field(default_factory=dict)  # {"name": "c" | "python", "reason": ...}
 
     def column(self, name):
         return self.data[:, self.columns.index(name)]
@@ -155,8 +159,12 @@ class Resolved:
         if len(set(names)) != len(names):
             raise CliError(f"{w}: duplicate instance names")
         for spec in system.instances:
-            m = (models or {}).get(spec.name) or FmuModel(spec.fmu)
+            m = (models or {}).get(spec.name)
+            if m is None or getattr(m, "interface", "cs") != spec.interface:
+                m = FmuModel(spec.fmu, spec.interface)
             self.models[spec.name] = m
+        self.me = {s.name: s.me or MeSettings() for s in system.instances
+                   if s.interface == "me"}
         self.values = {}
         for spec in system.instances:
             m, vals = self.models[spec.name], []
@@ -187,6 +195,10 @@ class Resolved:
                 errors.append(f"{where}: {key} is not an input")
             elif key in connected:
                 errors.append(f"{where}: {key} is already connected")
+        for name in self.me:
+            targets = [c.dst_var for c in system.connections if c.dst == name]
+            targets += [k.split(".", 1)[1] for k in self.ext_keys if k.split(".")[0] == name]
+            errors += check_inputs(name, self.models[name], targets, f"{w}: instances.{name}")
         if errors:
             raise CliError("\n".join(errors))
         self.plan = make_plan(self.interfaces, system.connections, system.algorithm)
@@ -197,11 +209,19 @@ def simulate(system: System, progress=False, kernel="auto", models=None) -> SimR
     """Run ``system``; ``kernel`` is "c", "python" or "auto" (C if gcc works)."""
     r = Resolved(system, models)
     use_c = kernel == "c" or (kernel == "auto" and Kernel.available())
+    executor = {"name": "c" if use_c else "python",
+                "reason": "requested" if kernel != "auto" else
+                ("default" if use_c else "no C compiler for the kernel")}
+    if r.me and use_c:  # the solver loop of ME instances is Python (model_exchange.py)
+        use_c = False
+        executor = {"name": "python", "reason": "Model Exchange instance(s) "
+                    f"{', '.join(r.me)}: integrated by the master's solver in Python"}
     prog = build_program(r.plan, r.models, system.connections, r.record, r.ext_keys)
     recorder = Recorder(r.record, r.nsteps, system.decimation)
     ext_table = (system.external.at(tick_times(r.start_tick, r.step_tick, np.arange(r.nsteps)))
                  if system.external else None)
-    instances = [FmuInstance(n, m) for n, m in r.models.items()]
+    instances = [MeInstance(n, m, r.me[n], system.start, system.stop) if n in r.me
+                 else FmuInstance(n, m) for n, m in r.models.items()]
     by_name = {i.name: i for i in instances}
     status, failure = "ok", None
     step_time = 0.0
@@ -230,10 +250,17 @@ def simulate(system: System, progress=False, kernel="auto", models=None) -> SimR
     row_times = tick_times(r.start_tick, r.step_tick, recorder.row_steps())
     return SimResult(status, list(r.record), row_times, recorder.table().copy(),
                      system.algorithm, system.step, system.start, system.stop, wall, done,
-                     r.plan, {n: {"path": str(m.path), "sha256": m.sha256, "fmi": m.fmi}
-                              for n, m in r.models.items()}, failure, list(r.warnings),
+                     r.plan, {n: _fmu_info(n, m, r) for n, m in r.models.items()},
+                     failure, list(r.warnings),
                      [r.models[k.split(".")[0]].variables[k.split(".", 1)[1]].type
-                      for k in r.record], system.decimation, step_time)
+                      for k in r.record], system.decimation, step_time, executor)
+
+
+def _fmu_info(name, m, r):
+    info = {"path": str(m.path), "sha256": m.sha256, "fmi": m.fmi}
+    if name in r.me:
+        info.update(interface="me", solver=r.me[name].describe())
+    return info
 
 
 def _initialize(r, instances, by_name, prog, ext_table):
@@ -329,9 +356,21 @@ def _stopped(fail, r, prog, instances, recorder):
     """
     if fail.kind in (1, 2):
         return "failed", _describe(fail, r, prog, instances), fail.step
+    if fail.kind == 5:  # a Model Exchange instance's solver or event handling failed
+        t = (r.start_tick + fail.step * r.step_tick) / TICKS_PER_SECOND
+        inst = instances[prog.ops[fail.op][1]]
+        return "failed", {"time": t, "instance": inst.name, "reason": fail.message}, fail.step
     inst = instances[prog.ops[fail.op][1]]
     t = (r.start_tick + fail.step * r.step_tick) / TICKS_PER_SECOND
     t1 = (r.start_tick + (fail.step + 1) * r.step_tick) / TICKS_PER_SECOND
+    reached = getattr(inst, "time", t1)  # a Model Exchange instance may stop inside the step
+    if fail.kind == 3 and reached < t1 - 1e-9 * (t1 - t):
+        if fail.detail:
+            recorder.rows -= 1  # t1 is not a completed communication point
+        return "terminated", {"time": reached, "instance": inst.name,
+                              "reason": "the FMU requested termination (event update) at "
+                                        f"{reached!r}, inside the step {t!r} -> {t1!r}"}, \
+            fail.step
     if fail.kind == 3:
         return "terminated", {"time": t1, "instance": inst.name,
                               "reason": "the FMU requested termination (terminateSimulation) "

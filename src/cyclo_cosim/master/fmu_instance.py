@@ -72,7 +72,7 @@ def sha256_file(path) -> str:
 class FmuModel:
     """The static description of one FMU file: variables, dependencies, version, hash."""
 
-    def __init__(self, path):
+    def __init__(self, path, interface="cs"):
         from fmpy import read_model_description
 
         self.path = Path(path)
@@ -84,14 +84,19 @@ class FmuModel:
             md = read_model_description(str(self.path), validate=False)
         except Exception as err:  # fmpy raises plain Exceptions for bad XML
             raise FmuError(f"{self.path}: cannot read modelDescription.xml ({err})") from None
-        if md.coSimulation is None:
-            raise FmuError(f"{self.path}: not a co-simulation FMU")
+        self.interface = interface  # cs | me (model_exchange.MeInstance runs "me")
+        if interface == "me" and md.modelExchange is None:
+            raise FmuError(f"{self.path}: has no Model Exchange interface (interface = \"me\")")
+        if interface != "me" and md.coSimulation is None:
+            raise FmuError(f"{self.path}: not a co-simulation FMU" + (
+                " (it has Model Exchange: set interface = \"me\")" if md.modelExchange else ""))
         self.md = md
         self.fmi = int(md.fmiVersion.split(".")[0])
         if self.fmi not in (2, 3):
             raise FmuError(f"{self.path}: FMI {md.fmiVersion} is not supported (2.0 or 3.0)")
         self.model_name = md.modelName
-        self.identifier = md.coSimulation.modelIdentifier
+        self.identifier = (md.modelExchange if interface == "me" else
+                           md.coSimulation).modelIdentifier
         self.sha256 = sha256_file(self.path)
         self._unzipdir = None
         self.variables: dict[str, Var] = {}

@@ -25,7 +25,7 @@ from pathlib import Path
 import numpy as np
 
 from ..atomic import atomic_path
-from .fmu_instance import TYPE_CODE, TYPES
+from .fmu_instance import TYPE_CODE, TYPES, FmuCallError
 
 OP_SET, OP_GET, OP_STEP, OP_EXT = 1, 2, 3, 4
 OPW = 6
@@ -135,8 +135,10 @@ class Failure:
     step: int  # index k of the step t_k -> t_k+1 that failed
     op: int
     detail: int
-    kind: int  # 1 status, 2 non-finite, 3 terminate requested, 4 FMI 2 doStep Discard
+    kind: int  # 1 status, 2 non-finite, 3 terminate requested, 4 FMI 2 doStep Discard,
+    # 5 a Model Exchange instance failed (``message``)
     # (kinds 3, 4: the step was completed by every other instance; detail = its row was kept)
+    message: str = ""
 
 
 def _ptr(a, ctype):
@@ -228,6 +230,7 @@ class Executor:
     def _prepare_py(self):
         from fmpy.fmi2 import fmi2True
         self._calls = []
+        watched = {}
         for code, inst, ty, n, off_vr, off_idx in self.ops.tolist():
             idx = self.idx[off_idx:off_idx + n].copy()
             if code == OP_EXT:
@@ -235,6 +238,11 @@ class Executor:
                 continue
             slave = self.instances[inst].slave
             fmi = self.instances[inst].model.fmi
+            me = hasattr(self.instances[inst], "do_step")  # model_exchange.MeInstance
+            if code == OP_STEP and me:  # fmi 0: the master's solver steps it
+                self._calls.append((code, self.instances[inst].do_step, None, 0, None, None,
+                                    None))
+                continue
             api = self.instances[inst]._api(TYPES[ty])
             prefix = "fmi2" if fmi == 2 else "fmi3"
             if code == OP_STEP:
@@ -247,6 +255,10 @@ class Executor:
             buf = (ctype * n)()
             fn = slave._functions[prefix + ("Set" if code == OP_SET else "Get") + api]
             self._calls.append((code, fn, slave.component, fmi, idx, (vr, buf, n), ty))
+            if me and code == OP_SET:
+                watched.setdefault(inst, []).append(buf)
+        for inst, bufs in watched.items():
+            self.instances[inst].watch_inputs(bufs)
         self._fmi2True = fmi2True
 
     def _run_py(self, k0, k1):
@@ -263,6 +275,14 @@ class Executor:
                     vals[idx] = ext[k, extra:extra + len(idx)]
                     continue
                 if code == OP_STEP:
+                    if fmi == 0:  # Model Exchange (model_exchange.MeInstance.do_step)
+                        t1 = (self.start_tick + (k + 1) * self.step_tick) / TICKS_PER_SECOND
+                        try:
+                            if fn(t, t1):
+                                stop = stop or (3, o)
+                        except FmuCallError as err:
+                            return Failure(k, o, 0, 5, err.reason)
+                        continue
                     if fmi == 2:
                         st = fn(comp, t, h, 1)
                         if st == 2:

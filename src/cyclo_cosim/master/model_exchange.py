@@ -1,0 +1,311 @@
+"""Model Exchange instances: the master integrates them between communication points.
+
+A Model Exchange (ME) FMU has no ``doStep``; it gives derivatives, event indicators and event
+updates, and the importer owns the solver. ``MeInstance`` makes such an FMU look like a
+co-simulation slave to the rest of the master: ``do_step(t, t1)`` integrates it from one
+communication point to the next with the scenario's solver, handling the three kinds of events
+as FMI 2/3 prescribe (the sequence follows fmpy's ``simulateME``):
+
+* time events: the solver stops at ``nextEventTime`` from the last event update;
+* state events: a sign change of an event indicator, located by the solver (CVODE's root
+  finding; bisection to ``event_tolerance`` for RK4);
+* step events: ``completedIntegratorStep`` when ``needsCompletedIntegratorStep``;
+
+each followed by Event Mode and the ``newDiscreteStates``/``updateDiscreteStates`` iteration,
+then Continuous-Time Mode and a solver restart. Inputs are held over the communication step
+(as for co-simulation FMUs); when a Real input changed, the solver restarts at t, since its
+history does not hold across the jump. Integer/Boolean inputs of an ME instance would need
+Event Mode to be set and are refused (``check_inputs``).
+
+Solvers: ``cvode`` is fmpy's ``CVodeSolver`` (SUNDIALS CVODE, BDF, bundled with fmpy) with the
+scenario's ``rtol`` / ``atol`` / ``max_step``; ``rk4`` is explicit fixed-step RK4 with
+``max_step`` as its step. ME instances run in the Python executor (the C kernel steps
+co-simulation FMUs only); the sidecar's ``executor`` says so.
+"""
+from __future__ import annotations
+
+import ctypes
+import math
+from dataclasses import asdict, dataclass
+
+import numpy as np
+
+from ..errors import CliError
+from .fmu_instance import FmuCallError, FmuError, FmuInstance
+
+INTERFACES = ("cs", "me")
+SOLVERS = ("cvode", "rk4")
+KEYS = ("solver", "rtol", "atol", "max_step", "event_tolerance")
+
+
+@dataclass
+class MeSettings:
+    """Solver settings of one ME instance (the scenario's ``[instances.x]`` keys)."""
+
+    solver: str = "cvode"
+    rtol: float = 1e-5  # CVODE relative tolerance (fmpy's default)
+    atol: float | None = None  # None: rtol x nominal of each state (as fmpy)
+    max_step: float | None = None  # None: CVODE (stop - start) / 50 (fmpy); RK4 step / 10
+    event_tolerance: float = 1e-10  # s, RK4 state-event location (CVODE locates its own)
+
+    def describe(self):
+        return {k: v for k, v in asdict(self).items() if v is not None}
+
+
+def settings_from_table(table: dict, where: str):
+    """(interface, MeSettings | None) from a scenario instance table; errors name the key."""
+    interface = table.get("interface", "cs")
+    if interface not in INTERFACES:
+        raise CliError(f"{where}.interface: expected \"cs\" or \"me\", got {interface!r}")
+    given = [k for k in KEYS if k in table]
+    if interface == "cs":
+        if given:
+            raise CliError(f"{where}.{given[0]}: solver settings need interface = \"me\" "
+                           "(a co-simulation FMU integrates itself)")
+        return "cs", None
+    s = MeSettings()
+    if "solver" in table:
+        if table["solver"] not in SOLVERS:
+            raise CliError(f"{where}.solver: expected one of {', '.join(SOLVERS)}, got "
+                           f"{table['solver']!r}")
+        s.solver = table["solver"]
+    for key in ("rtol", "atol", "max_step", "event_tolerance"):
+        if key in table:
+            x = table[key]
+            if isinstance(x, bool) or not isinstance(x, (int, float)) or not x > 0 \
+                    or not math.isfinite(x):
+                raise CliError(f"{where}.{key}: expected a positive number, got {x!r}")
+            setattr(s, key, float(x))
+    if s.solver == "rk4" and ("rtol" in table or "atol" in table):
+        raise CliError(f"{where}.{'rtol' if 'rtol' in table else 'atol'}: the fixed-step rk4 "
+                       "solver has no tolerances (set max_step)")
+    return "me", s
+
+
+def check_inputs(name, model, targets, where):
+    """ME inputs the master sets each step must be Real (continuous); returns error lines."""
+    errors = []
+    for var in targets:
+        v = model.variables[var]
+        if v.type != "Real":
+            errors.append(f"{where}: {name}.{var} is {v.type}: a Model Exchange instance "
+                          "takes only Real inputs from connections or input tables here "
+                          "(discrete inputs need Event Mode); use interface = \"cs\"")
+    return errors
+
+
+class _NoInput:
+    """fmpy's solvers call ``input.apply(t)``; the master sets inputs itself."""
+
+    def apply(self, *args, **kwargs):
+        pass
+
+
+class RK4Solver:
+    """Explicit fixed-step RK4 with state-event location by bisection; fmpy solver interface
+    (``step(t, t_next) -> (state_event, roots, t_reached)``, ``reset(t)``)."""
+
+    def __init__(self, nx, nz, get_x, set_x, get_dx, get_z, set_time, max_step, event_tol):
+        self.nx, self.nz = nx, nz
+        self.get_x, self.set_x, self.get_dx, self.get_z = get_x, set_x, get_dx, get_z
+        self.set_time = set_time
+        self.max_step, self.event_tol = max_step, event_tol
+        self.x = np.zeros(nx)
+        self.dx = np.zeros(nx)
+        self.z = np.zeros(nz)
+        self.zb = np.zeros(nz)
+        self._px = self.x.ctypes.data_as(ctypes.POINTER(ctypes.c_double))
+        self._pdx = self.dx.ctypes.data_as(ctypes.POINTER(ctypes.c_double))
+        self._pz = self.z.ctypes.data_as(ctypes.POINTER(ctypes.c_double))
+        self._pzb = self.zb.ctypes.data_as(ctypes.POINTER(ctypes.c_double))
+        self.reset(None)
+
+    def reset(self, time):
+        if self.nz:
+            self.get_z(self._pz, self.nz)
+
+    def _f(self, t, x):
+        self.set_time(t)
+        self.x[:] = x
+        self.set_x(self._px, self.nx)
+        self.get_dx(self._pdx, self.nx)
+        return self.dx.copy()
+
+    def _advance(self, t, x0, h):
+        k1 = self._f(t, x0)
+        k2 = self._f(t + h / 2, x0 + h / 2 * k1)
+        k3 = self._f(t + h / 2, x0 + h / 2 * k2)
+        k4 = self._f(t + h, x0 + h * k3)
+        return x0 + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+
+    def _put(self, t, x):
+        self.set_time(t)
+        self.x[:] = x
+        if self.nx:
+            self.set_x(self._px, self.nx)
+        if self.nz:
+            self.get_z(self._pzb, self.nz)
+        return self.zb.copy()
+
+    def _crossed(self, za, zb):
+        return (((za > 0) & (zb <= 0)) | ((za < 0) & (zb >= 0))).astype(np.int32)
+
+    def step(self, t, t_next):
+        n = max(1, math.ceil((t_next - t) / self.max_step - 1e-9))
+        hs = (t_next - t) / n
+        if self.nx:
+            self.get_x(self._px, self.nx)
+        x = self.x.copy()
+        for i in range(n):
+            ta = t + i * hs
+            tb = t_next if i == n - 1 else t + (i + 1) * hs
+            xb = self._advance(ta, x, tb - ta) if self.nx else x
+            zb = self._put(tb, xb)
+            roots = self._crossed(self.z, zb)
+            if roots.any():
+                lo, hi, x_hi, z_hi = ta, tb, xb, zb
+                while hi - lo > self.event_tol:
+                    mid = 0.5 * (lo + hi)
+                    xm = self._advance(ta, x, mid - ta) if self.nx else x
+                    zm = self._put(mid, xm)
+                    if self._crossed(self.z, zm).any():
+                        hi, x_hi, z_hi = mid, xm, zm
+                    else:
+                        lo = mid
+                self._put(hi, x_hi)
+                roots = self._crossed(self.z, z_hi)
+                self.z[:] = z_hi
+                return True, roots, hi
+            self.z[:] = zb
+            x = xb
+        return False, np.zeros(self.nz, dtype=np.int32), t_next
+
+
+class MeInstance(FmuInstance):
+    """An ME FMU instance with the master's solver; stepped by ``do_step(t, t1)``."""
+
+    def __init__(self, name, model, settings: MeSettings, start, stop):
+        super().__init__(name, model)
+        self.settings = settings
+        self.start, self.stop = start, stop
+        self.solver = None
+        self.next_event = None  # next time event, or None
+        self.time = start
+        self._inputs = []  # (ctypes buffer) per SET op of this instance, see watch_inputs
+        self._last_inputs = None
+
+    def instantiate(self):
+        from fmpy.fmi2 import FMU2Model
+        from fmpy.fmi3 import FMU3Model
+
+        m = self.model
+        cls = FMU2Model if m.fmi == 2 else FMU3Model
+        try:
+            self.slave = cls(guid=m.md.guid if m.fmi == 2 else m.md.instantiationToken,
+                             unzipDirectory=m.unzipdir, modelIdentifier=m.identifier,
+                             instanceName=self.name)
+        except Exception as err:
+            raise FmuError(f"{m.path}: cannot load the shared library ({err})") from None
+        self._call("instantiate", self.slave.instantiate)
+        self.state = "instantiated"
+
+    def exit_initialization(self):
+        self._call("exitInitializationMode", self.slave.exitInitializationMode)
+        self.state = "stepping"  # Event Mode: Terminate is legal from here on
+        if self._event_iteration():
+            raise FmuCallError(self.name, "the FMU requested termination during "
+                               "initialization (initial event update)")
+        self._call("enterContinuousTimeMode", self.slave.enterContinuousTimeMode)
+        self.solver = self._make_solver()
+
+    def watch_inputs(self, buffers):
+        """The ctypes buffers the executor's SET ops fill for this instance."""
+        self._inputs = list(buffers)
+
+    # -- integration ----------------------------------------------------------------------------
+    def _make_solver(self):
+        md, s, fmu = self.model.md, self.settings, self.slave
+        fmi3 = self.model.fmi == 3
+        args = dict(nx=md.numberOfContinuousStates, nz=md.numberOfEventIndicators,
+                    get_x=fmu.getContinuousStates, set_x=fmu.setContinuousStates,
+                    get_dx=fmu.getContinuousStateDerivatives if fmi3 else fmu.getDerivatives,
+                    get_z=fmu.getEventIndicators)
+        if s.solver == "rk4":
+            h = s.max_step if s.max_step is not None else None
+            return RK4Solver(**args, set_time=fmu.setTime, max_step=h or math.inf,
+                             event_tol=s.event_tolerance)
+        from fmpy import sundials
+
+        max_step = s.max_step if s.max_step is not None else (self.stop - self.start) / 50.0
+        solver = sundials.CVodeSolver(get_nominals=fmu.getNominalsOfContinuousStates,
+                                      set_time=fmu.setTime, input=_NoInput(),
+                                      startTime=self.time, maxStep=max_step,
+                                      relativeTolerance=s.rtol, **args)
+        if s.atol is not None:
+            solver.npabstol[:] = s.atol
+            if sundials.CVodeSVtolerances(solver.cvode_mem, s.rtol, solver.abstol) != 0:
+                raise FmuCallError(self.name, "CVODE refused the tolerances")
+        return solver
+
+    def _event_iteration(self):
+        """newDiscreteStates/updateDiscreteStates until done; True if termination requested."""
+        update = self.slave.newDiscreteStates if self.model.fmi == 2 else \
+            self.slave.updateDiscreteStates
+        for _ in range(1000):
+            needed, terminate, _, _, defined, t_next = self._call("event update", update)
+            if terminate:
+                return True
+            if not needed:
+                self.next_event = t_next if defined else None
+                return False
+        raise FmuCallError(self.name, "event iteration did not converge in 1000 updates")
+
+    def _inputs_changed(self):
+        now = [tuple(b) for b in self._inputs]
+        changed = self._last_inputs is not None and now != self._last_inputs
+        self._last_inputs = now
+        return changed
+
+    def do_step(self, t, t1):
+        """Integrate from communication point t to t1; True when the FMU asked to terminate
+        (at ``self.time``); FmuCallError on failure (solver error, FMI error status)."""
+        if self.rk4 and self.settings.max_step is None:
+            self.solver.max_step = (t1 - t) / 10.0
+        if self._inputs and self._inputs_changed() and not self.rk4:
+            self.solver.reset(t)
+        needs_step_event = bool(self.model.md.modelExchange.needsCompletedIntegratorStep)
+        time = t
+        while time < t1 and not math.isclose(time, t1):
+            t_next = t1
+            if self.next_event is not None and self.next_event < t_next and \
+                    not math.isclose(self.next_event, t_next):
+                t_next = self.next_event
+            time_event = self.next_event is not None and math.isclose(t_next, self.next_event)
+            try:
+                state_event, _, time = self.solver.step(time, t_next)
+            except FmuCallError:
+                raise
+            except Exception as err:
+                raise FmuCallError(self.name, f"{self.settings.solver} failed at t={time!r} "
+                                   f"({err})") from None
+            self._call("setTime", self.slave.setTime, time)
+            step_event = False
+            if needs_step_event:
+                step_event, terminate = self._call("completedIntegratorStep",
+                                                   self.slave.completedIntegratorStep)
+                if terminate:
+                    self.time = time
+                    return True
+            if time_event or state_event or step_event:
+                self._call("enterEventMode", self.slave.enterEventMode)
+                if self._event_iteration():
+                    self.time = time
+                    return True
+                self._call("enterContinuousTimeMode", self.slave.enterContinuousTimeMode)
+                self.solver.reset(time)
+        self.time = t1
+        return False
+
+    @property
+    def rk4(self):
+        return self.settings.solver == "rk4"
