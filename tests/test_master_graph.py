@@ -86,7 +86,7 @@ def test_connection_checks_report_every_problem():
     assert "type mismatch, a.n is Integer but b.v is Real" in text
     assert "unknown instance 'x'" in text
     assert "instance 'a' has no variable 'q'" in text
-    assert any("unit mismatch, a.y [m] -> b.u [s]" in w for w in warnings)
+    assert "unit" not in text  # units are converted or refused in master/units.py (test_units)
 
 
 def test_bad_connection_syntax():

@@ -10,8 +10,10 @@ from __future__ import annotations
 
 import copy
 import csv
+import dataclasses
 import hashlib
 import json
+import math
 import tomllib
 from dataclasses import dataclass
 from pathlib import Path
@@ -23,6 +25,7 @@ from .master.algorithm import ExternalInputs, InstanceSpec, Resolved, System
 from .master.fmu_instance import FmuModel
 from .master.graph import parse_connection
 from .master.model_exchange import settings_from_table
+from .master.transform import Linear, Mapping
 
 TOP_KEYS = {"name", "description", "run", "instances", "connections", "record", "inputs"}
 RUN_KEYS = {"start", "stop", "step", "algorithm"}
@@ -30,6 +33,7 @@ INSTANCE_KEYS = {"fmu", "parameters", "description", "interface", "solver", "rto
                  "max_step", "event_tolerance"}  # interface/solver keys: master/model_exchange
 RECORD_KEYS = {"signals", "decimation"}
 INPUT_KEYS = {"csv", "interpolation"}
+CONNECTION_KEYS = {"from", "to", "unit_check", "factor", "offset", "map", "description"}
 DEFAULT_RUN = {"start": 0.0, "stop": 1.0, "step": 1e-3, "algorithm": "gauss-seidel"}
 
 
@@ -164,15 +168,51 @@ def _connections(raw, where):
             if isinstance(item, str):
                 out.append(parse_connection(item))
             elif isinstance(item, dict):
-                _check_keys(item, {"from", "to"}, where, f"connections[{i}].")
+                _check_keys(item, CONNECTION_KEYS, where, f"connections[{i}].")
                 if "from" not in item or "to" not in item:
                     raise ValueError("needs both 'from' and 'to'")
-                out.append(parse_connection(f"{item['from']} -> {item['to']}"))
+                c = parse_connection(f"{item['from']} -> {item['to']}")
+                out.append(dataclasses.replace(c, transform=_transform(item),
+                                               unit_check=_unit_check(item)))
             else:
                 raise ValueError("expected 'a.y -> b.u' or {from = 'a.y', to = 'b.u'}")
         except (ValueError, TypeError) as err:
             raise CliError(f"{key}: {err}") from None
     return out
+
+
+def _unit_check(item):
+    flag = item.get("unit_check", True)
+    if not isinstance(flag, bool):
+        raise ValueError(f"unit_check: expected true or false, got {flag!r}")
+    return flag
+
+
+def _transform(item):
+    """A connection table's own transform: factor/offset (Real) or map (Integer/Boolean)."""
+    linear = {k: item[k] for k in ("factor", "offset") if k in item}
+    for k, x in linear.items():
+        if isinstance(x, bool) or not isinstance(x, (int, float)) or not math.isfinite(x):
+            raise ValueError(f"{k}: expected a finite number, got {x!r}")
+    if "map" in item:
+        if linear:
+            raise ValueError("give either factor/offset or map, not both")
+        table = item["map"]
+        if (not isinstance(table, list) or not table or
+                not all(isinstance(e, list) and len(e) == 2 for e in table)):
+            raise ValueError("map: expected a list of [source, target] pairs")
+        pairs = []
+        for a, b in table:
+            for x in (a, b):
+                if isinstance(x, float) or not isinstance(x, (int, bool)):
+                    raise ValueError(f"map: {x!r} is not an integer or true/false")
+            if float(a) in [p for p, _ in pairs]:
+                raise ValueError(f"map: source value {a!r} appears twice")
+            pairs.append((float(a), float(b)))
+        return Mapping(tuple(pairs))
+    if linear:
+        return Linear(float(linear.get("factor", 1.0)), float(linear.get("offset", 0.0)))
+    return None
 
 
 def _parse_value(text, key):

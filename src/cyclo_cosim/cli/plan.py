@@ -15,6 +15,9 @@ def run(args):
     plan = sc.resolved.plan
     print(f"scenario: {sc.path}")
     print(plan.describe())
+    conversions = getattr(sc.resolved, "conversions", [])
+    print(f"connection conversions ({len(conversions)}):")
+    print("\n".join(f"  {c}" for c in conversions) or "  (none)")
     print("initialization order (outputs read, inputs set):")
     print("  " + (", ".join(plan.init_order) or "(no connections)"))
     for w in sc.resolved.warnings:

@@ -23,10 +23,12 @@ import numpy as np
 
 from ..errors import CliError
 from .fmu_instance import FmuCallError, FmuInstance, FmuModel, convert
+from . import units
 from .graph import ALGORITHMS, check_connections, make_plan
 from .model_exchange import MeInstance, MeSettings, check_inputs
 from .observer import Recorder, select_signals
 from .program import TICKS_PER_SECOND, Executor, Kernel, build_program
+from .transform import UnmappedValue
 
 
 @dataclass
@@ -199,6 +201,11 @@ class Resolved:
             targets = [c.dst_var for c in system.connections if c.dst == name]
             targets += [k.split(".", 1)[1] for k in self.ext_keys if k.split(".")[0] == name]
             errors += check_inputs(name, self.models[name], targets, f"{w}: instances.{name}")
+        # unit conversions and connection transforms (master/units.py): the connections the
+        # program runs, with their effective transform
+        self.connections, self.conversions, unit_errors = units.resolve(
+            self.models, system.connections, f"{w}: connections")
+        errors += unit_errors
         if errors:
             raise CliError("\n".join(errors))
         self.plan = make_plan(self.interfaces, system.connections, system.algorithm)
@@ -216,7 +223,7 @@ def simulate(system: System, progress=False, kernel="auto", models=None) -> SimR
         use_c = False
         executor = {"name": "python", "reason": "Model Exchange instance(s) "
                     f"{', '.join(r.me)}: integrated by the master's solver in Python"}
-    prog = build_program(r.plan, r.models, system.connections, r.record, r.ext_keys)
+    prog = build_program(r.plan, r.models, r.connections, r.record, r.ext_keys)
     recorder = Recorder(r.record, r.nsteps, system.decimation)
     ext_table = (system.external.at(tick_times(r.start_tick, r.step_tick, np.arange(r.nsteps)))
                  if system.external else None)
@@ -273,6 +280,8 @@ def _initialize(r, instances, by_name, prog, ext_table):
     for inst in instances:
         inst.enter_initialization(system.start, system.stop)
     vals = np.zeros(len(prog.slots))
+    for slot, x in prog.constants.items():  # transform factors/offsets/map tables
+        vals[slot] = x
     if ext_table is not None:
         for j, key in enumerate(r.ext_keys):
             v = r.models[key.split(".")[0]].variables[key.split(".", 1)[1]]
@@ -290,7 +299,11 @@ def _initialize(r, instances, by_name, prog, ext_table):
             _check_finite(inst, var, x)
             vals[prog.slots[node]] = x
         elif node in prog.source_of:
-            x = vals[prog.slots[prog.source_of[node]]]
+            try:
+                x = prog.input_value(node, vals)
+            except UnmappedValue as err:
+                raise FmuCallError(inst, f"input {var}: {err} in connection "
+                                   f"{prog.source_of[node]} -> {node}") from None
             by_name[inst].set_values([(v, _py(v, x))])
     for inst in instances:
         inst.exit_initialization()
@@ -354,7 +367,7 @@ def _stopped(fail, r, prog, instances, recorder):
     the communication point t+h is kept when the FMU reached it (``lastSuccessfulTime``), as
     fmpy does. A Discard without termination is a failure, and its row is dropped.
     """
-    if fail.kind in (1, 2):
+    if fail.kind in (1, 2, 6):
         return "failed", _describe(fail, r, prog, instances), fail.step
     if fail.kind == 5:  # a Model Exchange instance's solver or event handling failed
         t = (r.start_tick + fail.step * r.step_tick) / TICKS_PER_SECOND
@@ -407,6 +420,10 @@ def _describe(fail, r, prog, instances):
             instances[inst].state = "fatal"
         else:
             instances[inst].state = "error"
+    elif fail.kind == 6:  # a connection's value map has no entry for the value
+        reason = (f"value {fail.detail} has no map entry in connection "
+                  f"{prog.op_vars[fail.op][0]}")
+        name = prog.op_vars[fail.op][0].split(" -> ")[1].split(".", 1)[0]
     else:
         var = prog.op_vars[fail.op][fail.detail]
         t1 = (r.start_tick + (fail.step + 1) * r.step_tick) / TICKS_PER_SECOND

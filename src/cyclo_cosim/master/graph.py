@@ -34,6 +34,10 @@ class Connection:
     src_var: str
     dst: str
     dst_var: str
+    # Value transform between the two ends (master/transform.py; None: the value is copied)
+    # and whether differing units are converted/checked (master/units.py).
+    transform: object = None
+    unit_check: bool = True
 
     @property
     def source(self):
@@ -104,9 +108,6 @@ def check_connections(interfaces, connections, where="connections"):
         elif s.type != d.type:
             errors.append(f"{key}: type mismatch, {c.source} is {s.type} but {c.target} is "
                           f"{d.type}")
-        elif s.unit != d.unit and s.unit and d.unit:
-            warnings.append(f"{key}: unit mismatch, {c.source} [{s.unit}] -> "
-                            f"{c.target} [{d.unit}]")
         if c.target in seen_targets:
             errors.append(f"{key}: input {c.target} is already connected by "
                           f"{where}[{seen_targets[c.target]}]")

@@ -25,7 +25,7 @@ typedef int (*get_b3)(void *, const uint32_t *, size_t, _Bool *, size_t);
 typedef int (*step2)(void *, double, double, int);
 typedef int (*step3)(void *, double, double, _Bool, _Bool *, _Bool *, _Bool *, double *);
 
-enum { OP_SET = 1, OP_GET = 2, OP_STEP = 3, OP_EXT = 4 };
+enum { OP_SET = 1, OP_GET = 2, OP_STEP = 3, OP_EXT = 4, OP_LIN = 5, OP_MAP = 6 };
 enum { T_REAL = 0, T_INT = 1, T_BOOL = 2 };
 #define OPW 6
 
@@ -55,6 +55,22 @@ int64_t cosim_run(const uint64_t *comp, const int64_t *fmi, const uint64_t *dost
             int st = 0;
             if (code == OP_EXT) {
                 for (int64_t i = 0; i < n; i++) vals[ix[i]] = ext[k * next + op[4] + i];
+                continue;
+            }
+            if (code == OP_LIN) { /* connection transforms: see program.py */
+                for (int64_t i = 0; i < n; i++) {
+                    const int64_t *e = ix + 4 * i;
+                    volatile double p = vals[e[0]] * vals[e[2]]; /* no fused multiply-add */
+                    vals[e[1]] = p + vals[e[3]];
+                }
+                continue;
+            }
+            if (code == OP_MAP) {
+                double x = vals[ix[0]];
+                int64_t i = 0;
+                while (i < n && vals[ix[2 + 2 * i]] != x) i++;
+                if (i == n) { /* rc 6: value without map entry */ rc = 6; fail[0] = k; fail[1] = o; fail[2] = (int64_t)x; break; }
+                vals[ix[1]] = vals[ix[3 + 2 * i]];
                 continue;
             }
             if (code == OP_STEP) {

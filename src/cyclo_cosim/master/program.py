@@ -28,6 +28,10 @@ from ..atomic import atomic_path
 from .fmu_instance import TYPE_CODE, TYPES, FmuCallError
 
 OP_SET, OP_GET, OP_STEP, OP_EXT = 1, 2, 3, 4
+# Connection transforms (master/transform.py), only emitted for connections that have one:
+# OP_LIN: n entries of (src, dst, factor, offset) slots, vals[dst] = vals[src]*vals[f] + vals[o];
+# OP_MAP: one connection, (src, dst) then n (from, to) slot pairs; no match -> failure kind 6.
+OP_LIN, OP_MAP = 5, 6
 OPW = 6
 TICKS_PER_SECOND = 10**9
 
@@ -39,6 +43,8 @@ class Program:
     idx: list = field(default_factory=list)
     slots: dict = field(default_factory=dict)  # "inst.var" -> slot index
     op_vars: list = field(default_factory=list)  # per op: list of "inst.var" (for messages)
+    constants: dict = field(default_factory=dict)  # slot -> value (transform factors, maps)
+    transform_of: dict = field(default_factory=dict)  # "inst.var" input -> its Transform
 
     def slot(self, key):
         if key not in self.slots:
@@ -55,6 +61,18 @@ class Program:
         ops = np.array(self.ops, dtype=np.int64).reshape(-1, OPW)
         return (ops, np.array(self.vrs or [0], dtype=np.uint32),
                 np.array(self.idx or [0], dtype=np.int64))
+
+    def constant(self, value):
+        s = len(self.slots)
+        self.slots[f"const:{s}"] = s
+        self.constants[s] = float(value)
+        return s
+
+    def input_value(self, target, vals):
+        """The value a connected input gets from ``vals`` (its source, transformed)."""
+        x = vals[self.slots[self.source_of[target]]]
+        xf = self.transform_of.get(target)
+        return x if xf is None else xf.apply(x)
 
     @property
     def maxn(self):
@@ -82,8 +100,14 @@ def build_program(plan, models, connections, record, external):
     for c in connections:
         prog.slot(c.source)
     sets = {n: [] for n in names}  # (var, slot)
+    transformed = {n: [] for n in names}  # connections into n that carry a transform
     for c in connections:
-        sets[c.dst].append((c.dst_var, prog.slot(c.source)))
+        if c.transform is None:
+            sets[c.dst].append((c.dst_var, prog.slot(c.source)))
+        else:
+            sets[c.dst].append((c.dst_var, prog.slot("xf:" + c.target)))
+            transformed[c.dst].append(c)
+            prog.transform_of[c.target] = c.transform
     for key in ext_targets:
         inst, var = key.split(".", 1)
         sets[inst].append((var, prog.slot("ext:" + key)))
@@ -99,7 +123,26 @@ def build_program(plan, models, connections, record, external):
                 yield TYPE_CODE[t], [v.vr for v, _ in sel], [s for _, s in sel], \
                     [f"{inst}.{v.name}" for v, _ in sel]
 
+    def emit_transforms(inst):
+        from .transform import Linear
+        lin = [c for c in transformed[inst] if isinstance(c.transform, Linear)]
+        if lin:
+            idx = []
+            for c in lin:
+                idx += [prog.slots[c.source], prog.slots["xf:" + c.target],
+                        prog.constant(c.transform.factor), prog.constant(c.transform.offset)]
+            prog.add(OP_LIN, -1, 0, [], idx, [str(c) for c in lin])
+            prog.ops[-1][3] = len(lin)
+        for c in transformed[inst]:
+            if not isinstance(c.transform, Linear):
+                idx = [prog.slots[c.source], prog.slots["xf:" + c.target]]
+                for a, b in c.transform.pairs:
+                    idx += [prog.constant(a), prog.constant(b)]
+                prog.add(OP_MAP, -1, 0, [], idx, [str(c)])
+                prog.ops[-1][3] = len(c.transform.pairs)
+
     def emit_set(inst):
+        emit_transforms(inst)
         for t, vrs, idx, nm in typed(inst, sets[inst]):
             prog.add(OP_SET, index[inst], t, vrs, idx, nm)
 
@@ -112,7 +155,7 @@ def build_program(plan, models, connections, record, external):
         prog.add(OP_STEP, index[inst], 0, [], [], [inst])
 
     if plan.algorithm == "jacobi":
-        for inst in plan.order:
+        for inst in plan.order:  # every transform reads values at t, before any SET
             emit_set(inst)
         for inst in plan.order:
             emit_step(inst)
@@ -136,7 +179,7 @@ class Failure:
     op: int
     detail: int
     kind: int  # 1 status, 2 non-finite, 3 terminate requested, 4 FMI 2 doStep Discard,
-    # 5 a Model Exchange instance failed (``message``)
+    # 5 a Model Exchange instance failed (``message``), 6 value without map entry
     # (kinds 3, 4: the step was completed by every other instance; detail = its row was kept)
     message: str = ""
 
@@ -236,6 +279,11 @@ class Executor:
             if code == OP_EXT:
                 self._calls.append((code, None, None, None, idx, off_vr, None))
                 continue
+            if code in (OP_LIN, OP_MAP):
+                m = 4 * n if code == OP_LIN else 2 + 2 * n
+                self._calls.append((code, None, None, None,
+                                    self.idx[off_idx:off_idx + m].tolist(), None, None))
+                continue
             slave = self.instances[inst].slave
             fmi = self.instances[inst].model.fmi
             me = hasattr(self.instances[inst], "do_step")  # model_exchange.MeInstance
@@ -273,6 +321,19 @@ class Executor:
             for o, (code, fn, comp, fmi, idx, extra, ty) in enumerate(self._calls):
                 if code == OP_EXT:
                     vals[idx] = ext[k, extra:extra + len(idx)]
+                    continue
+                if code == OP_LIN:
+                    for j in range(0, len(idx), 4):
+                        vals[idx[j + 1]] = vals[idx[j]] * vals[idx[j + 2]] + vals[idx[j + 3]]
+                    continue
+                if code == OP_MAP:
+                    x = vals[idx[0]]
+                    for j in range(2, len(idx), 2):
+                        if vals[idx[j]] == x:
+                            vals[idx[1]] = vals[idx[j + 1]]
+                            break
+                    else:
+                        return Failure(k, o, int(x), 6)
                     continue
                 if code == OP_STEP:
                     if fmi == 0:  # Model Exchange (model_exchange.MeInstance.do_step)
