@@ -79,6 +79,7 @@ def load(path, sets=(), swaps=(), algorithm=None, start=None, stop=None, step=No
     path = Path(path)
     data = copy.deepcopy(read_file(path))
     where = str(path)
+    reader_warnings = data.pop("__warnings__", [])  # what an SSP/OSP reader did not use
     _check_keys(data, TOP_KEYS, where, "")
     run = data.setdefault("run", {})
     if not isinstance(run, dict):
@@ -133,6 +134,11 @@ def load(path, sets=(), swaps=(), algorithm=None, start=None, stop=None, step=No
         raise CliError(f"{where}: record.decimation: expected a positive integer, "
                        f"got {decimation!r}")
     run_v = {**DEFAULT_RUN, **run}
+    for key in ("stop", "step"):
+        if run_v[key] is None:  # an SSP/OSP file without it: no silent default
+            raise CliError(f"{where}: run.{key}: the file does not give the "
+                           f"{'stop time' if key == 'stop' else 'communication step'}; "
+                           f"give --{key}")
     for key in ("start", "stop", "step"):
         if isinstance(run_v[key], bool) or not isinstance(run_v[key], (int, float)):
             raise CliError(f"{where}: run.{key}: expected a number, got {run_v[key]!r}")
@@ -146,6 +152,7 @@ def load(path, sets=(), swaps=(), algorithm=None, start=None, stop=None, step=No
         step=float(run_v["step"]), algorithm=run_v["algorithm"], record=signals,
         decimation=decimation, external=external, where=where)
     resolved = Resolved(system, models)
+    resolved.warnings[:0] = reader_warnings
     data["run"] = run_v
     return Scenario(path, data, system, resolved)
 

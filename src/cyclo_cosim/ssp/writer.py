@@ -10,15 +10,12 @@ the archive back into the same scenario.
 """
 from __future__ import annotations
 
-import atexit
-import shutil
-import tempfile
 import zipfile
 from pathlib import Path
 from xml.etree import ElementTree as ET
 
-from .atomic import atomic_path
-from .errors import CliError
+from ..atomic import atomic_path
+from ..errors import CliError
 
 NS = {
     "ssd": "http://ssp-standard.org/SSP1/SystemStructureDescription",
@@ -117,74 +114,3 @@ def _add(zf, name, data):
     info = zipfile.ZipInfo(name, date_time=(1980, 1, 1, 0, 0, 0))
     info.compress_type = zipfile.ZIP_DEFLATED
     zf.writestr(info, data)
-
-
-_TMP_DIRS = []
-
-
-@atexit.register
-def _cleanup():
-    for d in _TMP_DIRS:
-        shutil.rmtree(d, ignore_errors=True)
-
-
-def read(path) -> dict:
-    """A scenario dict (same shape as the TOML) from an .ssp archive or an .ssd file."""
-    path = Path(path)
-    if path.suffix.lower() == ".ssp":
-        if not zipfile.is_zipfile(path):
-            raise CliError(f"{path}: not an SSP archive (not a zip file)")
-        tmp = tempfile.mkdtemp(prefix="cosim-ssp-")
-        _TMP_DIRS.append(tmp)
-        with zipfile.ZipFile(path) as zf:
-            zf.extractall(tmp)
-        ssd = Path(tmp) / "SystemStructure.ssd"
-        if not ssd.is_file():
-            raise CliError(f"{path}: no SystemStructure.ssd in the archive")
-        base = Path(tmp)
-    else:
-        ssd, base = path, None
-    try:
-        root = ET.parse(ssd).getroot()
-    except ET.ParseError as err:
-        raise CliError(f"{path}: invalid XML in SystemStructure.ssd: {err}") from None
-    sysel = root.find("ssd:System", NS)
-    if sysel is None:
-        raise CliError(f"{path}: no ssd:System element")
-    data = {"name": root.get("name") or path.stem, "run": {}, "instances": {},
-            "connections": []}
-    for comp in sysel.findall("ssd:Elements/ssd:Component", NS):
-        name, source = comp.get("name"), comp.get("source")
-        if not source:
-            raise CliError(f"{path}: component '{name}' has no source")
-        fmu = str(base / source) if base is not None else source
-        params = {}
-        for p in comp.findall("ssd:ParameterBindings/ssd:ParameterBinding/ssd:ParameterValues/"
-                              "ssv:ParameterSet/ssv:Parameters/ssv:Parameter", NS):
-            for child in p:
-                tag = child.tag.split("}")[1]
-                val = child.get("value")
-                params[p.get("name")] = (float(val) if tag == "Real" else
-                                         val in ("true", "1") if tag == "Boolean" else int(val))
-        data["instances"][name] = {"fmu": fmu, "parameters": params}
-    for c in sysel.findall("ssd:Connections/ssd:Connection", NS):
-        data["connections"].append(f"{c.get('startElement')}.{c.get('startConnector')} -> "
-                                   f"{c.get('endElement')}.{c.get('endConnector')}")
-    exp = root.find("ssd:DefaultExperiment", NS)
-    if exp is not None:
-        if exp.get("startTime"):
-            data["run"]["start"] = float(exp.get("startTime"))
-        if exp.get("stopTime"):
-            data["run"]["stop"] = float(exp.get("stopTime"))
-        fs = exp.find(".//osp:FixedStepAlgorithm", NS)
-        if fs is not None and fs.get("baseStepSize"):
-            data["run"]["step"] = float(fs.get("baseStepSize"))
-        run = exp.find(".//cc:Run", NS)
-        if run is not None:
-            data["run"]["step"] = float(run.get("step"))
-            data["run"]["algorithm"] = run.get("algorithm")
-            rec = [r.get("signal") for r in run.findall("cc:Record", NS)]
-            data["record"] = {"decimation": int(run.get("decimation", "1"))}
-            if rec:
-                data["record"]["signals"] = rec
-    return data
