@@ -69,7 +69,9 @@ int64_t cosim_run(const uint64_t *comp, const int64_t *fmi, const uint64_t *dost
                 double x = vals[ix[0]];
                 int64_t i = 0;
                 while (i < n && vals[ix[2 + 2 * i]] != x) i++;
-                if (i == n) { /* rc 6: value without map entry */ rc = 6; fail[0] = k; fail[1] = o; fail[2] = (int64_t)x; break; }
+                if (i == n) { /* rc 6: a value without map entry */
+                    rc = 6; fail[0] = k; fail[1] = o; fail[2] = (int64_t)x; break;
+                }
                 vals[ix[1]] = vals[ix[3 + 2 * i]];
                 continue;
             }
