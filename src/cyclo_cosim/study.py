@@ -243,8 +243,41 @@ def plot(frames: dict, path: Path):
     _save(fig, path)
 
 
+NEEDS = ("fsm", "bus", "aerial", "mixer", CTRL)  # instances the metrics and step segment use
+COLUMNS = ("fsm.engage_aerial", "fsm.x_ref", "fsm.y_ref", "fsm.z_ref", "bus.x", "bus.y", "bus.z",
+           "bus.roll", "bus.pitch", f"{CTRL}.thrust", f"{CTRL}.tau_x", f"{CTRL}.tau_y",
+           f"{CTRL}.tau_z")
+
+
+def check_scenario(scenario) -> None:
+    """Refuse, before anything runs or is written, a scenario this study cannot evaluate: it
+    compares the cyclocopter's aerial controllers (instances ``NEEDS``, columns ``COLUMNS``)."""
+    from fnmatch import fnmatchcase
+
+    from . import scenario as S
+    sc = S.load(scenario)
+    names = {i.name for i in sc.system.instances}
+    missing = [n for n in NEEDS if n not in names]
+    hint = ("; `study` compares the cyclocopter's aerial PID and NMPC. To compare controllers of "
+            "any scenario: run it once per controller (`cyclo-cosim run S -o a.csv`, `... --swap "
+            "ctrl=other.fmu -o b.csv`) and `cyclo-cosim compare-runs a.csv b.csv --step "
+            "SIGNAL:REF`")
+    if missing:
+        raise RuntimeError(f"{scenario}: no instance(s) {', '.join(missing)}{hint}")
+    rec = sc.system.record
+    if rec is not None:
+        lost = [c for c in COLUMNS if not any(fnmatchcase(c, p) for p in rec)]
+        if lost:
+            raise RuntimeError(f"{scenario}: record.signals leaves out {', '.join(lost)}, "
+                               "which the study's metrics need")
+    if not (paths.MODELS_DIR / "parameters.toml").is_file():
+        raise RuntimeError(f"{paths.MODELS_DIR / 'parameters.toml'}: not found (the vehicle "
+                           f"mass){hint}")
+
+
 def run_study(scenario, out_dir, nmpc_fmu=None) -> pd.DataFrame:
     import tomllib
+    check_scenario(scenario)
     with open(paths.MODELS_DIR / "parameters.toml", "rb") as f:
         mass = float(tomllib.load(f)["vehicle"]["mass"]["value"])
     out_dir = Path(out_dir)

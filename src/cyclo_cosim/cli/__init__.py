@@ -19,6 +19,8 @@ COMMANDS = [
     "sweep",
     "golden",
     "study",
+    "compare_runs",
+    "init",
 ]
 
 

@@ -1,6 +1,11 @@
-"""``cyclo-cosim report RESULT.csv [-o DIR]``: per-phase tables (Markdown + CSV) and PNG plots.
+"""``cyclo-cosim report RESULT.csv [-o DIR]``: per-phase tables (Markdown + CSV) and PNG plots;
+``cyclo-cosim report RESULT.csv --step SIGNAL:REF [--effort U]``: step-response report of any
+result.
 
-The CSV must hold the mission columns of docs/mission.md (time, fsm.mode, bus.x/y/z,
+With ``--step`` (repeatable; REF a column or a number) the report is generic: per reference step
+the overshoot, 10-90 % rise, 2 % settling time, final error, RMSE and the effort of each
+``--effort`` signal, in DIR/report.md + DIR/steps.csv, with a plot per signal
+(``cyclo_cosim.analysis.steps``). Without it, the mission report: the CSV must hold the mission columns of docs/mission.md (time, fsm.mode, bus.x/y/z,
 fsm.x_ref/y_ref/z_ref; phase, attitude and actuator columns are used when present). With
 ``--criteria`` the mission's pass criteria are checked too (exit 1 if any fails).
 """
@@ -15,7 +20,34 @@ def register(sub):
     p.add_argument("--criteria", action="store_true", help="also check the mission's pass "
                    "criteria (docs/mission.md)")
     p.add_argument("--no-plots", action="store_true", help="tables only")
+    p.add_argument("--step", action="append", default=[], metavar="SIGNAL:REF",
+                   help="generic step report of SIGNAL against REF (a column or a number); "
+                        "repeatable")
+    p.add_argument("--effort", action="append", default=[], metavar="SIGNAL",
+                   help="with --step: control signal whose effort (integral u^2 dt) is "
+                        "reported; repeatable")
     p.set_defaults(func=run)
+
+
+def read_csv(path):
+    """Any result CSV as a DataFrame (needs a time column and two rows)."""
+    from pathlib import Path
+
+    import pandas as pd
+
+    from ..errors import CliError
+    path = Path(path)
+    if not path.is_file():
+        raise CliError(f"{path}: result file not found")
+    try:
+        df = pd.read_csv(path)
+    except (pd.errors.ParserError, pd.errors.EmptyDataError, UnicodeDecodeError) as err:
+        raise CliError(f"{path}: not a readable CSV ({err})") from None
+    if "time" not in df.columns:
+        raise CliError(f"{path}: no 'time' column (not a cyclo-cosim result?)")
+    if len(df) < 2:
+        raise CliError(f"{path}: needs at least two rows, has {len(df)}")
+    return df
 
 
 def load_result(path):
@@ -38,7 +70,8 @@ def load_result(path):
     missing = cols.missing(df)
     if missing:
         raise CliError(f"{path}: missing column(s) {', '.join(missing)} (a mission result "
-                       "needs them; see docs/mission.md)")
+                       "needs them; see docs/mission.md). For any other result use "
+                       "--step SIGNAL:REF (e.g. --step plant.y:ctrl.ref)")
     if len(df) < 2:
         raise CliError(f"{path}: needs at least two rows, has {len(df)}")
     return df, cols
@@ -59,9 +92,23 @@ def make_report(df, cols, out_dir, source, with_criteria, plots=True):
 def run(args):
     from pathlib import Path
 
-    df, cols = load_result(args.result)
     res = Path(args.result)
     out = Path(args.output) if args.output else res.with_name(f"{res.stem}_report")
+    if args.step:
+        from ..analysis import steps
+        from ..errors import CliError
+        if args.criteria:
+            raise CliError("--criteria is the mission's; it does not combine with --step")
+        specs = [steps.StepSpec.parse(s) for s in args.step]
+        paths = steps.write_step_report(read_csv(res), specs, out, args.effort, str(res),
+                                        not args.no_plots)
+        for name, p in paths.items():
+            print(f"{name:10s} {p}")
+        return 0
+    if args.effort:
+        from ..errors import CliError
+        raise CliError("--effort needs --step SIGNAL:REF")
+    df, cols = load_result(args.result)
     paths, checks = make_report(df, cols, out, res, args.criteria, not args.no_plots)
     for name, p in paths.items():
         print(f"{name:10s} {p}")

@@ -83,7 +83,9 @@ UNITS = {
     "V.s/rad": {"kg": 1, "m": 2, "s": -2, "A": -1, "rad": -1},  # back-EMF constant
     "V/A": {"kg": 1, "m": 2, "s": -3, "A": -2},
     "A/V": {"kg": -1, "m": -2, "s": 3, "A": 2},
-    "V/(rad/s)": {"kg": 1, "m": 2, "s": -2, "A": -1, "rad": -1},
+    "V/(rad/s)": {"kg": 1, "m": 2, "s": -2, "A": -1, "rad": -1},  # speed-loop P gain
+    "V/rad": {"kg": 1, "m": 2, "s": -3, "A": -1, "rad": -1},  # speed-loop I gain
+    "V.s2/rad": {"kg": 1, "m": 2, "s": -1, "A": -1, "rad": -1},  # speed-loop D gain
     "A/(rad/s)": {"s": 1, "A": 1, "rad": -1},  # PI gain of a speed loop with current output
     "V.s": {"kg": 1, "m": 2, "s": -2, "A": -1},
     # non-SI with a factor

@@ -1,0 +1,34 @@
+"""``cyclo-cosim init DIR [--plant first_order|dc_motor] [--controller pi|pid]``: a new project.
+
+Writes DIR/models_src/PLANT.py and CONTROLLER.py, DIR/scenarios/step.toml with its reference
+table step.ref.csv, DIR/tests/test_step.py (+ conftest.py), a README and a .gitignore; they
+build and pass as generated:
+
+    cyclo-cosim init motor --plant dc_motor --controller pi
+    cd motor && export CYCLO_COSIM_ROOT=$PWD
+    cyclo-cosim run scenarios/step.toml -o results/step.csv && python -m pytest -q tests
+
+DIR must not exist or be empty. Tutorial: docs/tutorial.md.
+"""
+
+
+def register(sub):
+    from ..project import CONTROLLERS, PLANTS
+    p = sub.add_parser("init", help="scaffold a project: plant, controller, scenario, test",
+                       description=__doc__)
+    p.add_argument("directory", metavar="DIR")
+    p.add_argument("--plant", default="first_order", choices=list(PLANTS),
+                   help="plant template (default: first_order)")
+    p.add_argument("--controller", default="pi", choices=list(CONTROLLERS),
+                   help="controller template (default: pi)")
+    p.set_defaults(func=run)
+
+
+def run(args):
+    from ..project import init
+    written = init(args.directory, args.plant, args.controller)
+    for f in written:
+        print(f)
+    print(f"\nnext: cd {args.directory} && export CYCLO_COSIM_ROOT=$PWD && "
+          "cyclo-cosim run scenarios/step.toml -o results/step.csv")
+    return 0
