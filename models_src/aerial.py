@@ -20,6 +20,16 @@ Ground contact (z = 0 is the ground plane). "On the ground" means ``z <= 0``.
 - Lift-off happens by itself: once collective thrust exceeds weight, ``a_z > 0`` and z leaves 0.
 In the air none of this is active, so the in-air dynamics are exactly ``vehicle.rigid_body_rhs``.
 
+Mode-change hardware (inputs ``gear``, ``rotor_dir`` from the ``mode_hardware`` FMU; start
+values 1, 1 = gear open, rotors in the lift direction):
+- the motors follow ``rotor_dir x command``: while the ESCs are reversed (-1) a commanded speed
+  spins the rotor backwards (thrust ``k_T Omega |Omega|`` < 0, pressing the vehicle down), while
+  they reverse (|rotor_dir| < 1) the motors are only partly driven;
+- on the ground the rotors make lift only as far as the gear is open: thrust x ``gear`` (with
+  the gear retracted the cyclorotors are the wheels and sit on the ground, paper III-A: "the
+  landing gear needs to be opened ... so as to generate upward lift force"). In the air the gear
+  does not change thrust (its drag is not modelled).
+
 Hand-over: see docs/plants.md. On a rising edge of ``active`` the position and velocity come
 from ``x0 y0 z0 vx0 vy0 vz0`` (z0 clipped at 0), attitude level with ``yaw0``, body rates,
 rotor speeds and servo angle zero. While ``active`` is 0 every state is held.
@@ -46,6 +56,7 @@ def define() -> Model:
     wind = ca.vertcat(*[m.input(f"wind_{a}", 0.0, "m/s", f"wind velocity {a} (world frame); "
                                 "drag acts on the air-relative velocity") for a in "xyz"])
     on, rising = V.handover(m, u)
+    gear, rdir = V.hardware_inputs(m, 1.0, 1.0)
 
     q0 = V.level_quat(P["yaw_init"])
     starts = dict(x=P["x_init"], y=P["y_init"], z=P["z_init"], qw=q0[0], qz=q0[3])
@@ -57,13 +68,13 @@ def define() -> Model:
                      for i in range(1, 5)])
     delta = m.state("servo_act", 0.0, "rad", "actual servo angle")
 
-    # forces
-    T = V.rotor_thrust(W, P)
+    # forces: on the ground only an open gear lets the rotors make lift
+    ground = X[2] <= 0
+    T = V.rotor_thrust(W, P) * ca.if_else(ground, gear, 1)
     f, tau = V.rotor_forces(T, delta, P)
     xdot = V.rigid_body_rhs(X, f[2], tau, P, f_body=ca.vertcat(f[0], 0, 0), wind=wind)
 
     # ground contact in the derivative
-    ground = X[2] <= 0
     acc = xdot[3:6]
     acc_g = ca.vertcat(acc[0] - X[3] / P["ground_tau_v"], acc[1] - X[4] / P["ground_tau_v"],
                        ca.fmax(acc[2], 0))
@@ -75,7 +86,8 @@ def define() -> Model:
         m.derivative(n, on * xdot[i])
     for i in range(4):
         m.derivative(f"omega_act{i + 1}",
-                     on * V.motor_rate(W[i], u[f"omega{i + 1}"], P["omega_max"], P["tau_motor"]))
+                     on * V.motor_rate(W[i], rdir * u[f"omega{i + 1}"], P["omega_max"],
+                                       P["tau_motor"]))
     m.derivative("servo_act", on * V.servo_rate(delta, u["servo"], P))
 
     # ground contact as projection after each sub-step (held states are left alone)

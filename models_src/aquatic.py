@@ -1,16 +1,30 @@
-"""Aquatic plant FMU: surface craft driven by the rear rotors as paddles (paper eq. 5 + realism).
+"""Aquatic plant FMU: surface craft propelled by the rear rotors' tilted thrust (paper III-A).
 
-Only rotors 3 and 4 drive (actual speeds lag the commands by ``tau_motor``, saturated at the
-in-water limit ``omega_max_water``); the servo, with its lag and slew limit, is the steering
-angle phi. Surge with linear + quadratic water drag (Fossen's 3-DOF model reduced to surge and a
-first-order yaw response, sway neglected):
+Paper (aquatic mode and aquatic state): the servo turns the rear rotors' thrust "from the Z-axis
+to the X-axis", set "consistent with the direction of movement", and "we will not give power to
+the rotor which is without the steering gear": only rotors 3, 4 drive. The plant uses the one
+rotor geometry of the aerial mode (``vehicle.rotor_forces``) with the water thrust coefficient
+``k_w``: the servo angle delta tilts rear-left thrust by +delta and rear-right thrust by -delta
+about body y, so with delta near pi/2 (``servo_max_water``) rotor 3 pushes along +x and rotor 4
+along -x; rotor 4 runs reversed (its ESC is bidirectional, as in terrestrial mode) and both
+push forward. Per rotor ``T_i = k_w W_i |W_i|``:
 
-    (m + m_a) v' = k_w (W3 |W3| + W4 |W4|) - d1 v - d2 v |v|
-    r'     = (v tan(phi) / W - r) / tau_yaw
+    surge force  f_x   = sin(delta) (T3 - T4)           forward drive: T3 > 0 > T4
+    yaw torque   tau_z = -l_y sin(delta) (T3 + T4)      steering: unequal magnitudes
+    vertical     f_z   = cos(delta) (T3 + T4)           borne by buoyancy (output only)
+
+Surge with linear + quadratic water drag and yaw with added inertia and a first-order response
+(Fossen's 3-DOF model reduced to surge and yaw, sway neglected):
+
+    (m + m_a) v'   = f_x - d1 v - d2 v |v|
+    r'             = tau_z / (I_zz + N_r) - r / tau_yaw
     theta' = r,   x' = v cos theta,   y' = v sin theta,   z = 0
 
-At steady state r = v tan(phi) / W, i.e. the paper's eq. 5, and the path is a circle of radius
-W / tan(phi).
+The paper's eq. 5 (theta' = v tan(phi) / W) is the kinematic reduction: the output
+``steer_equiv`` is the steering angle phi = atan(W r / v) that eq. 5 would need for the same
+turn. Motors lag (``tau_motor``, limit ``omega_max_water``), follow ``rotor_dir x command``
+(input from the mode hardware, start +1: lift direction), and the servo lags with its slew
+limit over the mechanical range ``servo_max_water``.
 
 Hand-over: on a rising edge of ``active``: x, y from ``x0 y0``, heading ``yaw0``, surge speed =
 hand-over velocity projected on the heading, yaw rate, rotor speeds and servo angle zero.
@@ -22,37 +36,46 @@ from models_src import vehicle as V
 from models_src.parameters import declare
 from cyclo_cosim.fmu_build.model import Model
 
-NAMES = ("mass", "W", "tau_motor", "tau_servo", "servo_rate_max", "servo_max", "k_w",
-         "omega_max_water", "added_mass_x", "d1", "d2", "tau_yaw", "x_init", "y_init",
-         "yaw_init")
+NAMES = ("mass", "Izz", "l_x", "l_y", "W", "tau_motor", "tau_servo", "servo_rate_max",
+         "servo_max_water", "k_w", "omega_max_water", "added_mass_x", "added_inertia_z", "d1",
+         "d2", "tau_yaw", "x_init", "y_init", "yaw_init")
+
+
+def water_wrench(W3, W4, delta, P):
+    """(surge force, yaw torque, vertical force) of the rear rotors in water."""
+    T = [0, 0, P["k_w"] * W3 * ca.fabs(W3), P["k_w"] * W4 * ca.fabs(W4)]
+    f, tau = V.rotor_forces(T, delta, P)
+    return f[0], tau[2], f[2]
 
 
 def define() -> Model:
-    m = Model("aquatic", description="Cyclocopter aquatic mode: rear-rotor paddle drive, servo "
-              "steering, surge drag and first-order yaw response", solver_step=1e-3)
+    m = Model("aquatic", description="Cyclocopter aquatic mode: rear rotors' thrust turned "
+              "towards x by the servo, surge drag, yaw with added inertia", solver_step=1e-3)
     P = declare(m, "aquatic", NAMES)
     u = V.plant_inputs(m)
     on, rising = V.handover(m, u)
+    _, rdir = V.hardware_inputs(m, 1.0, 1.0)
 
     x = m.state("x", P["x_init"], "m")
     y = m.state("y", P["y_init"], "m")
     th = m.state("theta", P["yaw_init"], "rad", "heading (unwrapped)")
     v = m.state("v", 0.0, "m/s", "surge speed")
     r = m.state("r", 0.0, "rad/s", "yaw rate")
-    phi = m.state("servo_act", 0.0, "rad", "actual steering (servo) angle")
+    delta = m.state("servo_act", 0.0, "rad", "actual servo angle (thrust tilt from z to x)")
     W3 = m.state("omega_act3", 0.0, "rad/s", "actual speed of rotor 3")
     W4 = m.state("omega_act4", 0.0, "rad/s", "actual speed of rotor 4")
 
-    thrust = P["k_w"] * (W3 * ca.fabs(W3) + W4 * ca.fabs(W4))
+    f_x, tau_z, f_z = water_wrench(W3, W4, delta, P)
     drag = P["d1"] * v + P["d2"] * v * ca.fabs(v)
+    servo_p = dict(P, servo_max=P["servo_max_water"])
     m.derivative("x", on * v * ca.cos(th))
     m.derivative("y", on * v * ca.sin(th))
     m.derivative("theta", on * r)
-    m.derivative("v", on * (thrust - drag) / (P["mass"] + P["added_mass_x"]))
-    m.derivative("r", on * (v * ca.tan(phi) / P["W"] - r) / P["tau_yaw"])
-    m.derivative("servo_act", on * V.servo_rate(phi, u["servo"], P))
+    m.derivative("v", on * (f_x - drag) / (P["mass"] + P["added_mass_x"]))
+    m.derivative("r", on * (tau_z / (P["Izz"] + P["added_inertia_z"]) - r / P["tau_yaw"]))
+    m.derivative("servo_act", on * V.servo_rate(delta, u["servo"], servo_p))
     for n, w in (("3", W3), ("4", W4)):
-        m.derivative(f"omega_act{n}", on * V.motor_rate(w, u[f"omega{n}"],
+        m.derivative(f"omega_act{n}", on * V.motor_rate(w, rdir * u[f"omega{n}"],
                                                         P["omega_max_water"], P["tau_motor"]))
 
     m.update("x", ca.if_else(rising, u["x0"], x))
@@ -60,13 +83,17 @@ def define() -> Model:
     m.update("theta", ca.if_else(rising, u["yaw0"], th))
     v_h = u["vx0"] * ca.cos(u["yaw0"]) + u["vy0"] * ca.sin(u["yaw0"])
     m.update("v", ca.if_else(rising, v_h, v))
-    for n, s in (("r", r), ("servo_act", phi), ("omega_act3", W3), ("omega_act4", W4)):
+    for n, s in (("r", r), ("servo_act", delta), ("omega_act3", W3), ("omega_act4", W4)):
         m.update(n, ca.if_else(rising, 0, s))
 
     V.planar_outputs(m, x, y, v, th, r)
     m.output("v", v, "m/s", "surge speed")
-    m.output("servo_act", phi, "rad", "actual steering angle")
+    m.output("servo_act", delta, "rad", "actual servo angle (thrust tilt from body z to x)")
     m.output("omega_act3", W3, "rad/s", "actual speed of rotor 3")
     m.output("omega_act4", W4, "rad/s", "actual speed of rotor 4")
-    m.output("thrust", thrust, "N", "water thrust of the rear rotors")
+    m.output("thrust", f_x, "N", "surge force of the rear rotors")
+    m.output("yaw_torque", tau_z, "N.m", "yaw torque of the rear rotors")
+    m.output("thrust_vertical", f_z, "N", "vertical thrust component (borne by buoyancy)")
+    m.output("steer_equiv", ca.atan(P["W"] * r / ca.fmax(ca.fabs(v), 1e-3)), "rad",
+             "eq. 5 steering angle of the same turn, atan(W r / |v|)")
     return m

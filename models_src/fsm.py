@@ -7,18 +7,30 @@ hovering, landing}, aquatic {static, driving}. Two aerial sub-phases are added a
 spot) and a slow vertical ``landing`` that keeps descending until ground contact, because a
 slanted final descent would touch down with horizontal and vertical speed.
 
+Mode-change hardware (paper III-A): each phase commands the landing gear (``gear``: retracted on
+land, open for take-off, flight and water) and the ESC rotor direction (``rotor_dir``: reversed
+for driving, the lift direction in the air and on water); the ``mode_hardware`` FMU moves them
+in ``t_gear`` / ``t_reverse`` and the static phases wait until both are where the phase wants
+them (guard ``HardwareReady``) before the vehicle moves.
+
+Landing -> Hovering (paper: Landing goes on to "Hovering or Static, depending on the landing
+point"): a landing that drifts more than ``tol_land`` (horizontally) off its spot is aborted to
+the hover phase ``A_GOAROUND`` at ``h_approach`` above the spot, which retries the landing once
+the vehicle holds there for ``t_hover``; a landing on the spot goes on to ``A_LANDED`` (static).
+
 The reference stops at every waypoint (trapezoidal speed profile), and the FSM moves on only when
 the vehicle is within ``tol_pos`` of it and slower than ``tol_speed``: that is what makes every
 waypoint "visited" rather than cut at a corner. Waypoints are parameters ``wpK_x/y/z``.
 """
 from cyclo_cosim.fmu_build.model import Model
 
-from models_src.fsm_table import (AtLeast, AtMost, Dwell, Hold, Near, Phase, RefDone, Segment,
-                                  Slow, Table, Transition, compile_fsm)
+from models_src.fsm_table import (AtLeast, AtMost, Dwell, HardwareReady, Hold, Near, Off, Phase,
+                                  RefDone, Segment, Slow, Table, Transition, compile_fsm)
 
 MODES = {1: "terrestrial", 2: "aerial", 3: "aquatic"}
 SUBSTATES = {0: "static", 1: "driving", 2: "takeoff", 3: "hovering", 4: "landing", 5: "cruise"}
 GEAR = {0: "retracted", 1: "open"}
+ROTOR_DIR = {-1: "reversed (driving)", 1: "aerial (lift)"}
 SERVO_MODES = {0: "neutral", 1: "aerial yaw balance", 2: "aquatic steering"}
 
 # The paper's mission (section IV-A): waypoints wp0..wp6.
@@ -44,6 +56,7 @@ PARAMS = {
     "z_touch": (0.02, "m", "touchdown: altitude at most"),
     "v_touch": (0.05, "m/s", "touchdown: |vz| at most"),
     "t_touch": (0.3, "s", "touchdown confirmation time"),
+    "tol_land": (0.4, "m", "landing aborted when the vehicle drifts this far (x, y) off the spot"),
     "x_air": (100.0, "m", "medium boundary terrestrial -> aerial (x)"),
     "x_water": (200.0, "m", "medium boundary aerial -> aquatic (x)"),
     "yaw_air": (0.0, "rad", "yaw reference in flight"),
@@ -73,14 +86,16 @@ PHASES = [
     Phase("Q_STATIC", 3, 0, 1, 2, False, Hold("wp5"), yaw="yaw_air"),
     Phase("Q_DRIVING", 3, 1, 1, 2, True, Segment("wp5", "wp6", "v_water")),
     Phase("Q_DONE", 3, 0, 1, 2, False, Hold("wp6"), yaw="yaw_air", done=True),
+    # appended (phase codes 0..13 stay as they were): the aborted landing's hover
+    Phase("A_GOAROUND", substate=3, engaged=True, ref=Hold("land_above"), **A),
 ]
 
 ARRIVE = RefDone() & Slow()
 TRANSITIONS = [
-    Transition("T_STATIC", "T_DRIVING", Dwell("t_static")),
+    Transition("T_STATIC", "T_DRIVING", Dwell("t_static") & HardwareReady()),
     Transition("T_DRIVING", "A_STATIC",
                ARRIVE & Near("wp1") & AtLeast("x", "x_air", "tol_pos")),
-    Transition("A_STATIC", "A_TAKEOFF", Dwell("t_static")),
+    Transition("A_STATIC", "A_TAKEOFF", Dwell("t_static") & HardwareReady()),
     Transition("A_TAKEOFF", "A_CRUISE", ARRIVE & Near("wp2")),
     Transition("A_CRUISE", "A_HOVER1", ARRIVE & Near("wp3")),
     Transition("A_HOVER1", "A_DESCENT", Dwell("t_hover")),
@@ -89,15 +104,17 @@ TRANSITIONS = [
     Transition("A_APPROACH", "A_LANDING", ARRIVE & Near("land_above")),
     Transition("A_LANDING", "A_LANDED",
                AtMost("z", "z_touch") & AtMost("vz", "v_touch", absolute=True), "t_touch"),
+    Transition("A_LANDING", "A_GOAROUND", Off("wp5", "tol_land")),
+    Transition("A_GOAROUND", "A_LANDING", Dwell("t_hover") & ARRIVE & Near("land_above")),
     Transition("A_LANDED", "Q_STATIC", Dwell("t_static") & AtLeast("x", "x_water", "tol_pos")),
-    Transition("Q_STATIC", "Q_DRIVING", Dwell("t_static")),
+    Transition("Q_STATIC", "Q_DRIVING", Dwell("t_static") & HardwareReady()),
     Transition("Q_DRIVING", "Q_DONE", ARRIVE & Near("wp6")),
 ]
 
 TABLE = Table(PHASES, TRANSITIONS, POINTS, PARAMS)
 PHASE_NAMES = {i: p.name for i, p in enumerate(PHASES)}
 
-INTEGER_OUTPUTS = {"mode", "substate", "phase", "bus_mode", "gear", "servo_mode"}
+INTEGER_OUTPUTS = {"mode", "substate", "phase", "bus_mode", "gear", "servo_mode", "rotor_dir"}
 UNITS = {"x_ref": "m", "y_ref": "m", "z_ref": "m", "yaw_ref": "rad", "speed_ref": "m/s",
          "vx_ref": "m/s", "vy_ref": "m/s", "vz_ref": "m/s", "time_in_phase": "s"}
 DESCRIPTIONS = {
@@ -105,7 +122,9 @@ DESCRIPTIONS = {
     "substate": "0 static, 1 driving, 2 takeoff, 3 hovering, 4 landing, 5 cruise",
     "phase": "index of the phase in models_src/fsm.py PHASES",
     "bus_mode": "mode one step earlier: the plant whose outputs are the vehicle state now",
-    "gear": "landing gear command: 0 retracted, 1 open",
+    "gear": "landing gear command: 0 retracted, 1 open (connect hw.gear_cmd)",
+    "rotor_dir": "ESC rotor direction command: +1 aerial (lift), -1 reversed for driving "
+                 "(connect hw.rotor_dir_cmd)",
     "servo_mode": "0 neutral, 1 aerial yaw balance, 2 aquatic steering",
     "done": "1 when the mission has ended",
 }

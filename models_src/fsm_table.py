@@ -57,6 +57,15 @@ class Phase:
     ref: Hold | Segment
     yaw: str | None = None   # parameter holding yaw_ref; None: heading of the segment
     done: bool = False
+    rotor_dir: int | None = None   # ESC direction +1 aerial / -1 reversed; None: by mode
+
+    @property
+    def direction(self) -> int:
+        """Rotor direction commanded in this phase: reversed (-1) for driving on land (paper
+        II-B: the ESCs reverse the motors), the lift direction (+1) in the air and on water."""
+        if self.rotor_dir is not None:
+            return self.rotor_dir
+        return -1 if self.mode == 1 else 1
 
 
 # Guards: small expression objects compiled against a context (inputs, params, reference).
@@ -87,6 +96,20 @@ class Near(Guard):
     """Vehicle within parameter ``tol`` (m) of point ``point`` (3-D distance)."""
     point: str
     tol: str = "tol_pos"
+
+
+@dataclass(frozen=True)
+class Off(Guard):
+    """Vehicle horizontally farther than parameter ``tol`` (m) from point ``point`` (x, y only):
+    a landing that drifts off its spot."""
+    point: str
+    tol: str
+
+
+@dataclass(frozen=True)
+class HardwareReady(Guard):
+    """The mode hardware has reached what the phase commands: inputs ``gear_pos`` equal to the
+    phase's gear and ``rotor_dir_act`` equal to its rotor direction (within 1e-6)."""
 
 
 @dataclass(frozen=True)
@@ -127,6 +150,9 @@ class Table:
     params: dict            # name -> (value, unit, description)
     inputs: tuple = ("x", "y", "z", "vx", "vy", "vz")
     min_dwell: str = "t_min_dwell"
+    # inputs from the mode hardware (mode_hardware FMU) and their start values
+    hardware: tuple = (("gear_pos", 0.0, "actual landing-gear position (connect hw.gear_pos)"),
+                       ("rotor_dir_act", -1.0, "actual ESC direction (connect hw.rotor_dir)"))
 
     def index(self, name):
         for i, p in enumerate(self.phases):
@@ -156,6 +182,7 @@ def compile_fsm(m, table: Table) -> Compiled:
     P = {name: m.parameter(name, v, unit, desc) for name, (v, unit, desc) in table.params.items()}
     U = {name: m.input(name, 0.0, "m/s" if name.startswith("v") else "m",
                        f"vehicle bus: {name}") for name in table.inputs}
+    U.update({name: m.input(name, start, "1", desc) for name, start, desc in table.hardware})
 
     def point(name):
         return ca.vertcat(*[P[c] if isinstance(c, str) else c(P) for c in table.points[name]])
@@ -222,6 +249,13 @@ def compile_fsm(m, table: Table) -> Compiled:
             return s1 >= L - 1e-9
         if isinstance(g, Near):
             return ca.norm_2(pos - point(g.point)) <= P[g.tol]
+        if isinstance(g, Off):
+            return ca.norm_2(pos[:2] - point(g.point)[:2]) > P[g.tol]
+        if isinstance(g, HardwareReady):
+            gear = _select(st, [ph.gear for ph in table.phases])
+            rdir = _select(st, [ph.direction for ph in table.phases])
+            return ca.logic_and(ca.fabs(U["gear_pos"] - gear) <= 1e-6,
+                                ca.fabs(U["rotor_dir_act"] - rdir) <= 1e-6)
         if isinstance(g, Slow):
             return ca.norm_2(vel) <= P[g.tol]
         if isinstance(g, AtLeast):
@@ -270,6 +304,7 @@ def compile_fsm(m, table: Table) -> Compiled:
     o["bus_mode"] = mode_prev
     o["gear"] = _select(st, [ph.gear for ph in table.phases])
     o["servo_mode"] = _select(st, [ph.servo_mode for ph in table.phases])
+    o["rotor_dir"] = _select(st, [ph.direction for ph in table.phases])
     for k, name in ((1, "terrestrial"), (2, "aerial"), (3, "aquatic")):
         o[f"active_{name}"] = _select(st, [1.0 if ph.mode == k else 0.0 for ph in table.phases])
         o[f"engage_{name}"] = _select(st, [1.0 if ph.mode == k and ph.engaged else 0.0

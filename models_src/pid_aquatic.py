@@ -1,17 +1,30 @@
-"""Aquatic path-following controller: heading -> steering servo, speed -> rear rotors 3, 4.
+"""Aquatic path-following controller: surge force and yaw torque -> rear rotors 3, 4; servo tilt.
 
 Why this structure: on water only the rear rotors push (paper III-A, aquatic driving) and the
-servo is the steering angle phi, with yaw rate ~ v tan(phi) / W (paper eq. 5). As on land the
-vehicle follows the FSM's moving reference along a segment (along-track e_s, cross-track e_n):
+servo turns their thrust from body z towards x, "consistent with the direction of movement"
+(aquatic static). The aquatic plant's geometry (models_src/aquatic.py) gives, for servo angle
+delta and rear thrusts T3, T4 = k_w W |W|:
+
+    surge f_x = sin(delta) (T3 - T4),    yaw tau_z = -l_y sin(delta) (T3 + T4)
+
+As on land the vehicle follows the FSM's moving reference along a segment (along-track e_s,
+cross-track e_n):
 
     psi_c = yaw_ref + atan(e_n / lookahead),   v_c = speed_ref + k_s e_s
     surge force  F = d1 v_c + d2 v_c |v_c|  +  (m + m_a)(kp_v e_v + ki_v int(e_v))
                  (drag feed-forward from the plant's drag law + PI on the speed error)
-    rotor speed  omega3 = omega4 = sign(F) sqrt(|F| / (2 k_w))     (F = k_w Omega |Omega|)
-    steering     phi = atan(W r_c / max(v, v_min)),  r_c = k_yaw wrap(psi_c - psi)
+    yaw torque   N = (I_zz + N_r) r_c / tau_yaw,   r_c = k_yaw wrap(psi_c - psi)
+                 (the plant's steady yaw rate is then r_c: the same heading loop as a steering
+                 angle tan(phi) = W r_c / v would give in the paper's eq. 5)
+    servo        delta = sigma servo_tilt,  sigma = +1 for speed_ref >= 0, -1 backwards
+    allocation   T3 - T4 = F / sin(delta),  T3 + T4 = -N / (l_y sin(delta)),
+                 W_i = sign(T_i) sqrt(|T_i| / k_w)
 
-phi is clamped to +-servo_max and the rotors to +-omega_max_water (the speed integrator freezes
-while they saturate). Rotors 1, 2 get 0. Outputs are discrete states; 0 while ``active`` is 0.
+The servo is set whenever ``servo_mode`` = 2 (aquatic, the FSM's static phase included), so the
+thrust is turned before the drive starts. Rotors are clamped to +-omega_max_water (the speed
+integrator freezes while they saturate); steering has priority: the surge share is cut first.
+Rotors 1, 2 get 0. Outputs are discrete states;
+rotors 0 while ``active`` is 0.
 """
 import casadi as ca
 
@@ -25,47 +38,69 @@ GAINS = {
     "lookahead": (2.0, "m", "line-of-sight look-ahead distance"),
     "k_yaw": (1.5, "1/s", "heading P gain"),
     "r_max": (1.0, "rad/s", "yaw-rate set-point limit"),
-    "v_min": (0.2, "m/s", "speed floor in the steering law"),
     "kp_v": (2.0, "1/s", "speed P gain"),
     "ki_v": (0.5, "1/s2", "speed I gain"),
     "a_int_max": (1.0, "m/s2", "clamp of the speed integral term"),
     "v_max": (1.1, "m/s", "speed set-point limit"),
+    "servo_tilt": (1.5707963267948966, "rad", "servo angle on water: thrust turned from body z "
+                   "to x (paper III-A)"),
 }
 
 
 def define():
-    m = Model("pid_aquatic", description="aquatic path following: steering servo, rear rotors")
+    m = Model("pid_aquatic", description="aquatic path following: rear rotors' surge force and "
+              "yaw torque, servo turns their thrust towards the direction of motion")
     P = params("aquatic")
     pm = {n: m.parameter(n, P[n], unit, f"plant model: {n}") for n, unit in (
-        ("mass", "kg"), ("added_mass_x", "kg"), ("W", "m"), ("k_w", "N.s2/rad2"),
-        ("d1", "N.s/m"), ("d2", "N.s2/m2"), ("servo_max", "rad"), ("omega_max_water", "rad/s"))}
+        ("mass", "kg"), ("added_mass_x", "kg"), ("Izz", "kg.m2"), ("added_inertia_z", "kg.m2"),
+        ("l_y", "m"), ("k_w", "N.s2/rad2"), ("d1", "N.s/m"), ("d2", "N.s2/m2"),
+        ("tau_yaw", "s"), ("servo_max_water", "rad"), ("omega_max_water", "rad/s"))}
     G = declare_gains(m, GAINS)
     u = {n: m.input(n, 0.0, unit, f"{n}") for n, unit in SURFACE_INPUTS}
-    active = m.input("active", 0.0, "1", "1: controller engaged, 0: outputs 0")
+    active = m.input("active", 0.0, "1", "1: controller engaged, 0: rotors 0")
+    servo_mode = m.input("servo_mode", 2, None, "FSM servo mode; 2 (aquatic): servo set to the "
+                         "water tilt (connect fsm.servo_mode)", type="Integer")
     h = m.h
 
     iv = m.state("i_v", 0.0, "m", "integral of the speed error", discrete=True)
-    w_cmd = m.state("omega_rear_cmd", 0.0, "rad/s", "rear rotor command", discrete=True)
-    phi_cmd = m.state("servo_cmd", 0.0, "rad", "steering command", discrete=True)
+    w3 = m.state("omega3_cmd", 0.0, "rad/s", "rotor 3 command", discrete=True)
+    w4 = m.state("omega4_cmd", 0.0, "rad/s", "rotor 4 command", discrete=True)
+    d_cmd = m.state("servo_cmd", 0.0, "rad", "servo (thrust tilt) command", discrete=True)
 
     psi = u["yaw"]
     psi_c, v_c, v = line_of_sight(u, G)
     e_v = v_c - v
     force = (pm["d1"] * v_c + pm["d2"] * v_c * ca.fabs(v_c)
              + (pm["mass"] + pm["added_mass_x"]) * (G["kp_v"] * e_v + G["ki_v"] * iv))
-    w_raw = ca.sign(force) * ca.sqrt(ca.fabs(force) / (2 * pm["k_w"]))
-    w_max = pm["omega_max_water"]
-    frozen = ca.logic_and(ca.fabs(w_raw) >= w_max, e_v * force > 0)
     r_c = sat(G["k_yaw"] * wrap(psi_c - psi), -G["r_max"], G["r_max"])
-    phi = sat(ca.atan(pm["W"] * r_c / ca.fmax(v, G["v_min"])), -pm["servo_max"], pm["servo_max"])
+    torque = (pm["Izz"] + pm["added_inertia_z"]) * r_c / pm["tau_yaw"]
+    # direction of motion = that of the reference (not of v_c, whose sign flips at every small
+    # along-track overshoot and would swing the servo through 180 deg); braking reverses thrust
+    sigma = ca.if_else(u["speed_ref"] >= 0, 1, -1)
+    delta = sigma * sat(G["servo_tilt"], 1e-3, pm["servo_max_water"])
+    s = ca.sin(delta)
+    w_max = pm["omega_max_water"]
+    t_max = pm["k_w"] * w_max ** 2
+    # steering first: the surge share is cut so that neither rotor exceeds t_max
+    tot = sat(-torque / (pm["l_y"] * s), -2 * t_max, 2 * t_max)
+    diff_raw = force / s
+    room = 2 * t_max - ca.fabs(tot)
+    diff = sat(diff_raw, -room, room)
+    T3, T4 = (tot + diff) / 2, (tot - diff) / 2
+
+    def speed(T):
+        return ca.sign(T) * ca.sqrt(ca.fabs(T) / pm["k_w"])
+    W3, W4 = speed(T3), speed(T4)
+    frozen = ca.logic_and(ca.fabs(diff_raw) > room, e_v * force > 0)
     on = active > 0.5
     m.update("i_v", integrate(iv, e_v, h, G["a_int_max"] / ca.fmax(G["ki_v"], 1e-9),
                               active, frozen))
-    m.update("omega_rear_cmd", ca.if_else(on, sat(w_raw, -w_max, w_max), 0))
-    m.update("servo_cmd", ca.if_else(on, phi, 0))
-    m.output("omega1", 0.0, "rad/s", "rotor 1 command (idle on water)")
-    m.output("omega2", 0.0, "rad/s", "rotor 2 command (idle on water)")
-    m.output("omega3", w_cmd, "rad/s", "rear-left rotor command")
-    m.output("omega4", w_cmd, "rad/s", "rear-right rotor command")
-    m.output("servo", phi_cmd, "rad", "steering (servo) angle command")
+    m.update("omega3_cmd", ca.if_else(on, sat(W3, -w_max, w_max), 0))
+    m.update("omega4_cmd", ca.if_else(on, sat(W4, -w_max, w_max), 0))
+    m.update("servo_cmd", ca.if_else(ca.logic_or(on, servo_mode == 2), delta, 0))
+    m.output("omega1", 0.0, "rad/s", "rotor 1 command (unpowered on water)")
+    m.output("omega2", 0.0, "rad/s", "rotor 2 command (unpowered on water)")
+    m.output("omega3", w3, "rad/s", "rear-left rotor command")
+    m.output("omega4", w4, "rad/s", "rear-right rotor command (reversed for forward drive)")
+    m.output("servo", d_cmd, "rad", "servo command: thrust tilt from body z to x")
     return m

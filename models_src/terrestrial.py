@@ -17,6 +17,19 @@ wheel speed, a speed loss rather than a hard stop. tanh(v / v_eps) is a smooth s
 resistance vanishes at rest and the equations stay smooth for RK4 and the reference tests.
 Turning uses the kinematic skid-steer rate of the wheel speeds (Mandow et al. 2007).
 
+Mode-change hardware (inputs ``gear``, ``rotor_dir`` from the ``mode_hardware`` FMU; start
+values 0, -1 = gear retracted, ESCs reversed for driving):
+- the motors follow ``-rotor_dir x command``: with the ESCs reversed (-1) a positive command
+  drives forward; left in the aerial direction (+1) the wheels turn backwards; while the ESCs
+  reverse (|rotor_dir| < 1) the motors are only partly driven (at 0 not at all);
+- wheel contact ``c = 1 - gear``: the wheels touch the ground only with the gear retracted (paper
+  III-A: terrestrial static is "the landing gear retractable state"). The traction and turning
+  terms are scaled by c; with the gear open the vehicle stands on its legs and any speed decays
+  with ``tau_skid``:
+
+    theta' = c (u_R - u_L) / (chi W)
+    v'     = c ((u_L + u_R) / 2 - v) / tau_traction - (1 - c) v / tau_skid - c_rr g tanh(v / v_eps)
+
 Hand-over: on a rising edge of ``active``: x, y from ``x0 y0``, heading from ``yaw0``, speed =
 hand-over velocity projected on the heading, rotor speeds zero. While inactive, state is held.
 """
@@ -27,7 +40,7 @@ from models_src.parameters import declare
 from cyclo_cosim.fmu_build.model import Model
 
 NAMES = ("g", "W", "omega_max", "tau_motor", "wheel_radius", "chi", "c_rr", "tau_traction",
-         "v_eps", "x_init", "y_init", "yaw_init")
+         "v_eps", "tau_skid", "x_init", "y_init", "yaw_init")
 
 
 def define() -> Model:
@@ -36,6 +49,8 @@ def define() -> Model:
     P = declare(m, "terrestrial", NAMES)
     u = V.plant_inputs(m)
     on, rising = V.handover(m, u)
+    gear, rdir = V.hardware_inputs(m, 0.0, -1.0)
+    contact = 1 - gear
 
     x = m.state("x", P["x_init"], "m")
     y = m.state("y", P["y_init"], "m")
@@ -46,15 +61,17 @@ def define() -> Model:
 
     u_l = P["wheel_radius"] * (W[0] + W[2]) / 2
     u_r = P["wheel_radius"] * (W[1] + W[3]) / 2
-    r = (u_r - u_l) / (P["chi"] * P["W"])
-    vdot = ((u_l + u_r) / 2 - v) / P["tau_traction"] - P["c_rr"] * P["g"] * ca.tanh(v / P["v_eps"])
+    r = contact * (u_r - u_l) / (P["chi"] * P["W"])
+    vdot = (contact * ((u_l + u_r) / 2 - v) / P["tau_traction"] - gear * v / P["tau_skid"]
+            - P["c_rr"] * P["g"] * ca.tanh(v / P["v_eps"]))
     m.derivative("x", on * v * ca.cos(th))
     m.derivative("y", on * v * ca.sin(th))
     m.derivative("theta", on * r)
     m.derivative("v", on * vdot)
     for i in range(4):
         m.derivative(f"omega_act{i + 1}",
-                     on * V.motor_rate(W[i], u[f"omega{i + 1}"], P["omega_max"], P["tau_motor"]))
+                     on * V.motor_rate(W[i], -rdir * u[f"omega{i + 1}"], P["omega_max"],
+                                       P["tau_motor"]))
 
     m.update("x", ca.if_else(rising, u["x0"], x))
     m.update("y", ca.if_else(rising, u["y0"], y))

@@ -186,6 +186,18 @@ def servo_rate(delta_act, delta_cmd, P):
 HANDOVER = ("x0", "y0", "z0", "vx0", "vy0", "vz0", "yaw0")
 
 
+def hardware_inputs(model, gear_start, dir_start):
+    """Inputs from the mode-change hardware (``mode_hardware`` FMU, docs/plants.md): the actual
+    gear position (0 retracted, 1 open) and ESC direction (+1 aerial, -1 reversed). The start
+    values are the plant's own mode's configuration, so a plant run alone (no FSM, no hardware
+    FMU) behaves as its mode is meant to."""
+    gear = model.input("gear", gear_start, "1", "actual landing-gear position, 0 retracted, "
+                       "1 open (connect hw.gear_pos)")
+    rdir = model.input("rotor_dir", dir_start, "1", "actual ESC rotor direction, +1 aerial, "
+                       "-1 reversed (connect hw.rotor_dir)")
+    return clip(gear, 0, 1), clip(rdir, -1, 1)
+
+
 def plant_inputs(model):
     """Declare the plant inputs of docs/architecture.md; returns name -> SX symbol."""
     u = {f"omega{i}": model.input(f"omega{i}", 0.0, "rad/s", f"commanded speed of rotor {i}")

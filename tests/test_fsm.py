@@ -60,7 +60,9 @@ class Fsm:
         return self.names[self.get("phase")]
 
     def step(self, **state):
-        full = dict(x=0.0, y=0.0, z=0.0, vx=0.0, vy=0.0, vz=0.0)
+        # ideal mode hardware unless given: gear and rotor direction already where commanded
+        full = dict(x=0.0, y=0.0, z=0.0, vx=0.0, vy=0.0, vz=0.0,
+                    gear_pos=float(self.get("gear")), rotor_dir_act=float(self.get("rotor_dir")))
         full.update(state)
         self.s.setReal([self.vr[k] for k in full], list(full.values()))
         self.s.doStep(self.t, H)
@@ -214,11 +216,16 @@ def test_landing_waits_for_touchdown(fsm):
     assert fsm.get("engage_aerial") == 0.0
 
 
-def test_landed_short_of_the_water_stays_aerial(fsm):
-    fsm.follow("A_LANDING")
-    fsm.follow("A_LANDED", x=5.0)  # touches down 1 m short of the boundary (x_water 6 - 0.5)
-    fsm.hold(300, x=5.0)
-    assert fsm.phase == "A_LANDED" and fsm.get("mode") == 2
+def test_landed_short_of_the_water_stays_aerial(fsm_fmu):
+    # the spot (x = 6) lies 1 m short of the boundary (x_water 7 - tol_pos 0.5); a touchdown
+    # off the spot would not do here: more than tol_land off, the landing is aborted
+    fsm = Fsm(fsm_fmu, {"x_water": 7.0})
+    try:
+        fsm.follow("A_LANDED")
+        fsm.hold(300, x=6.0)
+        assert fsm.phase == "A_LANDED" and fsm.get("mode") == 2
+    finally:
+        fsm.close()
 
 
 def test_full_sequence_ends_done_in_aquatic(fsm):
@@ -228,3 +235,64 @@ def test_full_sequence_ends_done_in_aquatic(fsm):
     assert fsm.get("yaw_ref") == pytest.approx(math.atan2(1.0, 2.0))  # heading of the segment
     fsm.follow("Q_DONE")
     assert fsm.get("done") == 1.0 and fsm.get("engage_aquatic") == 0.0
+
+
+# -- mode-change hardware and the aborted landing ----------------------------------------------
+
+def test_gear_and_rotor_direction_per_mode(fsm):
+    """Paper III-A: gear retracted and rotors reversed on land, gear open and lift direction
+    for take-off, in flight and on water."""
+    assert (fsm.get("gear"), fsm.get("rotor_dir")) == (0, -1)
+    seen = {}
+    for until in ("A_STATIC", "A_TAKEOFF", "A_LANDED", "Q_STATIC", "Q_DONE"):
+        fsm.follow(until)
+        seen[until] = (fsm.get("mode"), fsm.get("gear"), fsm.get("rotor_dir"))
+    assert seen["A_STATIC"] == (2, 1, 1) and seen["A_TAKEOFF"] == (2, 1, 1)
+    assert seen["Q_STATIC"] == (3, 1, 1) and seen["Q_DONE"] == (3, 1, 1)
+
+
+@pytest.mark.parametrize("stuck", [dict(gear_pos=0.98), dict(rotor_dir_act=0.4),
+                                   dict(rotor_dir_act=-1.0)])
+def test_takeoff_waits_for_gear_and_rotor_reversal(fsm, stuck):
+    """A_STATIC leaves only once the gear is fully open and the ESCs run in the lift direction:
+    a gear still moving or a reversal not finished holds the vehicle on the ground."""
+    fsm.follow("A_STATIC")
+    wp1 = dict(x=3.0, y=0.0, z=0.0)
+    fsm.hold(int(3 * 0.3 / H), **wp1, **stuck)       # three times t_static
+    assert fsm.phase == "A_STATIC"
+    fsm.hold(int(0.2 / H), **wp1)                    # hardware arrives: t_static long over
+    assert fsm.phase == "A_TAKEOFF"
+
+
+def test_drive_waits_for_the_gear_to_retract(fsm):
+    fsm.hold(int(1.0 / H), gear_pos=0.5)
+    assert fsm.phase == "T_STATIC"
+    fsm.hold(int(0.2 / H))
+    assert fsm.phase == "T_DRIVING"
+
+
+def _to_landing(f):
+    f.follow("A_LANDING")
+    return np.array([6.0, 0.0])   # the landing spot wp5 of SMALL
+
+
+def test_landing_drifting_off_the_spot_goes_around_and_retries(fsm):
+    """Landing -> Hovering (paper: "Hovering or Static, depending on the landing point"): more
+    than tol_land off the spot aborts to A_GOAROUND, a hover h_approach above the spot; holding
+    there for t_hover retries the landing from the top; the retry touches down."""
+    spot = _to_landing(fsm)
+    tol = 0.4
+    fsm.hold(int(1.0 / H), x=spot[0], y=spot[1] + 0.9 * tol, z=0.3)   # within: keeps landing
+    assert fsm.phase == "A_LANDING"
+    fsm.hold(int(0.1 / H), x=spot[0], y=spot[1] + 1.1 * tol, z=0.3)   # shorter than t_confirm
+    assert fsm.phase == "A_LANDING"
+    fsm.hold(int(0.25 / H), x=spot[0], y=spot[1] + 1.1 * tol, z=0.3)
+    assert fsm.phase == "A_GOAROUND" and fsm.get("substate") == 3      # hovering
+    np.testing.assert_allclose(fsm.ref(), [spot[0], spot[1], 0.5], atol=1e-12)  # h_approach
+    above = dict(x=spot[0], y=spot[1], z=0.5)
+    fsm.hold(int(0.3 / H), **above)                                    # < t_hover
+    assert fsm.phase == "A_GOAROUND"
+    fsm.hold(int(0.3 / H), **above)
+    assert fsm.phase == "A_LANDING"
+    np.testing.assert_allclose(fsm.ref(), [spot[0], spot[1], 0.5], atol=0.01)  # from the top
+    fsm.follow("A_LANDED")

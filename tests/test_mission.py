@@ -51,7 +51,7 @@ def test_csv_has_documented_columns_and_modes_in_order(mission):
     assert list(changes) == [1, 2, 3]      # terrestrial -> aerial -> aquatic, no chatter
     phases = df["fsm.phase"].to_numpy()
     assert np.all(np.diff(phases) >= 0)     # every phase once, in table order
-    assert set(np.unique(phases)) == set(range(14))
+    assert set(np.unique(phases)) == set(range(14))   # A_GOAROUND (14) only when aborted
 
 
 def test_vehicle_state_continuous_across_hand_overs(mission):
@@ -68,3 +68,66 @@ def test_flight_respects_controller_limits(mission):
     assert acc.min() >= -5.0 and acc.max() <= 15.0
     tilt = df.loc[aerial, ["bus.roll", "bus.pitch"]].abs().to_numpy().max()
     assert tilt <= math.pi / 6
+
+
+def test_mode_hardware_acts_in_the_mission(mission):
+    """The gear is retracted and the ESCs reversed while driving, open and in the lift
+    direction before the vehicle lifts off, and stays open on the water (paper III-A)."""
+    _, df = mission
+    drive = df["fsm.mode"] == 1
+    assert (df.loc[drive, "hw.gear_pos"] == 0).all() and (df.loc[drive, "hw.rotor_dir"] == -1).all()
+    airborne = np.flatnonzero(df["bus.z"].to_numpy() > 0)[0]
+    assert df["hw.gear_pos"].iloc[airborne - 1] == 1 and df["hw.rotor_dir"].iloc[airborne - 1] == 1
+    # the gear travel takes t_gear: A_STATIC lasts at least that long, the take-off waits
+    static = df["fsm.phase"] == 2
+    assert np.ptp(df.loc[static, "time"]) >= 1.0 - 1e-9
+    moving = df.loc[static, "hw.gear_pos"]
+    assert moving.iloc[0] == 0 and 0 < moving.iloc[len(moving) // 2] < 1
+    water = df["fsm.mode"] == 3
+    assert (df.loc[water, "hw.gear_pos"] == 1).all() and (df.loc[water, "hw.rotor_dir"] == 1).all()
+
+
+def test_aquatic_leg_uses_two_rotors_with_thrust_turned_forward(mission):
+    """Paper III-A: on water only the servo-equipped rear rotors are powered and the servo turns
+    their thrust towards the direction of motion (rotor 4 reversed: mirrored linkage)."""
+    _, df = mission
+    drive = df["fsm.phase"] == 12
+    assert (df.loc[drive, ["switch.omega1", "switch.omega2"]] == 0).all().all()
+    assert (df.loc[drive, "switch.servo"] > 1.5).all()
+    assert (df.loc[drive, "switch.omega3"] > 0).mean() > 0.9
+    assert (df.loc[drive, "switch.omega4"] < 0).mean() > 0.9
+
+
+def test_scenario_with_gust_aborts_the_landing_and_retries(tmp_path):
+    """scenarios/mission_abort.toml: the mission's system plus a side gust during the first
+    landing. Landing -> Hovering (A_GOAROUND) -> Landing -> Landed, and still every mission
+    criterion passes."""
+    import tomllib
+    with open(paths.SCENARIO_DIR / "mission.toml", "rb") as f:
+        base = tomllib.load(f)
+    with open(paths.SCENARIO_DIR / "mission_abort.toml", "rb") as f:
+        abort = tomllib.load(f)
+    assert set(base["connections"]) <= set(abort["connections"])   # the same system + gust
+    assert {k: v for k, v in abort["instances"].items() if k != "gust"} == base["instances"]
+    result = run_scenario(paths.SCENARIO_DIR / "mission_abort.toml", output=tmp_path / "a.csv")
+    assert result.status == "ok", result.failure
+    df = pd.read_csv(tmp_path / "a.csv")
+    names = mission_columns().phase_names
+    ph = df["fsm.phase"].to_numpy()
+    order = [names[int(p)] for p in ph[np.r_[True, ph[1:] != ph[:-1]]]]
+    i = order.index("A_LANDING")
+    assert order[i:i + 4] == ["A_LANDING", "A_GOAROUND", "A_LANDING", "A_LANDED"]
+    table = criteria.check(df, mission_columns())
+    assert table["passed"].all(), table[~table["passed"]].to_string()
+
+
+def test_study_scenario_is_the_mission_system():
+    """aerial_pid_vs_nmpc.toml must fly the mission's system (mode hardware included): an FSM
+    without the hardware connected waits in A_STATIC for a gear that never opens."""
+    import tomllib
+    with open(paths.SCENARIO_DIR / "mission.toml", "rb") as f:
+        base = tomllib.load(f)
+    with open(paths.SCENARIO_DIR / "aerial_pid_vs_nmpc.toml", "rb") as f:
+        study = tomllib.load(f)
+    assert set(study["connections"]) == set(base["connections"])
+    assert study["instances"] == base["instances"]

@@ -171,15 +171,25 @@ def terrestrial_rhs(s, u, P=PT):
                             vdot], Omdot])
 
 
+def water_wrench(O3, O4, d, P=PW):
+    """Surge force and yaw torque of the rear rotors' thrust, tilted by the servo from body z
+    towards x (rear-left +d, rear-right -d about body y), by cross products."""
+    T = P["k_w"] * np.array([O3 * abs(O3), O4 * abs(O4)])
+    tilt = Rotation.from_rotvec([0, d, 0]).apply([0, 0, 1])
+    F = [T[0] * tilt, T[1] * tilt * [-1, 1, 1]]
+    r = [np.array([-P["l_x"], P["l_y"], 0]), np.array([-P["l_x"], -P["l_y"], 0])]
+    return F[0][0] + F[1][0], sum(np.cross(ri, fi) for ri, fi in zip(r, F))[2]
+
+
 def aquatic_rhs(s, u, P=PW):
-    """s = x, y, theta, v, r, phi, Omega3, Omega4."""
-    th, v, r, phi, O3, O4 = s[2:8]
-    thrust = P["k_w"] * (O3 * abs(O3) + O4 * abs(O4))
-    vdot = (thrust - P["d1"] * v - P["d2"] * v * abs(v)) / (P["mass"] + P["added_mass_x"])
+    """s = x, y, theta, v, r, delta, Omega3, Omega4."""
+    th, v, r, d, O3, O4 = s[2:8]
+    fx, tz = water_wrench(O3, O4, d, P)
+    vdot = (fx - P["d1"] * v - P["d2"] * v * abs(v)) / (P["mass"] + P["added_mass_x"])
     lim, tm = P["omega_max_water"], P["tau_motor"]
     return np.array([v * math.cos(th), v * math.sin(th), r, vdot,
-                     (v * math.tan(phi) / P["W"] - r) / P["tau_yaw"],
-                     servo(u.get("servo", 0.0), phi, P),
+                     tz / (P["Izz"] + P["added_inertia_z"]) - r / P["tau_yaw"],
+                     servo(u.get("servo", 0.0), d, dict(P, servo_max=P["servo_max_water"])),
                      lag(u.get("omega3", 0.0), O3, lim, tm),
                      lag(u.get("omega4", 0.0), O4, lim, tm)])
 
@@ -201,8 +211,8 @@ def terrestrial_profile(t):
 
 
 def aquatic_profile(t):
-    return {"omega3": 120 + 20 * math.sin(0.5 * t), "omega4": 110 + 10 * math.cos(t),
-            "omega1": 300.0, "servo": 0.3 * math.sin(0.4 * t)}
+    return {"omega3": 120 + 20 * math.sin(0.5 * t), "omega4": -122 - 10 * math.cos(t),
+            "omega1": 300.0, "servo": 0.8 * (1 - math.cos(0.4 * t))}  # below the slew limit
 
 
 def wrap(a):
@@ -324,21 +334,85 @@ def test_opposite_wheel_speeds_turn_in_place(plant):
     assert abs(np.unwrap(out["yaw"])[-1] - rate * (3.0 - PT["tau_motor"])) < 1e-3
 
 
-def test_constant_steering_circle_radius(plant):
-    phi = 0.3
-    out = run(plant("aquatic"), lambda t: {"omega3": 120, "omega4": 120, "servo": phi}, 30.0, 0.05)
-    radius = PW["W"] / math.tan(phi)
-    assert abs(out["v"][-1] / out["wz"][-1] - radius) < 1e-6 * radius
-    # geometric check: the last 4 s of path lie on a circle of that radius
+def test_aquatic_unequal_rear_thrust_steers_a_circle(plant):
+    """Servo at 90 deg, rotor 4 reversed: steady surge speed and yaw rate from the force and
+    torque balances; the path is a circle of radius v / r, and eq. 5's steering angle of the
+    same turn is what ``steer_equiv`` reports."""
+    cmd = {"omega3": 130, "omega4": -110, "servo": math.pi / 2}
+    out = run(plant("aquatic"), lambda t: cmd, 30.0, 0.05)
+    fx, tz = water_wrench(130, -110, math.pi / 2)
+    v_ss = (-PW["d1"] + math.sqrt(PW["d1"] ** 2 + 4 * PW["d2"] * fx)) / (2 * PW["d2"])
+    r_ss = tz * PW["tau_yaw"] / (PW["Izz"] + PW["added_inertia_z"])
+    assert abs(out["v"][-1] - v_ss) < 1e-6 * v_ss and abs(out["wz"][-1] - r_ss) < 1e-6 * abs(r_ss)
+    assert r_ss < 0  # rotor 3 (left) pushes harder: the craft turns right
+    radius = v_ss / abs(r_ss)
     x, y = out["x"][-80:], out["y"][-80:]
     A = np.c_[2 * x, 2 * y, np.ones_like(x)]
     cx, cy, c = np.linalg.lstsq(A, x ** 2 + y ** 2, rcond=None)[0]
-    assert abs(math.sqrt(c + cx ** 2 + cy ** 2) - radius) < 1e-6 * radius + 1e-9
+    assert abs(math.sqrt(c + cx ** 2 + cy ** 2) - radius) < 1e-6 * radius
+    assert abs(out["steer_equiv"][-1] - math.atan(PW["W"] * r_ss / v_ss)) < 1e-9
 
 
-def test_aquatic_front_rotors_do_not_drive(plant):
-    out = run(plant("aquatic"), lambda t: {"omega1": 150, "omega2": 150}, 1.0, 0.05)
-    assert np.all(out["v"] == 0) and np.all(out["x"] == 0)
+def test_aquatic_thrust_along_z_does_not_propel(plant):
+    """Servo at 0: the rear thrust points along body z (aerial direction) and pushes nothing
+    forward; turned to x it does. The front rotors never drive on water."""
+    up = run(plant("aquatic"), lambda t: {"omega3": 140, "omega4": -140}, 1.0, 0.05)
+    assert np.all(up["v"] == 0) and np.all(up["x"] == 0)
+    front = run(plant("aquatic"), lambda t: {"omega1": 150, "omega2": 150, "servo": 1.5},
+                1.0, 0.05)
+    assert np.all(front["v"] == 0) and np.all(front["x"] == 0)
+    turned = run(plant("aquatic"), lambda t: {"omega3": 140, "omega4": -140, "servo": 1.5},
+                 1.0, 0.05)
+    assert turned["v"][-1] > 0.3 and abs(turned["yaw"][-1]) < 1e-12
+
+
+# -- mode-change hardware: gear position and ESC direction ------------------------------------
+
+def test_aerial_lifts_off_only_with_the_gear_open(plant):
+    """On the ground the rotors make lift only as far as the gear is open (retracted: they are
+    the wheels); in the air the gear does not matter."""
+    shut = run(plant("aerial", omega_init=1.2 * W_HOVER), lambda t: dict(hover(1.2), gear=0),
+               1.0, 0.01)
+    assert np.all(shut["z"] == 0) and np.all(shut["thrust"][1:] == 0)
+    half = run(plant("aerial", omega_init=1.2 * W_HOVER), lambda t: dict(hover(1.2), gear=0.5),
+               1.0, 0.01)
+    assert np.all(half["z"] == 0)  # 0.5 x 1.44 hover thrust < weight
+    opened = run(plant("aerial", omega_init=1.2 * W_HOVER), lambda t: dict(hover(1.2), gear=1),
+                 1.0, 0.01)
+    assert opened["z"][-1] > 0.5
+    air = run(plant("aerial", z_init=5.0, omega_init=W_HOVER), lambda t: dict(hover(1.0), gear=0),
+              1.0, 0.01)
+    assert np.abs(air["z"] - 5.0).max() < 1e-9
+
+
+def test_reversed_escs_spin_the_rotors_backwards(plant):
+    """ESC direction -1: a lift command spins the rotors the other way (thrust < 0, the vehicle
+    stays pressed to the ground); 0 (mid-reversal): the motors are not driven at all."""
+    rev = run(plant("aerial"), lambda t: dict(hover(1.1), rotor_dir=-1), 0.5, 0.01)
+    assert rev["omega_act1"][-1] < -0.99 * 1.1 * W_HOVER and np.all(rev["z"] == 0)
+    assert rev["thrust"][-1] < 0
+    mid = run(plant("aerial"), lambda t: dict(hover(1.1), rotor_dir=0), 0.5, 0.01)
+    assert np.all(mid["omega_act1"] == 0)
+    drive = {f"omega{i}": 100 for i in range(1, 5)}
+    fwd = run(plant("terrestrial"), lambda t: dict(drive, rotor_dir=-1), 2.0, 0.01)
+    back = run(plant("terrestrial"), lambda t: dict(drive, rotor_dir=1), 2.0, 0.01)
+    assert fwd["v"][-1] > 1.4 and abs(back["v"][-1] + fwd["v"][-1]) < 1e-9
+
+
+def test_wheels_drive_only_with_the_gear_retracted(plant):
+    """Gear open: the wheels are off the ground, no traction, no turning; a rolling vehicle
+    skids to rest with tau_skid."""
+    turn = {"omega1": 80, "omega3": 80, "omega2": 120, "omega4": 120}
+    up = run(plant("terrestrial"), lambda t: dict(turn, gear=1), 2.0, 0.01)
+    assert np.all(up["v"] == 0) and np.all(up["yaw"] == 0)
+    p = plant("terrestrial")
+    rolling = run(p, lambda t: dict(turn, gear=0), 2.0, 0.01)
+    assert rolling["v"][-1] > 1.0 and rolling["wz"][-1] > 1.0
+    v0 = rolling["v"][-1]
+    stop = run(p, lambda t: dict(turn, gear=1), 0.5, 0.01)
+    # speed decay with tau_skid (plus rolling resistance): faster than e^(-t / tau_skid)
+    assert stop["v"][-1] < v0 * math.exp(-0.5 / PT["tau_skid"]) + 1e-6
+    assert np.ptp(stop["yaw"]) == 0
 
 
 # -- FMI mechanics -----------------------------------------------------------------------------
