@@ -25,8 +25,11 @@ EXPECT = {  # mode -> (status, words in the reason)
 }
 
 
-def test_sweep_isolates_every_fault(tmp_path):
+def test_sweep_isolates_every_fault(tmp_path, monkeypatch):
     out = tmp_path / "sw"
+    tmp = tmp_path / "tmpdir"  # the runs' own TMPDIR: what the killed ones unpacked is seen
+    tmp.mkdir()
+    monkeypatch.setenv("TMPDIR", str(tmp))
     # every mode with the fault at t = 0.5 s, and again with t_fault = 5 s > stop (healthy)
     sweep = Sweep(SCENARIO, parse_params(["fault.t_fault=0.5,5", "fault.mode=0:5:6"]),
                   timeout=3.0)
@@ -68,6 +71,9 @@ def test_sweep_isolates_every_fault(tmp_path):
     df2 = run_sweep(sweep, out, workers=1, progress=False)
     assert df2.attrs["executed"] == 5
     assert list(df2["status"]) == list(df["status"])
+    # crashed and killed runs cannot remove their unpacked FMUs: the sweep reaps them
+    left = [p.name for p in tmp.iterdir() if not p.name.startswith(("dask-", "cyclo-cosim-"))]
+    assert left + [str(p) for p in tmp.glob("cyclo-cosim-*/*")] == []
 
 
 @pytest.mark.parametrize("mode, reason", [(3, "returned error (status 3)"),

@@ -299,6 +299,9 @@ def run_task(task: dict) -> dict:
             except ProcessLookupError:
                 pass
             rc = proc.wait()
+    if timed_out or rc < 0:
+        from .master import scratch
+        scratch.reap()  # a killed or crashed run could not remove its unpacked FMUs
     wall = time.perf_counter() - t0
     ru1 = resource.getrusage(resource.RUSAGE_CHILDREN)
     cpu = (ru1.ru_utime - ru0.ru_utime) + (ru1.ru_stime - ru0.ru_stime)

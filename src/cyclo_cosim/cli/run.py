@@ -59,7 +59,9 @@ def _run_isolated(args, sc, out):
 
     The C stepping loop cannot be interrupted from Python, and an FMU that crashes takes its
     process with it: only a separate process lets the run end cleanly either way. The child
-    inherits the loaded scenario (fork), so nothing is parsed or built twice.
+    inherits the loaded scenario (fork), so nothing is parsed or built twice. The child dies
+    with the parent (``die_with_parent``): a killed parent leaves no FMU spinning and no run
+    that writes files later; the child's unpacked FMUs are reaped by the next run.
     """
     import multiprocessing
     import os
@@ -67,17 +69,35 @@ def _run_isolated(args, sc, out):
     import time
 
     from .. import results
+    from ..master import scratch
+    from . import Terminated
+
+    parent = os.getpid()
 
     def child():
-        os._exit(_run(args, sc, out))
+        die_with_parent(parent)
+        try:
+            code = _run(args, sc, out)
+        except KeyboardInterrupt:
+            code = 130
+        except Terminated:
+            code = 128 + signal.SIGTERM
+        os._exit(code)
 
     t0 = time.perf_counter()
     proc = multiprocessing.get_context("fork").Process(target=child, daemon=True)
     proc.start()
-    proc.join(args.timeout)
-    if proc.is_alive():
-        proc.kill()
-        proc.join()
+    try:
+        proc.join(args.timeout)
+    finally:
+        if proc.is_alive():
+            proc.kill()
+            proc.join()
+            timed_out = True
+        else:
+            timed_out = False
+        scratch.reap()  # what the killed or crashed child had unpacked
+    if timed_out:
         reason = f"timeout: no result after {args.timeout:g} s wall time (run killed)"
     elif proc.exitcode is not None and proc.exitcode < 0:
         reason = f"crashed: the run was killed by {signal.Signals(-proc.exitcode).name}"
@@ -86,6 +106,34 @@ def _run_isolated(args, sc, out):
     side = results.write_unfinished(out, sc, reason, time.perf_counter() - t0)
     print(f"cyclo-cosim run: {reason} ({side})", file=sys.stderr)
     return 1
+
+
+def die_with_parent(parent_pid):
+    """Make the calling (forked) process get SIGKILL when ``parent_pid`` ends.
+
+    Linux: prctl(PR_SET_PDEATHSIG, SIGKILL), then a check that the parent did not die before
+    the call. Elsewhere: a thread that polls the parent pid every 50 ms."""
+    import ctypes
+    import os
+    import signal
+    import sys
+    import threading
+    import time
+
+    if sys.platform.startswith("linux"):
+        libc = ctypes.CDLL(None, use_errno=True)
+        pr_set_pdeathsig = 1
+        if libc.prctl(pr_set_pdeathsig, int(signal.SIGKILL), 0, 0, 0) == 0:
+            if os.getppid() != parent_pid:
+                os.kill(os.getpid(), signal.SIGKILL)
+            return
+
+    def watch():
+        while os.getppid() == parent_pid:
+            time.sleep(0.05)
+        os.kill(os.getpid(), signal.SIGKILL)
+
+    threading.Thread(target=watch, daemon=True).start()
 
 
 def _run(args, sc, out):

@@ -251,8 +251,7 @@ def simulate(system: System, progress=False, kernel="auto", models=None) -> SimR
     finally:
         for inst in instances:
             inst.close()
-        for m in r.models.values():
-            m.cleanup()  # extracted again (lazily) if the model is run once more
+        _cleanup(r.models.values())
     wall = _time.perf_counter() - t0
     row_times = tick_times(r.start_tick, r.step_tick, recorder.row_steps())
     return SimResult(status, list(r.record), row_times, recorder.table().copy(),
@@ -268,6 +267,20 @@ def _fmu_info(name, m, r):
     if name in r.me:
         info.update(interface="me", solver=r.me[name].describe())
     return info
+
+
+def _cleanup(models):
+    """Remove the unpacked FMUs (extracted again, lazily, if a model is run once more).
+    In threads: on a loaded disk each rmdir can take milliseconds, and an interrupted run
+    should end at once."""
+    from concurrent.futures import ThreadPoolExecutor
+
+    models = [m for m in models if m._unzipdir is not None]
+    if len(models) > 1:
+        with ThreadPoolExecutor(min(len(models), 8)) as pool:
+            list(pool.map(lambda m: m.cleanup(), models))
+    for m in models:
+        m.cleanup()
 
 
 def _initialize(r, instances, by_name, prog, ext_table):
@@ -329,21 +342,33 @@ def _check_finite(inst, var, x):
         raise FmuCallError(inst, f"output {var} is {x} during initialization")
 
 
+# Wall time of one call into the stepping loop. The C loop cannot see Ctrl-C (Python handles
+# signals only between calls), so this bounds how late an interrupt is answered; a call costs
+# ~20 us, so 40 ms chunks cost < 0.1 % of the run.
+CHUNK_SECONDS = 0.04
+
+
 def _step(ex, r, prog, instances, progress):
-    """Step in chunks (so a progress bar can update); returns status, failure, steps done."""
+    """Step in chunks of about CHUNK_SECONDS of wall time (so Ctrl-C and SIGTERM are answered
+    and a progress bar can update); returns status, failure, steps done."""
     nsteps = r.nsteps
     bar = None
-    chunk = max(1, min(nsteps, 2000))
+    chunk = min(nsteps, 16)
     k = 0
     t_start = _time.perf_counter()
     try:
         while k < nsteps:
             k1 = min(nsteps, k + chunk)
+            t_chunk = _time.perf_counter()
             fail = ex.run(k, k1)
+            dt = _time.perf_counter() - t_chunk
             if fail is not None:
                 return _stopped(fail, r, prog, instances, ex.recorder)
             if bar is not None:
                 bar.update(k1 - k)
+            # next chunk: aim at CHUNK_SECONDS from this chunk's rate, growing at most 2x
+            fit = int(CHUNK_SECONDS * (k1 - k) / dt) if dt > 0 else 2 * chunk
+            chunk = max(1, min(2 * chunk, fit))
             k = k1
             if progress and bar is None and _time.perf_counter() - t_start > 0.5:
                 elapsed = _time.perf_counter() - t_start
@@ -351,8 +376,6 @@ def _step(ex, r, prog, instances, progress):
                     from tqdm import tqdm
                     bar = tqdm(total=nsteps, initial=k, unit="step", leave=False,
                                disable=None)
-            if bar is None and k < nsteps:
-                chunk = min(chunk * 2, 200_000)
     finally:
         if bar is not None:
             bar.close()

@@ -13,7 +13,6 @@ import ctypes
 import hashlib
 import math
 import shutil
-import tempfile
 import zipfile
 from dataclasses import dataclass
 from pathlib import Path
@@ -129,10 +128,13 @@ class FmuModel:
         if self._unzipdir is None:
             from fmpy import extract
 
+            from . import scratch
+
+            target = scratch.make_dir(f"{self.identifier}-")
             try:
-                self._unzipdir = extract(str(self.path),
-                                         tempfile.mkdtemp(prefix=f"cosim-{self.identifier}-"))
+                self._unzipdir = extract(str(self.path), str(target))
             except Exception as err:
+                shutil.rmtree(target, ignore_errors=True)  # nothing half-extracted stays
                 raise FmuError(f"{self.path}: cannot extract ({err})") from None
         return self._unzipdir
 
@@ -198,7 +200,11 @@ class FmuInstance:
         self.state = "stepping"
 
     def close(self):
-        """Terminate (if legal in the current state) and free; safe to call on every path."""
+        """Terminate (if legal in the current state) and free; safe to call on every path.
+
+        fmpy's ``freeInstance()`` calls fmiXFreeInstance and then unloads the library itself
+        (one ``dlclose`` for the one ``dlopen`` of this slave): unloading it again here would
+        drop a reference held by another instance of the same FMU, or close a freed handle."""
         if self.slave is None:
             return
         s, self.slave = self.slave, None
@@ -212,11 +218,10 @@ class FmuInstance:
         except Exception:
             pass
         try:
-            s.freeInstance()
-        except Exception:
-            pass
-        try:
-            s.freeLibrary()
+            if getattr(s, "component", None):
+                s.freeInstance()
+            else:  # instantiate returned NULL: nothing to free but the library
+                s.freeLibrary()
         except Exception:
             pass
 
