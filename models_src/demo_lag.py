@@ -4,7 +4,7 @@ from cyclo_cosim.fmu_build.model import Model
 
 def define():
     m = Model("demo_lag", description="first-order lag, output is the state (no feedthrough)",
-              solver_step=1e-3)
+              solver_step=1e-3, model_exchange=True)
     tau = m.parameter("tau", 0.1, "s", "time constant")
     x0 = m.parameter("y0", 0.0, "1", "initial output")
     u = m.input("u", 0.0, "1", "input")

@@ -4,7 +4,7 @@ from cyclo_cosim.fmu_build.model import Model
 
 def define():
     m = Model("demo_oscillator", description="x'' = -w^2 x; outputs x and v (no inputs)",
-              solver_step=1e-3)
+              solver_step=1e-3, model_exchange=True)
     w = m.parameter("w", 6.283185307179586, "rad/s", "angular frequency")
     a = m.parameter("amplitude", 1.0, "1", "initial x")
     x = m.state("x", start=a, unit="1")

@@ -113,7 +113,18 @@ def make_functions(model: Model) -> dict[str, ca.Function]:
     if output is None:
         ys = [v.expr for v in model.of("output") if not v.timer]
         output = ca.Function(f"{name}_output", args + targ, [_vec(ys)], names + tname, ["y"])
-    return {"init": init, "update": update, "step": step, "output": output}
+    fns = {"init": init, "update": update, "step": step, "output": output}
+    if model.model_exchange:
+        blockers = model.model_exchange_blockers
+        if blockers:
+            raise ModelError(f"model '{name}': model_exchange=True, but Model Exchange cannot "
+                             f"express its {', '.join(blockers)} (they run at doStep, which "
+                             "ME has not); build it as co-simulation only")
+        # Model Exchange: the continuous right-hand side, evaluated by the importer's solver.
+        fns["deriv"] = ca.Function(f"{name}_deriv", args + targ,
+                                   [_vec([s.derivative for s in model.continuous])],
+                                   names + tname, ["dx"])
+    return fns
 
 
 def structure(model: Model, fns: dict[str, ca.Function]) -> Generated:
@@ -164,7 +175,7 @@ def structure(model: Model, fns: dict[str, ca.Function]) -> Generated:
 def generate_c(model: Model, fns: dict[str, ca.Function], out_dir: Path) -> Path:
     """Write ``NAME_casadi.c`` and ``.h`` into ``out_dir``; returns the C file."""
     cg = ca.CodeGenerator(f"{model.name}_casadi.c", {"with_header": True})
-    for key in FUNCTIONS:
+    for key in FUNCTIONS + (("deriv",) if "deriv" in fns else ()):
         cg.add(fns[key])
     out_dir.mkdir(parents=True, exist_ok=True)
     cg.generate(str(out_dir) + "/")

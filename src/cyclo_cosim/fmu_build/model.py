@@ -98,6 +98,10 @@ class Model:
     # Optional {output: [inputs]} declaring direct feedthrough by hand, for output Functions
     # whose dependencies CasADi cannot analyse; dependencies are derived when None.
     feedthrough: dict | None = None
+    # Also export the Model Exchange interface (derivatives from the continuous rhs; the
+    # importer integrates). Only for models whose whole behaviour is that ODE: see
+    # ``model_exchange_blockers``; the build refuses the others with the reasons.
+    model_exchange: bool = False
 
     # -- declaring the interface -------------------------------------------------------------
     def parameter(self, name, value, unit=None, description="", type="Real", tunable=False):
@@ -140,6 +144,22 @@ class Model:
         except _units.UnitError as err:
             raise ModelError(str(err)) from None
         return table
+
+    @property
+    def model_exchange_blockers(self) -> list[str]:
+        """Why this model cannot be exported as Model Exchange (empty: it can). The CS
+        contract runs ``update`` at every doStep start (with the step size h) and projections
+        after every RK4 sub-step; neither has a Model Exchange equivalent without events."""
+        out = [f"discrete state '{s.name}'" for s in self.discrete]
+        out += [f"update of state '{s.name}'" for s in self.continuous if s.update is not None]
+        out += [f"projection of state '{s.name}'" for s in self.continuous
+                if s.projection is not None]
+        if self.update_function is not None:
+            out.append("update_function")
+        if self.c_after_step:
+            out.append("c_after_step")
+        out += [f"timer output '{v.name}'" for v in self.of("output") if v.timer]
+        return out
 
     @property
     def uses_time(self) -> bool:

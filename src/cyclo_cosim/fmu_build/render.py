@@ -42,6 +42,8 @@ class Row:
     init_dep_index: tuple = ()
     dep_vr: tuple = ()
     init_dep_vr: tuple = ()
+    state: int = -1  # Model Exchange rows ('x' state, 'd' derivative): continuous state index
+    derivative: int | None = None  # 'd' rows: value reference / index of the state variable
 
     @property
     def index(self):  # FMI 2 ModelVariables index (1-based); vrs start at 1 without gaps
@@ -93,7 +95,40 @@ def rows(model: Model, gen: Generated) -> list[Row]:
             r.dep_vr = tuple(by_name[n].vr for n in gen.feedthrough[r.name])
             r.init_dep_vr = tuple(by_name[n].vr for n in gen.initial_dependencies[r.name])
             r.dep_index, r.init_dep_index = r.dep_vr, r.init_dep_vr
+    if model.model_exchange:
+        out += _me_rows(model, out)
     return out
+
+
+def _me_rows(model: Model, table: list[Row]) -> list[Row]:
+    """Model Exchange: a variable per continuous state (the output that is exactly the state,
+    else a local of the state's name) and its derivative ``der(NAME)``, after every other
+    value reference so the co-simulation variables keep theirs."""
+    import casadi as ca
+
+    from .model import ModelError
+
+    outputs = {v.name: v for v in model.of("output") if not v.timer}
+    names = {r.name for r in table}
+    extra = []
+    for i, st in enumerate(model.continuous):
+        same = [r for r in table if r.kind == "y" and r.type == "Real"
+                and ca.is_equal(outputs[r.name].expr, st.sym, 1)]
+        if same:
+            state_vr = same[0].vr
+        else:
+            if st.name in names:
+                raise ModelError(f"model '{model.name}': Model Exchange needs a variable for "
+                                 f"state '{st.name}', but the name is taken by a variable that "
+                                 "is not that state (rename the state or the variable)")
+            state_vr = len(table) + len(extra) + 1
+            extra.append(Row(st.name, state_vr, "local", "continuous", "Real", st.unit, None,
+                             st.description or f"continuous state {st.name}", "x", state=i))
+            names.add(st.name)
+        extra.append(Row(f"der({st.name})", len(table) + len(extra) + 1, "local",
+                         "continuous", "Real", None, None, f"derivative of {st.name}", "d",
+                         state=i, derivative=state_vr))
+    return extra
 
 
 def _units(model, table):
@@ -123,7 +158,13 @@ def context(model: Model, gen: Generated, guid: str, sources: list[str]) -> dict
         "c_after_step": model.c_after_step,
         "uses_time": model.uses_time,
         "sources": sources,
-        "fmi3_stubs": fmi3_stubs(),
+        "fmi3_stubs": fmi3_stubs(model.model_exchange),
+        # Model Exchange (model.model_exchange): state/derivative rows, C state index per vr
+        "me": model.model_exchange,
+        "me_rows": [r for r in table if r.kind in "xd"],
+        "derivs": [r for r in table if r.kind == "d"],
+        "nme": sum(1 for r in table if r.kind in "xd"),
+        "vstate": [-1] + [r.state for r in table],
     }
 
 
@@ -141,15 +182,25 @@ _FMI3_IMPLEMENTED = {
 }
 
 
-@lru_cache(maxsize=1)
-def fmi3_stubs():
+# ... and, for a model exported as Model Exchange as well:
+_FMI3_ME = {
+    "InstantiateModelExchange", "EnterEventMode", "UpdateDiscreteStates",
+    "EnterContinuousTimeMode", "CompletedIntegratorStep", "SetTime", "SetContinuousStates",
+    "GetContinuousStateDerivatives", "GetEventIndicators", "GetContinuousStates",
+    "GetNominalsOfContinuousStates", "GetNumberOfEventIndicators",
+    "GetNumberOfContinuousStates",
+}
+
+
+@lru_cache(maxsize=2)
+def fmi3_stubs(me=False):
     from .compile import fmi_headers
     text = (fmi_headers() / "fmi3FunctionTypes.h").read_text()
     text = re.sub(r"/\*.*?\*/", "", text, flags=re.S)
     stubs = []
     for m in re.finditer(r"typedef\s+(\w+)\s+fmi3(\w+)TYPE\s*\((.*?)\);", text, re.S):
         ret, name, args = m.group(1), m.group(2), " ".join(m.group(3).split())
-        if name in _FMI3_IMPLEMENTED:
+        if name in _FMI3_IMPLEMENTED or (me and name in _FMI3_ME):
             continue
         names = [re.sub(r"\[\]$", "", a.split()[-1]).lstrip("*") for a in args.split(",")]
         stubs.append({"ret": ret, "name": name, "args": args, "argnames": names})
