@@ -141,3 +141,16 @@ def test_bad_model_exchange_keys_are_named(cfmu, tmp_path, extra, message):
     with pytest.raises(CliError, match="instances.ball." + message.split(":")[0]) as err:
         scenario.load(path)
     assert message in str(err.value)
+
+
+@pytest.mark.parametrize("solver", ["cvode", "rk4"])
+@pytest.mark.parametrize("fmi", [2, 3])
+def test_step_events_from_completed_integrator_step(cfmu, fmi, solver):
+    """ramp has no event indicators and no time events: only completedIntegratorStep can
+    report that x changed sign, and only the event update counts it."""
+    fmu = cfmu("ramp", fmi)
+    ref = fmpy.simulate_fmu(str(fmu), fmi_type="ModelExchange", stop_time=1.0,
+                            output_interval=0.1, record_events=False)
+    r = me_run(fmu, 1.0, 0.1, MeSettings(solver, max_step=0.01))
+    assert list(r.column("m.crossings")) == [0] * 6 + [1] * 5 == list(ref["crossings"])
+    assert np.max(np.abs(r.column("m.x") - ref["x"])) < 1e-12

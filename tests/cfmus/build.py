@@ -8,6 +8,8 @@ classic event test cases, written here from their textbook definitions:
 * ``stair``         -- time events every second (Integer ``counter`` 1, 2, ...), requests
   termination when the counter reaches 10 (at t = 9);
 * ``van_der_pol``   -- no events, mildly stiff for large ``mu``;
+* ``ramp``          -- ``x' = 1`` from -0.55, a step event (completedIntegratorStep) when x
+  changes sign, counted in ``crossings``;
 * ``lowpass``       -- ``x' = (u - x) / tau`` with an input, to connect an ME FMU in a scenario.
 
 Every model also has a Boolean parameter ``fail_init``: exitInitializationMode then fails,
@@ -49,6 +51,7 @@ class CModel:
     event: str = ""  # C body of one event update (time/state event, event iteration)
     step_event: str = "return 0;"
     cs_step: float = 1e-3
+    needs_step: bool = False  # needsCompletedIntegratorStep (step events)
 
 
 FAIL = V("fail_init", "Boolean", "parameter", "fixed", 0, "exact", "p")
@@ -93,6 +96,20 @@ MODELS = {
          FAIL],
         states=["x0", "x1"],
         derivatives="dx[0] = V_x1; dx[1] = V_mu * (1.0 - V_x0 * V_x0) * V_x1 - V_x0;",
+    ),
+    "ramp": CModel(
+        "ramp",
+        [V("x", "Real", "output", "continuous", -0.55, "exact", "x"),
+         V("der(x)", "Real", "local", "continuous", None, None, "d", "x"),
+         V("above", "Boolean", "output", "discrete", 0, "exact", "o"),
+         V("crossings", "Integer", "output", "discrete", 0, "exact", "o"),
+         FAIL],
+        states=["x"],
+        derivatives="dx[0] = 1.0;",
+        event="if ((V_x > 0.0) != (V_above != 0.0)) {\n"
+              "  V_above = V_x > 0.0; V_crossings += 1;\n}",
+        step_event="return (V_x > 0.0) != (V_above != 0.0);",
+        needs_step=True,
     ),
     "lowpass": CModel(
         "lowpass",
@@ -224,7 +241,7 @@ def model_description(model: CModel, guid: str, fmi: int) -> str:
         return f"""<?xml version="1.0" encoding="UTF-8"?>
 <fmiModelDescription fmiVersion="2.0" modelName="{model.name}" guid="{guid}"
   generationTool="cyclo-cosim tests/cfmus" numberOfEventIndicators="{nz}">
-  <ModelExchange modelIdentifier="{model.name}"/>
+  <ModelExchange modelIdentifier="{model.name}"{'' if model.needs_step else ' completedIntegratorStepNotNeeded="true"'}/>
   <CoSimulation modelIdentifier="{model.name}" canHandleVariableCommunicationStepSize="true"/>
   <DefaultExperiment startTime="0" stopTime="3"/>
   <ModelVariables>
@@ -251,7 +268,7 @@ def model_description(model: CModel, guid: str, fmi: int) -> str:
     return f"""<?xml version="1.0" encoding="UTF-8"?>
 <fmiModelDescription fmiVersion="3.0" modelName="{model.name}" instantiationToken="{guid}"
   generationTool="cyclo-cosim tests/cfmus">
-  <ModelExchange modelIdentifier="{model.name}"/>
+  <ModelExchange modelIdentifier="{model.name}"{' needsCompletedIntegratorStep="true"' if model.needs_step else ''}/>
   <CoSimulation modelIdentifier="{model.name}" canHandleVariableCommunicationStepSize="true"
     hasEventMode="false"/>
   <DefaultExperiment startTime="0" stopTime="3"/>

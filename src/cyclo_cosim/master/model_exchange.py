@@ -218,6 +218,10 @@ class MeInstance(FmuInstance):
         self._call("enterContinuousTimeMode", self.slave.enterContinuousTimeMode)
         self.solver = self._make_solver()
 
+    def close(self):
+        self.solver = None  # CVODE's memory goes before the FMU it calls back into
+        super().close()
+
     def watch_inputs(self, buffers):
         """The ctypes buffers the executor's SET ops fill for this instance."""
         self._inputs = list(buffers)
