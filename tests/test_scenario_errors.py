@@ -107,9 +107,13 @@ def test_plan_prints_order_and_delays(demo, tmp_path, capsys):
     assert main(["plan", str(p)]) == 0
     out = capsys.readouterr().out
     assert "1. lag\n  2. g" in out
-    assert "one-step delays (1):\n  g.y -> lag.u" in out
+    assert "previous communication point (1; docs/timing.md):\n  g.y -> lag.u  sample-and-hold" \
+        in out
     assert main(["plan", str(p), "--algorithm", "jacobi"]) == 0
-    assert "one-step delays (2)" in capsys.readouterr().out
+    out = capsys.readouterr().out
+    assert "previous communication point (2;" in out
+    assert "lag.y -> g.u  one-step delay: g's outputs at t_k+1 use lag.y(t_k)" in out
+    assert "g.y -> lag.u  sample-and-hold" in out
 
 
 def test_set_overrides_parameters_and_run_settings(demo, tmp_path):

@@ -55,7 +55,7 @@ PLANTS = {
     m.derivative("w", (Kt * i - b * w - load) / J)
     m.output("w", w, "rad/s", "rotor speed")
     m.output("i", i, "A", "armature current")
-    m.output("power", v * i, "W", "electrical power drawn")
+    m.output("power", Kt * i * w, "W", "mechanical power (no input in it: no feedthrough)")
 ''',
         "ctrl": {"kp": 100.0, "ki": 200.0, "kd": 1.0, "u_max": 24.0, "i_unit": "rad",
                  "kp_unit": "V/(rad/s)", "ki_unit": "V/rad", "kd_unit": "V.s2/rad"},
@@ -103,6 +103,7 @@ def define():
     integral = m.state("integral", unit="{i_unit}", discrete=True,
                        description="integral of the error")
     u = m.state("u", unit="{u_unit}", discrete=True, description="held command")
+    error = m.state("error", unit="{y_unit}", discrete=True, description="held error")
 {d_states}
     h = m.h  # the communication step (s), known in update only
     e = ref - y
@@ -113,8 +114,9 @@ def define():
                           ca.logic_and(u_raw < u_min, e < 0))
     m.update("integral", ca.if_else(winding, integral, i_next))
     m.update("u", u_next)
+    m.update("error", e)
 {d_updates}    m.output("u", u, "{u_unit}", "command (held over the step)")
-    m.output("error", ref - y, "{y_unit}", "reference - measurement")
+    m.output("error", error, "{y_unit}", "ref - y at the last update (held)")
     return m
 '''
 

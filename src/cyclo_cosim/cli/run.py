@@ -145,7 +145,7 @@ def _run(args, sc, out):
     plan = sc.resolved.plan
     if not args.quiet:
         print(f"{sc.path}: {plan.algorithm}, order {' -> '.join(plan.order)}, "
-              f"{len(plan.delayed)} one-step delay(s)"
+              f"{plan.delay_summary()}"
               + (": " + "; ".join(map(str, plan.delayed)) if plan.delayed else ""),
               file=sys.stderr)
     result = simulate(sc.system, progress=not args.quiet and sys.stderr.isatty(),

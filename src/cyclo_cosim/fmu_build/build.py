@@ -352,6 +352,18 @@ def build(names: list[str] | None = None, fmi_versions=(2, 3), models_dir: Path 
     return results
 
 
+def build_model(model: Model, fmi: int, target: Path) -> Path:
+    """Build an FMU from a ``Model`` made in memory, not from ``models_src`` (for generated
+    FMUs such as export-ssp's input table); same toolchain, same content digest."""
+    model.check()
+    fns = codegen.make_functions(model)
+    gen = codegen.structure(model, fns)
+    with tempfile.TemporaryDirectory(prefix="cyclo-build-") as tmp:
+        codegen.generate_c(model, fns, Path(tmp) / "casadi")
+        _package(model, gen, fmi, "in-memory", Path(tmp), Path(target), force=True)
+    return Path(target)
+
+
 def ensure_built(fmu: Path) -> bool:
     """Build ``fmu`` if it is one of this project's (``FMU_DIR/fmiN/NAME.fmu``) and stale.
 
@@ -368,4 +380,4 @@ def ensure_built(fmu: Path) -> bool:
     return True
 
 
-__all__ = ["build", "ensure_built", "discover", "BuildError", "CompileError", "ModelError"]
+__all__ = ["build", "build_model", "ensure_built", "discover", "BuildError", "CompileError", "ModelError"]

@@ -132,9 +132,29 @@ class Plan:
         else:
             lines.append("step order:")
             lines += [f"  {i + 1}. {name}" for i, name in enumerate(self.order)]
-        lines.append(f"one-step delays ({len(self.delayed)}):")
-        lines += [f"  {c}" for c in self.delayed] or ["  (none)"]
+        lines.append(f"connections read from the previous communication point "
+                     f"({len(self.delayed)}; docs/timing.md):")
+        lines += [f"  {c}  {self.delay_note(c)}" for c in self.delayed] or ["  (none)"]
         return "\n".join(lines)
+
+    def delay_note(self, c) -> str:
+        """What a delayed connection means: ordinary sample-and-hold when the consumer has no
+        direct feedthrough from that input, a real one-step delay in a signal path otherwise."""
+        if self.feedthrough.get(c.dst, {}).get(c.dst_var):
+            return (f"one-step delay: {c.dst}'s outputs at t_k+1 use {c.source}(t_k) "
+                    "(direct feedthrough" + (", Jacobi)" if self.algorithm == "jacobi" else ")"))
+        return (f"sample-and-hold: {c.dst} steps t_k -> t_k+1 with {c.source}(t_k) "
+                "(no feedthrough from this input: the usual sampled loop)")
+
+    def delay_summary(self) -> str:
+        """One line for `run`: counts by kind."""
+        held = sum(1 for c in self.delayed if not self.feedthrough.get(c.dst, {}).get(c.dst_var))
+        parts = []
+        if held:
+            parts.append(f"{held} sample-and-hold")
+        if len(self.delayed) - held:
+            parts.append(f"{len(self.delayed) - held} one-step delay(s) into feedthrough")
+        return ", ".join(parts) or "no connection read from the previous step"
 
 
 def feedthrough_map(interfaces, connections):

@@ -98,9 +98,13 @@ def ssd_xml(sc) -> tuple[bytes, dict]:
 
 def export(sc, out_path):
     """Write ``out_path`` (.ssp archive, deterministic, atomic). External CSV inputs are not
-    part of SSP 1.0 and are refused rather than dropped."""
+    part of SSP 1.0: they become a generated table FMU (``table_fmu``) giving the same values."""
     if sc.system.external is not None:
-        raise CliError(f"{sc.path}: inputs: external CSV inputs cannot be exported to SSP")
+        import tempfile
+
+        from ..table_fmu import with_table_fmu
+        with tempfile.TemporaryDirectory(prefix="cyclo-ssp-table-") as tmp:
+            return export(with_table_fmu(sc, Path(tmp)), out_path)
     out_path = Path(out_path)
     xml, resources = ssd_xml(sc)
     with atomic_path(out_path) as tmp, zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as zf:
