@@ -96,9 +96,12 @@ def read_table(path):
     """A wide CSV as a pandas DataFrame with a numeric, non-decreasing ``time`` column."""
     import pandas as pd
 
+    from .results import verify
+
     path = Path(path)
     if not path.is_file():
         raise CompareError(f"{path}: no such file")
+    verify(path)  # a CSV beside a sidecar must be the one the sidecar describes
     try:
         df = pd.read_csv(path)
     except Exception as err:  # pandas raises many types for malformed files

@@ -144,22 +144,37 @@ def _abs_swap(s):
 
 
 def _decimated_text(csv_path: Path, ref: Reference) -> str:
-    lines = csv_path.read_text().splitlines()
-    header = lines[0].split(",")
+    """The reference's columns, every ``decimate``-th row and the last, bytes as written
+    (cells are copied, not re-formatted); the run's pair is verified first."""
+    import csv
+    import io
+
+    from .results import header_line, verify
+
+    verify(csv_path, required=True)
+    with open(csv_path, newline="") as f:
+        reader = csv.reader(f)
+        header = next(reader)
+        rows = list(reader)
     missing = [s for s in ref.signals if s not in header]
     if missing:
         raise CliError(f"{csv_path}: no signal '{missing[0]}' (reference columns "
                        f"{', '.join(ref.signals)})")
     idx = [0] + [header.index(s) for s in ref.signals]
-    rows = lines[1:]
     keep = list(range(0, len(rows), ref.decimate))
     if rows and keep[-1] != len(rows) - 1:
         keep.append(len(rows) - 1)
-    out = [",".join(header[i] for i in idx)]
+    out = io.StringIO()
+    out.write(header_line([header[i] for i in idx[1:]]))
     for k in keep:
-        cells = rows[k].split(",")
-        out.append(",".join(cells[i] for i in idx))
-    return "\n".join(out) + "\n"
+        out.write(",".join(rows[k][i] for i in idx) + "\n")
+    return out.getvalue()
+
+
+def keep_rows(text):
+    import csv
+    import io
+    return list(csv.reader(io.StringIO(text)))[1:]
 
 
 def uncommitted_sources() -> list[str]:
@@ -209,7 +224,10 @@ def update(selected=None, golden_dir=None, log=print) -> dict:
             "fmus": {k: v.get("sha256") if isinstance(v, dict) else v
                      for k, v in (side.get("fmus") or {}).items()},
             "step": side.get("step"), "stop": side.get("stop"),
-            "rows": text.count("\n") - 1, "versions": side.get("versions"),
+            "rows": len(keep_rows(text)), "versions": side.get("versions"),
+            # the stored table's own hash: compare/readers refuse a golden CSV edited or
+            # truncated after it was made (results.verify)
+            "csv_sha256": hashlib.sha256(text.encode()).hexdigest(),
         }
         meta["versions"] = {k: v for k, v in (meta["versions"] or {}).items()
                             if k != "platform"}

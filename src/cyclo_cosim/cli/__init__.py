@@ -53,7 +53,7 @@ def main(argv=None):
         return args.func(args) or 0
     except CliError as err:
         print(f"cyclo-cosim {args.command}: error: {err}", file=sys.stderr)
-        return 2
+        return getattr(err, "exit_code", 2)  # 2 bad input; 3 results could not be written
     except (KeyboardInterrupt, Terminated) as err:
         code = 130 if isinstance(err, KeyboardInterrupt) else 128 + signal.SIGTERM
         if argv is None:  # the program itself, not a caller in Python: leave at once

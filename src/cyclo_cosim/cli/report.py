@@ -59,9 +59,12 @@ def load_result(path):
     from ..analysis.columns import mission_columns
     from ..errors import CliError
 
+    from ..results import verify
+
     path = Path(path)
     if not path.is_file():
         raise CliError(f"{path}: result file not found")
+    verify(path)  # refuse a CSV that does not match its sidecar (truncated, another run)
     try:
         df = pd.read_csv(path)
     except (pd.errors.ParserError, pd.errors.EmptyDataError, UnicodeDecodeError) as err:

@@ -43,12 +43,17 @@ def register(sub):
 def run(args):
     from pathlib import Path
 
+    from .. import results
     from ..errors import CliError
 
     if args.timeout is not None and not args.timeout > 0:
         raise CliError(f"--timeout must be positive, got {args.timeout}")
+    out = Path(args.output) if args.output else \
+        Path("results") / f"{Path(args.scenario).stem}.csv"
+    results.check_output(out)  # a bad -o is refused before anything is built or simulated
     sc = load(args)
-    out = Path(args.output) if args.output else Path("results") / f"{sc.path.stem}.csv"
+    results.check_capacity(sc.resolved, out,
+                           warn=lambda m: print(f"warning: {m}", file=sys.stderr))
     if args.timeout is not None:
         return _run_isolated(args, sc, out)
     return _run(args, sc, out)
@@ -69,6 +74,7 @@ def _run_isolated(args, sc, out):
     import time
 
     from .. import results
+    from ..errors import CliError
     from ..master import scratch
     from . import Terminated
 
@@ -82,6 +88,10 @@ def _run_isolated(args, sc, out):
             code = 130
         except Terminated:
             code = 128 + signal.SIGTERM
+        except CliError as err:  # e.g. the results could not be written (exit 3)
+            print(f"cyclo-cosim run: error: {err}", file=sys.stderr)
+            code = getattr(err, "exit_code", 2)
+        sys.stderr.flush()
         os._exit(code)
 
     t0 = time.perf_counter()

@@ -50,21 +50,38 @@ def select_signals(patterns, models, where="record.signals"):
 
 
 class Recorder:
-    """Rows of recorded values; row r is communication point r * decimation."""
+    """Rows of recorded values; row r is communication point r * decimation, and when the
+    decimation does not divide the step count, a last row holds the final point."""
 
     def __init__(self, columns, nsteps, decimation):
         self.columns = list(columns)
         self.decimation = decimation
-        self.capacity = 1 + nsteps // decimation
+        self.nsteps = nsteps
+        self.capacity = capacity(nsteps, decimation)
         self.data = np.zeros((self.capacity, len(self.columns)))
         self.rows = 0
+        self.final = False  # the extra row of the final point was recorded
 
     def record(self, values):
         self.data[self.rows] = values
         self.rows += 1
 
+    def record_final(self, values):
+        """The end point of a completed run, when the decimation grid missed it."""
+        if self.nsteps % self.decimation and not self.final:
+            self.record(values)
+            self.final = True
+
     def table(self):
         return self.data[: self.rows]
 
     def row_steps(self):
-        return np.arange(self.rows, dtype=np.int64) * self.decimation
+        steps = np.arange(self.rows, dtype=np.int64) * self.decimation
+        if self.final:
+            steps[-1] = self.nsteps
+        return steps
+
+
+def capacity(nsteps, decimation):
+    """Recorded rows of a run: start, every ``decimation``-th point, and the final point."""
+    return 1 + nsteps // decimation + (1 if nsteps % decimation else 0)
