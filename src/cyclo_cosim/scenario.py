@@ -237,6 +237,9 @@ def _apply_set(data, item, where):
     if not eq or not dot or not var:
         raise CliError(f"{key}: expected inst.var=value or run.KEY=value")
     value = _parse_value(text.strip(), key)
+    if isinstance(value, float) and not math.isfinite(value):
+        raise CliError(f"{key}: {text.strip()} is not a finite number"
+                       + (" (it overflows a double)" if "n" not in text.lower() else ""))
     if inst == "run":
         if var not in RUN_KEYS:
             raise CliError(f"{key}: unknown run key '{var}' (allowed: {', '.join(RUN_KEYS)})")
@@ -315,22 +318,68 @@ def _external(raw, base, where):
     csv_path = base / raw["csv"]
     if not csv_path.is_file():
         raise CliError(f"{where}: inputs.csv: file not found: {csv_path}")
-    with open(csv_path, newline="") as f:
-        rows = list(csv.reader(f))
-    if not rows or rows[0][0].strip() != "time" or len(rows[0]) < 2:
-        raise CliError(f"{csv_path}: first row must be 'time,inst.var,...'")
-    header = [h.strip() for h in rows[0]]
+    time, columns = read_input_table(csv_path)
+    return ExternalInputs(time, columns, interp, source=f"inputs.csv ({csv_path})")
+
+
+def read_input_table(path):
+    """An external input CSV -> (time, {"inst.var": column}); every problem is a CliError
+    naming the file, line and column: a UTF-8 BOM, an empty, duplicate or malformed column
+    name, a ragged row, an empty cell, a value that is not a number or not finite (NaN, inf,
+    1e400), a time that does not strictly increase."""
+    path = Path(path)
+    raw = path.read_bytes()
+    if raw.startswith(b"\xef\xbb\xbf"):
+        raise CliError(f"{path}: line 1: starts with a UTF-8 byte-order mark; save the file "
+                       "as UTF-8 without BOM")
     try:
-        table = np.array([[float(x) for x in r] for r in rows[1:] if r], dtype=float)
-    except ValueError as err:
-        raise CliError(f"{csv_path}: {err}") from None
-    if table.ndim != 2 or table.shape[0] == 0 or table.shape[1] != len(header):
-        raise CliError(f"{csv_path}: every row needs {len(header)} numbers")
-    if np.any(np.diff(table[:, 0]) <= 0):
-        raise CliError(f"{csv_path}: time must be strictly increasing")
-    for h in header[1:]:
-        inst, dot, var = h.partition(".")
-        if not dot:
-            raise CliError(f"{csv_path}: column '{h}' is not 'instance.variable'")
-    return ExternalInputs(table[:, 0], {h: table[:, j + 1] for j, h in enumerate(header[1:])},
-                          interp, source=f"inputs.csv ({csv_path})")
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError as err:
+        raise CliError(f"{path}: not UTF-8 text (byte {err.start})") from None
+    reader = csv.reader(text.splitlines(keepends=True))
+    try:
+        rows = [(reader.line_num, r) for r in reader]
+    except csv.Error as err:
+        raise CliError(f"{path}: line {reader.line_num}: {err}") from None
+    if not rows:
+        raise CliError(f"{path}: empty; first row must be 'time,inst.var,...'")
+    line, header = rows[0]
+    header = [h.strip() for h in header]
+    if len(header) < 2 or header[0] != "time":
+        raise CliError(f"{path}: line {line}: first row must be 'time,inst.var,...'")
+    seen = {}
+    for j, h in enumerate(header):
+        col = f"column {j + 1}"
+        if h in seen:
+            raise CliError(f"{path}: line {line}, {col}: duplicate column '{h}' (also "
+                           f"column {seen.get(h, 0) + 1})")
+        seen[h] = j
+        if j and not h.partition(".")[1]:
+            raise CliError(f"{path}: line {line}, {col}: '{h}' is not 'instance.variable'")
+    table = []
+    for line, r in rows[1:]:
+        if not r:
+            continue  # a blank line
+        if len(r) != len(header):
+            raise CliError(f"{path}: line {line}: {len(r)} values, the header has "
+                           f"{len(header)} columns")
+        vals = []
+        for j, cell in enumerate(r):
+            where = f"{path}: line {line}, column {j + 1} ({header[j]})"
+            if not cell.strip():
+                raise CliError(f"{where}: empty value")
+            try:
+                x = float(cell)
+            except ValueError:
+                raise CliError(f"{where}: '{cell}' is not a number") from None
+            if not math.isfinite(x):
+                raise CliError(f"{where}: '{cell.strip()}' is not a finite number")
+            vals.append(x)
+        if table and not vals[0] > table[-1][0]:
+            raise CliError(f"{path}: line {line}, column 1 (time): {vals[0]!r} after "
+                           f"{table[-1][0]!r}; time must be strictly increasing")
+        table.append(vals)
+    if not table:
+        raise CliError(f"{path}: no data rows after the header")
+    arr = np.array(table, dtype=float)
+    return arr[:, 0], {h: arr[:, j + 1] for j, h in enumerate(header[1:])}

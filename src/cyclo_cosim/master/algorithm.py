@@ -26,7 +26,8 @@ from .fmu_instance import FmuCallError, FmuInstance, FmuModel, convert
 from . import units
 from .graph import ALGORITHMS, check_connections, make_plan
 from .model_exchange import MeInstance, MeSettings, check_inputs
-from .observer import Recorder, select_signals
+from .observer import Recorder, capacity, select_signals
+from .values import check_column, check_value
 from .program import TICKS_PER_SECOND, Executor, Kernel, build_program
 from .transform import UnmappedValue
 
@@ -72,6 +73,7 @@ class System:
     decimation: int = 1
     external: ExternalInputs | None = None
     where: str = "scenario"  # file name for messages
+    allow_nonfinite: bool = False  # opt-in: NaN/inf parameters and external inputs
 
 
 @dataclass
@@ -116,9 +118,17 @@ def to_ticks(seconds, key):
         d = Decimal(repr(float(seconds))) * TICKS_PER_SECOND
     except (InvalidOperation, ValueError, TypeError):
         raise CliError(f"{key}: not a number: {seconds!r}") from None
-    if not d.is_finite() or d != d.to_integral_value():
+    if not d.is_finite():
+        raise CliError(f"{key}: {seconds!r} is not a finite number")
+    if d != d.to_integral_value():
         raise CliError(f"{key}: {seconds!r} s is not a whole number of nanoseconds")
+    if abs(d) >= MAX_TICKS:
+        raise CliError(f"{key}: {seconds!r} s is beyond the master's time range "
+                       f"(+-{MAX_TICKS / TICKS_PER_SECOND:.3g} s in 1 ns ticks)")
     return int(d)
+
+
+MAX_TICKS = 2**62  # int64 ticks with room for start + k * step (about 146 years)
 
 
 def tick_times(start_tick, step_tick, steps):
@@ -155,6 +165,7 @@ class Resolved:
         if not isinstance(system.decimation, int) or system.decimation < 1:
             raise CliError(f"{w}: record.decimation must be a positive integer")
         self.nsteps = span // self.step_tick
+        self.rows = capacity(self.nsteps, system.decimation)
         self.system = system
         self.models = {}
         names = [i.name for i in system.instances]
@@ -178,7 +189,9 @@ class Resolved:
                 if v.causality not in ("parameter", "input") and v.start is None:
                     raise CliError(f"{key}: '{var}' is {v.causality}; only parameters and "
                                    "inputs (or variables with a start value) can be set")
-                vals.append((v, convert(v, value, key)))
+                x = convert(v, value, key)
+                check_value(v, x, key, system.allow_nonfinite)
+                vals.append((v, x))
             self.values[spec.name] = vals
         self.interfaces = {n: m.variables for n, m in self.models.items()}
         errors, self.warnings = check_connections(self.interfaces, system.connections,
@@ -197,6 +210,12 @@ class Resolved:
                 errors.append(f"{where}: {key} is not an input")
             elif key in connected:
                 errors.append(f"{where}: {key} is already connected")
+            else:
+                try:
+                    check_column(self.models[inst].variables[var], ext.columns[key], where,
+                                 ext.interpolation, system.allow_nonfinite)
+                except CliError as err:
+                    errors.append(str(err))
         for name in self.me:
             targets = [c.dst_var for c in system.connections if c.dst == name]
             targets += [k.split(".", 1)[1] for k in self.ext_keys if k.split(".")[0] == name]
@@ -210,6 +229,29 @@ class Resolved:
             raise CliError("\n".join(errors))
         self.plan = make_plan(self.interfaces, system.connections, system.algorithm)
         self.record = select_signals(system.record, self.models, f"{w}: record.signals")
+        self.memory_bytes = 8 * (self.rows * len(self.record) + self.nsteps * len(self.ext_keys))
+        _check_memory(self, w)
+
+
+def available_memory() -> int | None:
+    """Bytes the recording may use: MemAvailable + SwapFree (Linux), else None (unknown)."""
+    try:
+        with open("/proc/meminfo") as f:
+            info = {ln.split(":")[0]: int(ln.split()[1]) * 1024 for ln in f if ":" in ln}
+        return info["MemAvailable"] + info.get("SwapFree", 0)
+    except (OSError, KeyError, ValueError, IndexError):
+        return None
+
+
+def _check_memory(r, w):
+    """Refuse up front a run whose recording (and external-input table) cannot fit in
+    memory, rather than fail with a MemoryError after the FMUs are instantiated."""
+    avail = available_memory()
+    if avail is not None and r.memory_bytes > avail:
+        raise CliError(f"{w}: the run needs {r.memory_bytes / 2**20:.4g} MiB for its recording "
+                       f"({r.rows} rows x {len(r.record)} signals, {r.nsteps} steps) and "
+                       f"{avail / 2**20:.4g} MiB are available; record fewer signals, a larger "
+                       "record.decimation or a shorter run (run.stop)")
 
 
 def simulate(system: System, progress=False, kernel="auto", models=None) -> SimResult:
@@ -248,13 +290,17 @@ def simulate(system: System, progress=False, kernel="auto", models=None) -> SimR
             t_loop = _time.perf_counter()
             status, failure, done = _step(ex, r, prog, instances, progress)
             step_time = _time.perf_counter() - t_loop
+            if status == "ok":
+                recorder.record_final(ex.vals[ex.rec_idx])
     finally:
         for inst in instances:
             inst.close()
         _cleanup(r.models.values())
     wall = _time.perf_counter() - t0
     row_times = tick_times(r.start_tick, r.step_tick, recorder.row_steps())
-    return SimResult(status, list(r.record), row_times, recorder.table().copy(),
+    # the table itself, not a copy: a long run's recording is the largest object in memory
+    table = recorder.table() if recorder.rows == recorder.capacity else recorder.table().copy()
+    return SimResult(status, list(r.record), row_times, table,
                      system.algorithm, system.step, system.start, system.stop, wall, done,
                      r.plan, {n: _fmu_info(n, m, r) for n, m in r.models.items()},
                      failure, list(r.warnings),
@@ -309,7 +355,7 @@ def _initialize(r, instances, by_name, prog, ext_table):
             if node not in prog.slots:
                 continue  # feedthrough output nobody reads
             x = by_name[inst].get_values([v])[0]
-            _check_finite(inst, var, x)
+            _check_finite(inst, v, x)
             vals[prog.slots[node]] = x
         elif node in prog.source_of:
             try:
@@ -328,7 +374,7 @@ def _initialize(r, instances, by_name, prog, ext_table):
             got = inst.get_values([m.variables[n] for n in names])
             for n, x in zip(names, got):
                 if m.variables[n].type == "Real":
-                    _check_finite(inst.name, n, x)
+                    _check_finite(inst.name, m.variables[n], x)
                 vals[prog.slots[f"{inst.name}.{n}"]] = x
     prog.init_vals = vals
 
@@ -337,9 +383,14 @@ def _py(v, x):
     return float(x) if v.type == "Real" else (int(x) if v.type == "Integer" else bool(x))
 
 
-def _check_finite(inst, var, x):
+def _check_finite(inst, v, x):
     if not math.isfinite(x):
-        raise FmuCallError(inst, f"output {var} is {x} during initialization")
+        raise FmuCallError(inst, f"{_role(v)} {v.name} is {x} during initialization")
+
+
+def _role(v):
+    """How a message names a variable: "output", "input", "parameter", "local", ..."""
+    return v.causality if v.causality != "calculatedParameter" else "calculated parameter"
 
 
 # Wall time of one call into the stepping loop. The C loop cannot see Ctrl-C (Python handles
@@ -449,6 +500,7 @@ def _describe(fail, r, prog, instances):
         name = prog.op_vars[fail.op][0].split(" -> ")[1].split(".", 1)[0]
     else:
         var = prog.op_vars[fail.op][fail.detail]
+        v = r.models[var.split(".", 1)[0]].variables[var.split(".", 1)[1]]
         t1 = (r.start_tick + (fail.step + 1) * r.step_tick) / TICKS_PER_SECOND
-        reason = f"output {var.split('.', 1)[1]} is not finite after the step {t!r} -> {t1!r}"
+        reason = f"{_role(v)} {v.name} is not finite after the step {t!r} -> {t1!r}"
     return {"time": t, "instance": name, "reason": reason}
