@@ -36,8 +36,9 @@ Metrics per run are generic statistics of recorded signals, computed from the ru
 ``rmse:A:B`` = RMS of (column A - column B) over the run (e.g. a plant output against the
 reference its controller tracks). Nothing here knows the cyclocopter.
 
-The single-run timeout is implemented here (``cyclo-cosim run`` has no ``--timeout`` option):
-the subprocess is killed with its whole process group after ``timeout`` seconds.
+The per-run timeout of a sweep is implemented here (a single ``cyclo-cosim run --timeout``
+uses its own child process instead): the subprocess is killed with its whole process group
+after ``timeout`` seconds.
 """
 from __future__ import annotations
 
@@ -60,6 +61,7 @@ from .atomic import atomic_path, write_atomic
 from .errors import CliError
 
 STATS = ("final", "min", "max", "mean", "rms")
+MAX_RUNS = 1_000_000  # a sweep's points, task records and summary rows are held in memory
 DEFAULT_METRICS = ("final", "min", "max")
 DEFAULT_TIMEOUT = 600.0
 # What a task runs: ``cyclo-cosim run`` minus the FMU staleness check (the sweep has checked and
@@ -172,7 +174,15 @@ def parse_params(texts) -> list[Param]:
 def points(params: list[Param], samples: int | None = None, seed: int = 0) -> list[dict]:
     """The runs' parameter values. Grid: cartesian product, first parameter slowest.
     Monte Carlo (``samples``): ``samples`` draws, each parameter uniform in [start, stop)
-    (explicit value lists: uniform choice), from ``numpy.random.default_rng(seed).random``."""
+    (explicit value lists: uniform choice), from ``numpy.random.default_rng(seed).random``.
+    More than ``MAX_RUNS`` runs are refused before any point is made."""
+    n = samples if samples is not None else math.prod(
+        len(p.values) if p.values is not None else (p.n or 1) for p in params)
+    if n > MAX_RUNS:
+        what = " x ".join(str(len(p.values) if p.values is not None else p.n or 1)
+                          for p in params) if samples is None else f"--samples {samples}"
+        raise CliError(f"sweep: {what} = {n} runs is more than {MAX_RUNS} (each run's point, "
+                       "record and summary row are held in memory); split the sweep")
     if samples is None:
         grids = [p.grid() for p in params]
         return [dict(zip((p.target for p in params), combo))
@@ -429,11 +439,15 @@ def task_hash(spec: dict, params: dict) -> str:
 
 
 def _is_complete(csv: Path, h: str) -> dict | None:
+    """The run's record when it is done: status ok, same hash, and a CSV that matches its
+    sidecar (sha256, so a truncated or foreign CSV is never counted as done)."""
+    from .results import verify
+
     rec_path = csv.with_suffix(".task.json")
     try:
         rec = json.loads(rec_path.read_text())
-        meta = json.loads(csv.with_suffix(".json").read_text())
-    except (FileNotFoundError, ValueError):
+        meta = verify(csv, required=True)
+    except (FileNotFoundError, ValueError, CliError):
         return None
     if rec.get("status") == "ok" and rec.get("hash") == h and meta.get("status") == "ok" \
             and csv.exists():

@@ -23,6 +23,12 @@ def run(args):
     if problems:
         raise CliError(f"{sc.path}: FMU validation failed:\n  " + "\n  ".join(problems))
     r = sc.resolved
+    from pathlib import Path
+
+    from .. import results
+    # the disk check `run` makes for its default output (the memory check is the master's)
+    results.check_capacity(r, Path("results") / f"{sc.path.stem}.csv",
+                           warn=lambda m: print(f"warning: {m}"))
     for w in r.warnings:
         print(f"warning: {w}")
     print(f"{sc.path}: ok: {len(r.models)} instances, {len(sc.system.connections)} "
