@@ -1,6 +1,6 @@
 """Master overhead: a chain of three small FMUs, 100 000 steps of 1 ms, one run each.
 
-    /work/venv/bin/python benchmarks/master_overhead.py [--steps N]
+    .venv/bin/python benchmarks/master_overhead.py [--steps N]
 
 Rows (microseconds per communication step, lower is better):
   * cyclo-cosim (C kernel), recording every output every step

@@ -1,6 +1,6 @@
 """Mission benchmark: real-time factor of scenarios/mission.toml and master vs FMU time share.
 
-    /work/venv/bin/python benchmarks/mission.py [--step S] [--repeat N]
+    .venv/bin/python benchmarks/mission.py [--step S] [--repeat N]
 
 Pinned to one core. Rows:
   * the whole mission at the default step with the C kernel (and the Python executor):

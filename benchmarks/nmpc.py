@@ -1,6 +1,6 @@
 """NMPC solve time: generated C inside the FMU vs the same problem through CasADi from Python.
 
-    /work/venv/bin/python benchmarks/nmpc.py [--steps 300] [--mission K]
+    .venv/bin/python benchmarks/nmpc.py [--steps 300] [--mission K]
 
 One closed loop (the NMPC FMU drives the prediction model through a sequence of set-points,
 one solve per 40 ms sample). At every sample the same update is also evaluated by CasADi in

@@ -31,6 +31,58 @@ def test_identical_passes_and_writes_report(tmp_path, ref):
     assert "# Comparison: PASS" in (out / "report.md").read_text()
 
 
+def test_tiny_difference_fails_identical_twin(tmp_path, ref, capsys):
+    """The twin of the identical case: one value of one signal moved by 1e-9 relative with
+    rtol = atol = 0 fails (exit 1), naming that signal, time and deviation."""
+    df = pd.read_csv(ref)
+    df.loc[57, "p.y"] = df.loc[57, "p.y"] * (1 + 1e-9)
+    twin = write(tmp_path / "twin.csv", df["time"].to_numpy(), **{c: df[c].to_numpy()
+                                                                   for c in df.columns[1:]})
+    out = tmp_path / "rep"
+    assert main(["compare", str(twin), str(ref), "--rtol", "0", "--atol", "0", "-o", str(out),
+                 "--no-plot"]) == 1
+    summary = json.loads((out / "summary.json").read_text())
+    bad = [s for s in summary["signals"] if not s["passed"]]
+    assert [s["signal"] for s in bad] == ["p.y"] and bad[0]["n_violations"] == 1
+    assert bad[0]["first_violation"]["time"] == pytest.approx(df.loc[57, "time"])
+    assert 0 < bad[0]["max_abs_dev"] < 1e-7
+
+
+def test_default_tolerances_are_rtol_1e3_atol_1e6(tmp_path, ref, capsys):
+    """The documented defaults: a relative deviation of 2e-3 fails, 5e-4 passes (rtol 1e-3,
+    not 1e-2), both through the API and the CLI; an absolute deviation of 2e-6 on a zero
+    reference fails, 5e-7 passes (atol 1e-6)."""
+    assert (C.DEFAULT_RTOL, C.DEFAULT_ATOL) == (1e-3, 1e-6)
+    t = np.linspace(0, 2, 201)
+    b = 10 + t
+    for rel, ok in ((2e-3, False), (5e-4, True)):
+        f = write(tmp_path / f"r{rel}.csv", t, **{"p.y": b * (1 + rel)})
+        assert C.compare_files(f, ref, signals=["p.y"]).passed is ok
+        assert main(["compare", str(f), str(ref), "--signals", "p.y", "--no-plot", "-q",
+                     "-o", str(tmp_path / f"rep{rel}")]) == (0 if ok else 1)
+    zero = write(tmp_path / "zref.csv", t, **{"p.z": np.zeros_like(t)})
+    for dev, ok in ((2e-6, False), (5e-7, True)):
+        f = write(tmp_path / f"z{dev}.csv", t, **{"p.z": np.full_like(t, dev)})
+        assert C.compare_files(f, zero).passed is ok
+
+
+def test_deviation_exactly_on_the_band_passes(tmp_path):
+    """|a - b| <= band passes (the band is inclusive): exact binary values, so the deviation
+    equals the band to the bit; one ulp more fails."""
+    t = np.array([0.0, 1.0, 2.0])
+    b = np.array([1.0, 2.0, 4.0])
+    reference = write(tmp_path / "ref.csv", t, **{"s": b})
+    # band = atol + rtol*|b| = 0.25 + 0.5*b: 0.75, 1.25, 2.25 (all exact in binary)
+    on = write(tmp_path / "on.csv", t, **{"s": b + (0.25 + 0.5 * b)})
+    cmp = C.compare_files(on, reference, rtol=0.5, atol=0.25)
+    assert cmp.passed and cmp.signals[0].max_ratio == 1.0
+    over = b + (0.25 + 0.5 * b)
+    over[1] = np.nextafter(over[1], np.inf)
+    cmp = C.compare_files(write(tmp_path / "over.csv", t, **{"s": over}), reference,
+                          rtol=0.5, atol=0.25)
+    assert not cmp.passed and cmp.signals[0].n_violations == 1
+
+
 def test_band_edges_rtol_and_atol(tmp_path, ref):
     t = np.linspace(0, 2, 201)
     b = 10 + t

@@ -2,6 +2,8 @@
 import numpy as np
 import pytest
 
+from _master_fixtures import demo  # noqa: F401  (fixture)
+
 from cyclo_cosim.errors import CliError
 from cyclo_cosim.master.algorithm import to_ticks
 from cyclo_cosim.master.fmu_instance import Var
@@ -106,14 +108,50 @@ def test_ticks_are_exact_decimal_nanoseconds():
 
 
 def test_time_from_ticks_does_not_drift_over_a_million_steps():
+    """tick_times (row times, external-input times) gives k * 1 ms exactly at every step of a
+    million, where accumulating the step drifts."""
+    from cyclo_cosim.master.algorithm import tick_times
     step = to_ticks(1e-3, "step")
     k = 10**6
-    assert (k * step) / 10**9 == 1000.0
-    # what accumulation would give instead:
-    t = 0.0
+    t = tick_times(0, step, np.arange(k + 1))
+    assert t[-1] == 1000.0
+    assert t[::1000].tolist() == [float(i) for i in range(1001)]
+    assert t[1:].tolist() == [i / 1000 for i in range(1, k + 1)]
+    acc = 0.0  # what accumulation would give instead
     for _ in range(k):
-        t += 1e-3
-    assert t != 1000.0
+        acc += 1e-3
+    assert acc != 1000.0
+
+
+def test_kernel_steps_at_tick_times_over_a_million_steps(demo):
+    """The C kernel hands each doStep t_k from the tick count: after 10^6 steps of 1 ms the
+    FMU's last successful time is t_(k-1) + h = 1000 s exactly, as tick_times gives it."""
+    from fmpy.fmi2 import fmi2LastSuccessfulTime
+
+    from cyclo_cosim.master.algorithm import tick_times
+    from cyclo_cosim.master.fmu_instance import FmuInstance, FmuModel
+    from cyclo_cosim.master.observer import Recorder
+    from cyclo_cosim.master.program import OP_STEP, Executor, Kernel, Program
+    if not Kernel.available():
+        pytest.skip("no C compiler")
+    m = FmuModel(demo("demo_gain"))
+    inst = FmuInstance("g", m)
+    try:
+        inst.instantiate()
+        inst.enter_initialization(0.0, 1000.0)
+        inst.exit_initialization()
+        prog = Program()
+        prog.add(OP_STEP, 0, 0, [], [], ["g"])
+        n, step = 10**6, to_ticks(1e-3, "step")
+        ex = Executor(prog, [inst], 0, step, None, Recorder([], n, n + 1), n + 1, use_c=True)
+        for k0 in range(0, n, 250_000):
+            assert ex.run(k0, k0 + 250_000) is None
+            last = inst.slave.getRealStatus(fmi2LastSuccessfulTime)
+            assert last == tick_times(0, step, [k0 + 250_000 - 1])[0] + 1e-3
+        assert last == 1000.0
+    finally:
+        inst.close()
+        m.cleanup()
 
 
 @pytest.mark.parametrize("start, step", [(0, 20_000_000), (-3_000_000_000, 1_000),

@@ -115,12 +115,14 @@ def test_first_move_equals_casadi_python(nmpc_fmu, nmpc, tmp_path, weights):
 
 def test_admm_converges_to_the_exact_qp_solution():
     """The ADMM (fixed iterations) solves the RTI's QP: with many iterations its step equals
-    qpOASES on the same QP; with the FMU's iteration count (cold start, tilt and rotor rows
-    active: the hardest case) the first move is within 25 % of it (measured 20 % and 8 %)."""
+    qpOASES on the same QP to the precision docs/nmpc.md quotes (measured 1.04e-9 and
+    4.9e-4 relative); with the FMU's iteration count (cold start, tilt and rotor rows active:
+    the hardest case) the first move is within 20 % / 8 % of it (measured 19.9 % and 8.2 %)."""
     x0 = np.r_[0.3, -0.2, 1.0, 0.5, 0.0, -0.2, math.cos(0.1), 0.0, 0.0, math.sin(0.1),
                0.1, -0.2, 0.05, Nmpc().u_hover]
-    for ref in (np.r_[2.0, 1.0, 2.0, 0.6], np.r_[10.0, 0.0, 1.0, 0.0]):
-        for it, tol in ((400, 0.01), (Config().admm_iter, 0.25)):
+    for ref, tols in ((np.r_[2.0, 1.0, 2.0, 0.6], (1.5e-9, 0.205)),
+                      (np.r_[10.0, 0.0, 1.0, 0.0], (5e-4, 0.085))):
+        for it, tol in zip((400, Config().admm_iter), tols):
             n = Nmpc(Config(admm_iter=it))
             r = np.array(n.reference(x0, ref)).ravel()
             start = n.cold_start(x0)

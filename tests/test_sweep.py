@@ -1,5 +1,6 @@
 """Sweeps: parameter specs, grid / Monte Carlo points, a real sweep on Dask, skip-on-rerun."""
 import json
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -173,3 +174,29 @@ output = "out"
     f.write_text(f.read_text().replace("stop = 0.3", "stopp = 0.3"))
     assert main(args) == 2
     assert "s.toml: sweep.stopp: unknown key" in capsys.readouterr().err
+
+
+FAKE_RUN = r"""
+import json, sys
+out = sys.argv[sys.argv.index("-o") + 1]
+open(out, "w").write("time,a.y\n0.0,1.0\n")
+status = sys.argv[sys.argv.index("--status") + 1]
+json.dump({"format": "cyclo-cosim-results/1", "status": status, "rows": 1,
+           "failure": None}, open(out[:-4] + ".json", "w"))
+print("run finished")
+sys.exit(0)
+"""
+
+
+@pytest.mark.parametrize("side_status, expect", [("ok", "ok"), ("failed", "failed"),
+                                                 ("terminated", "failed")])
+def test_exit_0_counts_as_ok_only_with_an_ok_sidecar(tmp_path, side_status, expect):
+    """A run that exits 0 but whose sidecar does not say ok is not counted as ok."""
+    from cyclo_cosim.sweep import run_task
+    rec = run_task({"run": 0, "csv": str(tmp_path / "run_0.csv"), "scenario": "s.toml",
+                    "sets": [], "extra": ["--status", side_status], "timeout": 30,
+                    "metrics": ["final"], "hash": "h", "params": {},
+                    "command": [sys.executable, "-c", FAKE_RUN]})
+    assert rec["returncode"] == 0 and rec["status"] == expect, rec
+    if expect != "ok":
+        assert "exit code 0" in rec["reason"]

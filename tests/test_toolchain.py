@@ -177,6 +177,22 @@ def test_fmpy_rebuilds_binary_from_shipped_sources(lag, tmp_path, fmi):
     shutil.rmtree(unzip / "binaries")
     build_platform_binary(str(unzip))
     assert list((unzip / "binaries").rglob("lag.so"))
+    # the rebuilt binary loads, steps and gives the shipped binary's outputs
+    md = read_model_description(str(unzip / "modelDescription.xml"))
+    cls = FMU2Slave if fmi == 2 else FMU3Slave
+    rebuilt = cls(guid=md.guid if fmi == 2 else md.instantiationToken,
+                  unzipDirectory=str(unzip), modelIdentifier=md.coSimulation.modelIdentifier,
+                  instanceName="lag")
+    vr = {v.name: v.valueReference for v in md.modelVariables}
+    got = run(rebuilt, vr, fmi, u=0.0, steps=50, h=0.01)
+    rebuilt.terminate()
+    rebuilt.freeInstance()
+    shipped, vr2 = slave(lag / "fmus" / f"fmi{fmi}" / "lag.fmu", fmi)
+    want = run(shipped, vr2, fmi, u=0.0, steps=50, h=0.01)
+    shipped.terminate()
+    shipped.freeInstance()
+    np.testing.assert_allclose(got[:, 0], np.exp(-0.01 * np.arange(1, 51) / 0.2), rtol=1e-10)
+    np.testing.assert_allclose(got, want, rtol=1e-13, atol=0)
 
 
 def test_incremental_rebuilds_only_on_relevant_change(tmp_path):

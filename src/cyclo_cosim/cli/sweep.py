@@ -1,7 +1,7 @@
 """``cyclo-cosim sweep SCENARIO --param INST.VAR=START:STOP:N [...]``: parameter sweeps on Dask.
 
 Grid (cartesian product of every --param's values) or, with --samples N, Monte Carlo (each
-parameter uniform in [START, STOP], numpy Generator seeded with --seed). Each run is one Dask
+parameter uniform in [START, STOP), numpy Generator seeded with --seed). Each run is one Dask
 task that starts `cyclo-cosim run` as a subprocess, so a crashing or hanging FMU fails only its
 run (status ok / failed / crashed / timeout, with the reason). Output directory: runs/run_NNNN.csv
 (+ sidecar, task record, log), summary.csv and summary.parquet. Rerunning the same sweep skips

@@ -1,0 +1,215 @@
+"""Every command quoted in README.md and docs/*.md works as written (after the shell's quote
+removal, which ``shlex`` reproduces).
+
+* Synopses (``cyclo-cosim run SCENARIO [-o out.csv] ...``): the sub-command exists and every
+  ``--option`` they name is one of its options.
+* Concrete commands are executed cheaply: ``run`` / ``mission`` commands are parsed by the run
+  command's parser and their scenario loaded and resolved with the same options (every check
+  ``run`` makes before stepping, without the minutes of stepping), sweeps up to their scenario
+  check at the parameter corners, the rest as written with outputs redirected to a temporary
+  directory. What is not executed is listed in ``NOT_RUN`` with the reason. The FMUs are built
+  once (``built_fmus``); the per-command staleness check is skipped to keep this fast.
+* Inline ``--set``/``--swap``/``--algorithm`` fragments of docs/mission.md are validated against
+  scenarios/mission.toml (e.g. a ``--set run.algorithm="jacobi"`` that a shell turns into an
+  unquoted, refused value).
+"""
+import re
+import shlex
+
+import pytest
+
+from cyclo_cosim import paths
+from cyclo_cosim.cli import main, make_parser
+
+ROOT = paths.ROOT
+DOCS = [ROOT / "README.md"] + sorted((ROOT / "docs").glob("*.md"))
+
+NOT_RUN = {
+    ".venv/bin/pytest": "the test suite itself",
+    "cyclo-cosim study": "a PID-vs-NMPC study of several 250 s runs (minutes); its scenario is "
+                         "validated by tests/test_regression.py (nmpc_study golden)",
+    "cyclo-cosim golden update": "rewrites tests/golden/ (tests/test_regression.py covers it)",
+    "cyclo-cosim run out.ssp": "runs the archive of the `export-ssp FILE out.ssp` synopsis "
+                               "(tests/test_ssp_export.py runs exported archives)",
+}
+PLACEHOLDER = re.compile(r"\b[A-Z][A-Z_]*\b|\[|\||\.\.\.")
+
+
+def _blocks(text):
+    for m in re.finditer(r"```[^\n]*\n(.*?)```", text, re.S):
+        lines, cur = [], ""
+        for line in m.group(1).splitlines():
+            s = line.strip()
+            if cur:
+                cur += " " + s.rstrip("\\").strip()
+                if not s.endswith("\\"):
+                    lines.append(cur)
+                    cur = ""
+                continue
+            if s.startswith(("cyclo-cosim ", ".venv/bin/")):
+                if s.endswith("\\"):
+                    cur = s.rstrip("\\").strip()
+                else:
+                    lines.append(s)
+        yield from lines
+
+
+def commands():
+    out = []
+    for f in DOCS:
+        text = f.read_text()
+        rel = f.relative_to(ROOT)
+        out += [(f"{rel}", c) for c in _blocks(text)]
+        out += [(f"{rel}", m.group(1)) for m in re.finditer(r"`(cyclo-cosim [^`]+)`", text)]
+    return out
+
+
+def _strip_comment(cmd):
+    return re.sub(r"\s+#.*$", "", cmd)
+
+
+def _options(sub):
+    parser = make_parser()
+    action = next(a for a in parser._actions if a.dest == "command")
+    p = action.choices[sub]
+    return {o for a in p._actions for o in a.option_strings}
+
+
+@pytest.fixture
+def fmus_built(built_fmus, monkeypatch):
+    from cyclo_cosim.fmu_build import build
+    monkeypatch.setattr(build, "ensure_built", lambda path: None)
+    monkeypatch.chdir(ROOT)
+
+
+def _load_as_run(argv):
+    """What `cyclo-cosim run ARGV` checks before it steps: parse, load, resolve."""
+    from cyclo_cosim.cli import run as cli_run
+    args = make_parser().parse_args(["run", *argv])
+    cli_run.load(args)
+    return 0
+
+
+@pytest.mark.parametrize("where, cmd", commands(), ids=lambda x: x if len(x) < 60 else x[:57])
+def test_quoted_command_works(where, cmd, tmp_path, fmus_built, capsys):
+    cmd = _strip_comment(cmd)
+    for prefix, reason in NOT_RUN.items():
+        if cmd.startswith(prefix):
+            pytest.skip(reason)
+    if cmd.startswith(".venv/bin/python benchmarks/"):
+        script = ROOT / cmd.split()[1]
+        assert script.is_file(), f"{where}: {script} does not exist"
+        return
+    words = cmd.split()
+    sub = words[1] if len(words) > 1 else None
+    subs = set(next(a for a in make_parser()._actions if a.dest == "command").choices)
+    assert sub in subs, f"{where}: '{cmd}': no sub-command '{sub}'"
+    named = {w.split("=")[0].strip("`[]") for w in words if w.lstrip("[").startswith("--")}
+    unknown = {o for o in named if o.split("/")[0] not in _options(sub)}
+    assert not unknown, f"{where}: '{cmd}': {sub} has no option {', '.join(sorted(unknown))}"
+    if PLACEHOLDER.search(cmd.replace("ctrl_aerial", "")) or len(words) == 2:
+        return  # a synopsis: names checked above
+    argv = shlex.split(cmd)[1:]
+    if sub in ("run", "mission"):
+        code = _load_as_run(_as_run(argv, sub))
+    elif sub == "sweep":
+        return _check_sweep(argv, tmp_path)
+    else:
+        code = main(_redirect_outputs(argv, tmp_path))
+    err = capsys.readouterr().err
+    assert code == 0, f"{where}: '{cmd}' -> exit {code}: {err}"
+
+
+def _as_run(argv, sub):
+    keep, it = [], iter(argv[1:])
+    if sub == "mission":
+        keep.append("scenarios/mission.toml")
+    else:
+        keep.append(argv[1])
+        it = iter(argv[2:])
+    for a in it:
+        name = a.split("=")[0]
+        if name in ("-o", "--output", "--timeout", "--kernel"):
+            if "=" not in a:
+                next(it)
+        elif name in ("-q", "--quiet", "--no-build", "--no-plots"):
+            continue
+        elif name == "--scenario":
+            keep[0] = next(it)
+        else:
+            keep.append(a)
+    return keep
+
+
+def _redirect_outputs(argv, tmp_path):
+    out, it = [], iter(argv)
+    for a in it:
+        out.append(a)
+        if a in ("-o", "--output"):
+            next(it)
+            out.append(str(tmp_path / "out"))
+    return out
+
+
+def _check_sweep(argv, tmp_path):
+    """Parse like `cyclo-cosim sweep` and check the scenario at the parameter corners."""
+    from cyclo_cosim.cli import sweep as cli_sweep
+    from cyclo_cosim.sweep import Sweep, parse_metrics, parse_params
+    args = make_parser().parse_args(argv)
+    cli_sweep._sweep_file(args)
+    params = parse_params(args.param)
+    from pathlib import Path
+    s = Sweep(Path(args.scenario).resolve(), params, samples=args.samples, seed=args.seed or 0,
+              sets=args.sets, swaps=args.swaps, start=args.start, stop=args.stop,
+              step=args.step, timeout=args.timeout or 600, metrics=parse_metrics(args.metric))
+    s.check()
+
+
+def _mission_fragments():
+    text = (ROOT / "docs" / "mission.md").read_text()
+    return [m.group(1) for m in re.finditer(r"`(--(?:set|swap|algorithm|step) [^`]+)`", text)
+            if "X.fmu" not in m.group(1) and "..." not in m.group(1)]
+
+
+@pytest.mark.parametrize("fragment", _mission_fragments())
+def test_mission_doc_fragment_validates(fragment, fmus_built):
+    _load_as_run(["scenarios/mission.toml", *shlex.split(fragment)])
+
+
+def test_the_command_list_is_not_empty():
+    cmds = commands()
+    assert len(cmds) > 30
+    assert any("sweep scenarios/sweeps/faults.toml" in c for _, c in cmds)
+
+
+def test_docs_claims_of_missing_options_are_true():
+    """A sentence like "`cyclo-cosim run` has no `--timeout` option" must stay true."""
+    for f in DOCS:
+        for m in re.finditer(r"`cyclo-cosim ([a-z-]+)`\s+has no\s+`(--[a-z-]+)`", f.read_text()):
+            assert m.group(2) not in _options(m.group(1)), \
+                f"{f.name}: says {m.group(1)} has no {m.group(2)}, but it has"
+
+
+def test_sweep_help_states_the_half_open_monte_carlo_range():
+    """points() draws start + (stop - start) * U[0, 1): the help says [START, STOP)."""
+    from cyclo_cosim.cli import sweep as cli_sweep
+    from cyclo_cosim.sweep import Param, points
+    assert "[START, STOP)" in cli_sweep.__doc__ and "[START, STOP]" not in cli_sweep.__doc__
+    draws = [p["a.x"] for p in points([Param("a.x", 0.0, 1.0)], samples=2000)]
+    assert 0.0 <= min(draws) and max(draws) < 1.0
+
+
+@pytest.mark.parametrize("script", sorted((ROOT / "benchmarks").glob("*.py")),
+                         ids=lambda p: p.name)
+def test_benchmark_usage_lines_name_existing_paths(script):
+    """The usage line of each benchmark's docstring runs from the project root: its
+    interpreter is the project's .venv (or plain python) and the script exists."""
+    import ast
+    doc = ast.get_docstring(ast.parse(script.read_text())) or ""
+    usage = [ln.split() for ln in doc.splitlines() if "benchmarks/" in ln and ".py" in ln]
+    assert usage, f"{script.name}: no usage line in the docstring"
+    for words in usage:
+        interp = words[0]
+        assert interp in ("python", "python3") or interp == ".venv/bin/python", \
+            f"{script.name}: usage names interpreter {interp}"
+        assert (ROOT / words[1]).is_file()
