@@ -93,3 +93,19 @@ def test_scenario_recording_nothing_runs(cfmu, tmp_path, kernel):
     csv, side = results.write(tmp_path / "out.csv", r, sc)
     assert csv.read_text().splitlines() == ["time", "0.0", "0.1", "0.2", "0.3", "0.4", "0.5"]
     assert json.loads(side.read_text())["columns"] == []
+
+
+def test_fmu_whose_only_output_is_an_array_runs(cfmu, tmp_path):
+    """The default record of an FMU with no scalar output (here a Float64 array) may be
+    empty (or the array's columns, where arrays are supported): either way the run works."""
+    path = write_scenario(tmp_path, f"""
+        [run]
+        stop = 0.3
+        step = 0.1
+        [instances.a]
+        fmu = "{cfmu('array_only', 3)}"
+    """)
+    sc, r = run(path)
+    assert r.status == "ok" and list(r.times) == [0.0, 0.1, 0.2, 0.3]
+    csv, _ = results.write(tmp_path / "out.csv", r, sc)
+    assert len(csv.read_text().splitlines()) == 5

@@ -10,7 +10,8 @@ classic event test cases, written here from their textbook definitions:
 * ``van_der_pol``   -- no events, mildly stiff for large ``mu``;
 * ``ramp``          -- ``x' = 1`` from -0.55, a step event (completedIntegratorStep) when x
   changes sign, counted in ``crossings``;
-* ``lowpass``       -- ``x' = (u - x) / tau`` with an input, to connect an ME FMU in a scenario.
+* ``lowpass``       -- ``x' = (u - x) / tau`` with an input, to connect an ME FMU in a scenario;
+* ``array_only``    -- (FMI 3) no scalar output, only a Float64 array ``y[3]``.
 
 Every model also has a Boolean parameter ``fail_init``: exitInitializationMode then fails,
 which the call-sequence tests use. Calls out of sequence print "Illegal call sequence".
@@ -37,6 +38,7 @@ class V:
     initial: str | None = None
     kind: str = "l"  # p parameter, i input, x state, d derivative, o output, z indicator
     derivative_of: str | None = None
+    size: int = 0  # FMI 3 array of this many elements (FMI 3 only; start repeated)
 
 
 @dataclass
@@ -110,6 +112,11 @@ MODELS = {
               "  V_above = V_x > 0.0; V_crossings += 1;\n}",
         step_event="return (V_x > 0.0) != (V_above != 0.0);",
         needs_step=True,
+    ),
+    "array_only": CModel(  # FMI 3 only: its one output is an array
+        "array_only",
+        [V("y", "Real", "output", "discrete", 1.5, "exact", "o", size=3), FAIL],
+        states=[],
     ),
     "lowpass": CModel(
         "lowpass",
@@ -258,9 +265,14 @@ def model_description(model: CModel, guid: str, fmi: int) -> str:
     for v in vs:
         init = f' initial="{v.initial}"' if v.initial else ""
         extra = f' derivative="{vr[v.derivative_of]}"' if v.derivative_of else ""
+        start = _xml_start(v)
+        if v.size:  # an array: <Dimension/>, one start value per element
+            start = start.replace('"', "").split("=")[1]
+            start = f' start="{" ".join([start] * v.size)}"'
+        body = f'><Dimension start="{v.size}"/></{type3[v.type]}>' if v.size else "/>"
         mv.append(f'    <{type3[v.type]} name="{v.name}" valueReference="{vr[v.name]}" '
                   f'causality="{v.causality}" variability="{v.variability}"{init}'
-                  f'{_xml_start(v)}{extra}/>')
+                  f'{start}{extra}{body}')
     struct = [f'    <Output valueReference="{vr[v.name]}"/>' for v in outputs]
     struct += [f'    <ContinuousStateDerivative valueReference="{vr[v.name]}"/>' for v in ders]
     struct += [f'    <InitialUnknown valueReference="{vr[v.name]}"/>' for v in ini]
