@@ -9,11 +9,10 @@ exported as ME, FMI 2 and 3. Rows: max |ours - fmpy| per signal over the rows bo
   * cvode: the master with CVODE at rtol 1e-6 vs fmpy's CVODE at rtol 1e-6 (same solver);
   * rk4:   the master with fixed-step RK4 (1 ms) vs fmpy's CVODE at rtol 1e-10;
 
-and the master's wall time per communication step (Python executor, whole run).
+and the master's stepping-loop wall time per communication step (Python executor).
 """
 import sys
 import tempfile
-import time
 from pathlib import Path
 
 import fmpy
@@ -46,10 +45,9 @@ def main():
                 ref = fmpy.simulate_fmu(str(fmu), fmi_type="ModelExchange", stop_time=stop,
                                         output_interval=step, record_events=False,
                                         relative_tolerance=rtol)
-                t0 = time.perf_counter()
                 r = simulate(System([InstanceSpec("m", fmu, {}, "me", settings)], [], 0.0,
                                     stop, step))
-                us = (time.perf_counter() - t0) / max(r.steps, 1) * 1e6
+                us = r.step_time / max(r.steps, 1) * 1e6  # stepping loop only
                 n = min(len(ref), len(r.times))
                 devs = ", ".join(
                     f"{c.split('.')[1]} {np.max(np.abs(r.column(c)[:n] - ref[c.split('.')[1]][:n])):.1e}"
