@@ -7,6 +7,6 @@
 """
 from .reader import read
 from .schema import NS, SspError
-from .writer import export, ssd_xml
+from .writer import export, order_warning, ssd_xml
 
-__all__ = ["read", "export", "ssd_xml", "NS", "SspError"]
+__all__ = ["read", "export", "order_warning", "ssd_xml", "NS", "SspError"]
