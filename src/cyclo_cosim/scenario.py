@@ -59,13 +59,20 @@ def scenario_hash(data) -> str:
 
 
 def read_file(path) -> dict:
-    """The raw scenario dict of a .toml, .ssp or .ssd file (not yet checked)."""
+    """The raw scenario dict of a .toml, .ssp, .ssd or OspSystemStructure.xml file (not yet
+    checked)."""
     path = Path(path)
     if not path.is_file():
         raise CliError(f"{path}: scenario file not found")
     if path.suffix.lower() in (".ssp", ".ssd"):
         from . import ssp
         return ssp.read(path)
+    if path.suffix.lower() == ".xml":
+        from . import osp
+        if osp.is_osp(path):
+            return osp.read(path)
+        raise CliError(f"{path}: an XML file that is not libcosim's OspSystemStructure (the "
+                       "XML scenario formats read here: .ssd, OspSystemStructure.xml)")
     try:
         with open(path, "rb") as f:
             return tomllib.load(f)
