@@ -4,7 +4,8 @@ import sys
 
 def add_scenario_options(p):
     """Options shared by run, plan, validate and export-ssp."""
-    p.add_argument("scenario", help="scenario file (.toml, .ssp or .ssd)")
+    p.add_argument("scenario", help="scenario file (.toml, .ssp, .ssd or libcosim's "
+                   "OspSystemStructure.xml)")
     p.add_argument("--set", dest="sets", action="append", default=[], metavar="INST.VAR=VALUE",
                    help="override a parameter/start value (or run.start/stop/step/algorithm)")
     p.add_argument("--swap", dest="swaps", action="append", default=[], metavar="INST=FMU",

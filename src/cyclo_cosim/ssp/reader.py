@@ -343,14 +343,15 @@ class Reader:
                 yield from self._walk(end, target_unit, total, hops + [hop])
 
     def _unit(self, name, node_key):
+        """The definition of unit ``name``: the SSD's, else that of the connector's FMU, else
+        any FMU's; a bare name (comparable only by name) when nobody defines it."""
         if name in self.units:
             return self.units[name]
-        for key in (node_key,):
-            n = self.nodes.get(key)
-            if n is not None and n.comp is not None:
-                found = units_of(n.comp.model.md).get(name)
-                if found is not None:
-                    return found
+        n = self.nodes.get(node_key)
+        if n is not None and n.comp is not None:
+            found = units_of(n.comp.model.md).get(name)
+            if found is not None:
+                return found
         for c in self.comps.values():
             found = units_of(c.model.md).get(name)
             if found is not None:
