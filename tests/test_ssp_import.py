@@ -553,3 +553,36 @@ def test_geometry_is_accepted(demo, tmp_path):
     gain = GAIN.replace("</ssd:Connectors>", '</ssd:Connectors><ssd:ElementGeometry x1="0" '
                         'y1="0" x2="1" y2="1"/>')
     run(ssd(tmp_path, demo, flat(gain=gain)))
+
+
+def test_ssp_2_0_component_without_source_and_metadata(demo, tmp_path, capsys):
+    gain = GAIN.replace(' source="resources/demo_gain.fmu"', "")
+    with pytest.raises(CliError, match=r"<ssd:Component name='gain'>: no source"):
+        scenario.load(ssd(tmp_path, demo, flat(gain=gain), version="2.0"))
+    meta = ('<ssc:MetaData kind="general" type="text/plain" source="resources/notes.txt"/>')
+    p = ssd(tmp_path, demo, flat(), version="2.0", tail=meta + "\n",
+            files={"resources/notes.txt": "hi"})
+    assert main(["validate", str(p)]) == 0
+    assert "<ssc:MetaData>: not used by this tool" in capsys.readouterr().out
+
+
+def test_parameter_binding_attributes_that_are_refused(demo, tmp_path):
+    for attrs, msg in (('source="x.ssv" sourceBase="component"', "sourceBase='component'"),
+                       ('type="application/x-other"', "only SSP parameter sets")):
+        gain = component("gain", "demo_gain", [("u", "input", "Real", None)],
+                         _binding("", attrs))
+        with pytest.raises(CliError, match=r"<ssd:ParameterBinding>: .*" + msg):
+            scenario.load(ssd(tmp_path, demo, flat(gain=gain)))
+
+
+def test_ssv_file_with_its_own_units(demo, tmp_path):
+    from _unit_fmus import with_units
+    gain = component("gain", "gain_rad", [("u", "input", "Real", None)],
+                     _binding("", 'source="resources/p.ssv"'))
+    body = ('<ssv:Parameters><ssv:Parameter name="k"><ssv:Real value="180" unit="grad"/>'
+            '</ssv:Parameter></ssv:Parameters><ssv:Units><ssc:Unit name="grad">'
+            '<ssc:BaseUnit rad="1" factor="0.015707963267948967"/></ssc:Unit></ssv:Units>')
+    p = ssd(tmp_path, demo, flat(gain=gain), files={"resources/p.ssv": ssv(body)})
+    with_units(demo("demo_gain"), tmp_path / "hand" / "resources" / "gain_rad.fmu", {"k": "rad"})
+    assert scenario.load(p).data["instances"]["gain"]["parameters"]["k"] == \
+        180 * 0.015707963267948967
