@@ -199,3 +199,29 @@ def test_model_definition_errors_say_what_to_do(tmp_path, body, message):
     models(tmp_path, plain=text)
     with pytest.raises(ModelError, match=f"model 'plain': .*{message}"):
         build(tmp_path, ["plain"])
+
+
+def _arch_snippets():
+    text = (Path(__file__).resolve().parents[1] / "docs" / "architecture.md").read_text()
+    return [b for b in re.findall(r"^```python\n(.*?)^```", text, flags=re.S | re.M)
+            if "def define():" in b]
+
+
+@pytest.mark.parametrize("index", [0, 1])
+def test_architecture_model_snippets_run_when_pasted_and_build(tmp_path, index):
+    """The Model API examples of docs/architecture.md, pasted into a models_src file as they
+    are, build into FMUs that validate (and the falling mass lands and stays on the ground)."""
+    snippet = _arch_snippets()[index]
+    namespace = {}
+    exec(compile(snippet, "architecture.md", "exec"), namespace)
+    name = namespace["define"]().check().name
+    models(tmp_path, **{name: snippet})
+    build(tmp_path, [name])
+    assert validate_fmu(str(fmu(tmp_path, name))) == []
+    if name == "falling":
+        res = simulate_fmu(str(fmu(tmp_path, name)), stop_time=1.0, output_interval=0.01,
+                           output=["z", "steps", "clock"])
+        t_hit = (2 * 2.0 / 9.81) ** 0.5
+        assert res["z"][res["time"] < t_hit - 0.02].min() > 0 and res["z"][-1] == 0.0
+        np.testing.assert_allclose(res["clock"], res["time"], atol=1e-12)
+        assert res["steps"][-1] == 100

@@ -21,7 +21,7 @@ from .errors import CliError
 
 PLANTS = {
     "first_order": {
-        "doc": "First-order lag: tau y' = K u - y.",
+        "doc": "First-order lag: tau y' = K u - y.", "title": "first-order lag",
         "in": "u", "out": "y", "y_unit": "1", "u_unit": "1",
         "body": '''\
     K = m.parameter("K", 2.0, "1", "static gain")
@@ -39,6 +39,7 @@ PLANTS = {
     },
     "dc_motor": {
         "doc": "DC motor: armature L di/dt = v - R i - Ke w, rotor J dw/dt = Kt i - b w - load.",
+        "title": "DC motor (armature current, rotor speed)",
         "in": "v", "out": "w", "y_unit": "rad/s", "u_unit": "V",
         "body": '''\
     R = m.parameter("R", 1.0, "Ohm", "armature resistance")
@@ -75,7 +76,7 @@ from cyclo_cosim.fmu_build.model import Model
 
 
 def define():
-    m = Model("{name}", description="{doc}", solver_step=1e-4)
+    m = Model("{name}", description="{title}", solver_step=1e-4)
 {body}    return m
 '''
 
@@ -260,7 +261,8 @@ def files(plant: str = "first_order", controller: str = "pi", name: str = "proje
     fmt = dict(plant=plant, controller=controller, out=p["out"], inp=p["in"], stop=p["stop"],
                name=name, n_steps=n_steps)
     return {
-        f"models_src/{plant}.py": PLANT_PY.format(name=plant, doc=p["doc"], body=p["body"]),
+        f"models_src/{plant}.py": PLANT_PY.format(name=plant, doc=p["doc"], title=p["title"],
+                                                      body=p["body"]),
         f"models_src/{controller}.py": _controller(controller, p),
         "models_src/__init__.py": "",
         "models_src/units.toml": "# Project units: name = { kg, m, s, A, K, mol, cd, rad "
