@@ -22,7 +22,10 @@ from cyclo_cosim import paths
 from cyclo_cosim.cli import main, make_parser
 
 ROOT = paths.ROOT
-DOCS = [ROOT / "README.md"] + sorted((ROOT / "docs").glob("*.md"))
+# docs/tutorial.md works in a project of its own (cyclo-cosim init): tests/test_tutorial.py runs
+# all its commands there, in order.
+DOCS = [ROOT / "README.md"] + sorted(f for f in (ROOT / "docs").glob("*.md")
+                                     if f.name != "tutorial.md")
 
 NOT_RUN = {
     ".venv/bin/pytest": "the test suite itself",
