@@ -43,6 +43,10 @@ class ModelError(ValueError):
     """A model definition is inconsistent; the message names the model and the variable."""
 
 
+# Tag in a variable's modelDescription description: a wall-clock measurement, not a function
+# of the model's inputs (read by cyclo_cosim.master.observer, which keeps its own copy).
+WALL_CLOCK_TAG = "[wall-clock]"
+
 @dataclass
 class Variable:
     name: str
@@ -168,7 +172,10 @@ class Model:
                    if e.numel() and not e.is_constant())
 
     def timer_output(self, name, description="wall time of the last update call"):
-        """An output the wrapper sets to the wall-clock seconds spent in the last update."""
+        """An output the wrapper sets to the wall-clock seconds spent in the last update.
+        Its description carries ``WALL_CLOCK_TAG``: the value differs on every run, so the
+        master leaves it out of the default record (docs/results.md, "Determinism")."""
+        description = f"{description} {WALL_CLOCK_TAG}".strip()
         var = Variable(name, "output", "Real", "s", None, description, "discrete", timer=True)
         self._add(var)
 

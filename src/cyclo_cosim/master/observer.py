@@ -13,17 +13,28 @@ import numpy as np
 from ..errors import CliError
 
 
+# Outputs whose modelDescription description carries this tag are wall-clock measurements
+# (fmu_build.model.Model.timer_output writes it): they differ on every run, so the default
+# record and wildcard patterns leave them out; a pattern naming one records it.
+WALL_CLOCK_TAG = "[wall-clock]"
+
+
+def is_wall_clock(v) -> bool:
+    return WALL_CLOCK_TAG in (getattr(v, "description", "") or "")
+
+
 def select_signals(patterns, models, where="record.signals"):
     """Expand ``["plant.x", "ctrl.*"]`` against the instances' variables.
 
     Default (``patterns is None``): every output of every instance, in instance then
-    modelDescription order. Inputs may be recorded too (the value the FMU stepped with).
+    modelDescription order, except wall-clock measurements (``WALL_CLOCK_TAG``). Inputs may
+    be recorded too (the value the FMU stepped with).
     A pattern that matches nothing is an error, so a typo cannot silently drop a column.
     """
     recordable = ("output", "input", "local", "parameter", "calculatedParameter")
     if patterns is None:
         return [f"{n}.{v.name}" for n, m in models.items() for v in m.variables.values()
-                if v.causality == "output" and v.supported]
+                if v.causality == "output" and v.supported and not is_wall_clock(v)]
     out = []
     for i, pat in enumerate(patterns):
         inst_pat, dot, var_pat = pat.partition(".")
@@ -37,8 +48,10 @@ def select_signals(patterns, models, where="record.signals"):
                 if not v.supported or v.causality not in recordable:
                     continue
                 if fnmatch.fnmatchcase(v.name, var_pat):
-                    # a wildcard pulls in outputs only; name inputs explicitly to record them
-                    if ("*" in var_pat or "?" in var_pat) and v.causality != "output":
+                    # a wildcard pulls in outputs only (and no wall-clock measurements);
+                    # name inputs or wall-clock outputs explicitly to record them
+                    if ("*" in var_pat or "?" in var_pat) and \
+                            (v.causality != "output" or is_wall_clock(v)):
                         continue
                     hits.append(f"{n}.{v.name}")
         if not hits:
