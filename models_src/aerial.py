@@ -30,6 +30,11 @@ values 1, 1 = gear open, rotors in the lift direction):
   landing gear needs to be opened ... so as to generate upward lift force"). In the air the gear
   does not change thrust (its drag is not modelled).
 
+Ideal model (parameter ``ideal`` = 1, scenarios/mission_ideal.toml): the paper's printed eq. 3
+exactly, in the same FMU: rotor speeds and servo angle are the (clipped) commands, algebraically
+(no motor or servo lag), and every drag term (kd_*, c_body, c_rot) is zero. Ground contact and
+the mode hardware stay (eq. 3 has no ground; the mission needs one). Default 0: realistic.
+
 Hand-over: see docs/plants.md. On a rising edge of ``active`` the position and velocity come
 from ``x0 y0 z0 vx0 vy0 vz0`` (z0 clipped at 0), attitude level with ``yaw0``, body rates,
 rotor speeds and servo angle zero. While ``active`` is 0 every state is held.
@@ -40,10 +45,11 @@ from models_src import vehicle as V
 from models_src.parameters import declare
 from cyclo_cosim.fmu_build.model import Model
 
-NAMES = ("g", "mass", "Ixx", "Iyy", "Izz", "l_x", "l_y", "k_T", "omega_max", "tau_motor",
+NAMES = ("g", "mass", "Ixx", "Iyy", "Izz", "l_x", "l_y", "k_T", "k_P", "omega_max", "tau_motor",
          "tau_servo", "servo_rate_max", "servo_max", "kd_x", "kd_y", "kd_z", "c_body", "c_rot",
          "quat_stab", "ground_tau_v", "ground_tau_w", "x_init", "y_init", "z_init", "yaw_init",
-         "omega_init")
+         "omega_init", "ideal")
+DRAG = ("kd_x", "kd_y", "kd_z", "c_body", "c_rot")
 BODY = ("x", "y", "z", "vx", "vy", "vz", "qw", "qx", "qy", "qz", "wx", "wy", "wz")
 
 
@@ -68,11 +74,18 @@ def define() -> Model:
                      for i in range(1, 5)])
     delta = m.state("servo_act", 0.0, "rad", "actual servo angle")
 
+    # ideal (eq. 3): actuators algebraic, no drag
+    ideal = P["ideal"] > 0.5
+    W_used = ca.vertcat(*[ca.if_else(ideal, V.clip(rdir * u[f"omega{i + 1}"], -P["omega_max"],
+                                                   P["omega_max"]), W[i]) for i in range(4)])
+    d_used = ca.if_else(ideal, V.clip(u["servo"], -P["servo_max"], P["servo_max"]), delta)
+    P_body = dict(P, **{k: ca.if_else(ideal, 0, P[k]) for k in DRAG})
+
     # forces: on the ground only an open gear lets the rotors make lift
     ground = X[2] <= 0
-    T = V.rotor_thrust(W, P) * ca.if_else(ground, gear, 1)
-    f, tau = V.rotor_forces(T, delta, P)
-    xdot = V.rigid_body_rhs(X, f[2], tau, P, f_body=ca.vertcat(f[0], 0, 0), wind=wind)
+    T = V.rotor_thrust(W_used, P) * ca.if_else(ground, gear, 1)
+    f, tau = V.rotor_forces(T, d_used, P)
+    xdot = V.rigid_body_rhs(X, f[2], tau, P_body, f_body=ca.vertcat(f[0], 0, 0), wind=wind)
 
     # ground contact in the derivative
     acc = xdot[3:6]
@@ -122,8 +135,10 @@ def define() -> Model:
     for i, n in enumerate(BODY[6:], start=6):
         m.output(n, X[i], units[n], ("attitude quaternion " if i < 10 else "body rate ") + n[-1])
     for i in range(4):
-        m.output(f"omega_act{i + 1}", W[i], "rad/s", f"actual speed of rotor {i + 1}")
-    m.output("servo_act", delta, "rad", "actual servo angle")
+        m.output(f"omega_act{i + 1}", W_used[i], "rad/s", f"actual speed of rotor {i + 1}")
+    m.output("servo_act", d_used, "rad", "actual servo angle")
     m.output("thrust", f[2], "N", "collective body-z rotor thrust")
     m.output("on_ground", ca.if_else(ground, 1, 0), "1", "1 while resting on z = 0")
+    m.output("power", on * V.rotor_power(W_used, P["k_P"]), "W",
+             "electrical rotor power sum k_P |Omega_i|^3 while active (0 inactive)")
     return m

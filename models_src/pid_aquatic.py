@@ -42,6 +42,9 @@ GAINS = {
     "ki_v": (0.5, "1/s2", "speed I gain"),
     "a_int_max": (1.0, "m/s2", "clamp of the speed integral term"),
     "v_max": (1.1, "m/s", "speed set-point limit"),
+    "powered_rotors": (2.0, "1", "2: only the servo rotors 3, 4 drive (paper: 'to save energy'); "
+                       "4: the front rotors get the same speeds as the rear rotors of their side "
+                       "(a four-rotor drive; their thrust has no servo and points along z)"),
     "servo_tilt": (1.5707963267948966, "rad", "servo angle on water: thrust turned from body z "
                    "to x (paper III-A)"),
 }
@@ -98,8 +101,11 @@ def define():
     m.update("omega3_cmd", ca.if_else(on, sat(W3, -w_max, w_max), 0))
     m.update("omega4_cmd", ca.if_else(on, sat(W4, -w_max, w_max), 0))
     m.update("servo_cmd", ca.if_else(ca.logic_or(on, servo_mode == 2), delta, 0))
-    m.output("omega1", 0.0, "rad/s", "rotor 1 command (unpowered on water)")
-    m.output("omega2", 0.0, "rad/s", "rotor 2 command (unpowered on water)")
+    four = G["powered_rotors"] > 3
+    m.output("omega1", ca.if_else(four, w3, 0), "rad/s", "rotor 1 command (0: unpowered on "
+             "water; powered_rotors = 4: as rotor 3)")
+    m.output("omega2", ca.if_else(four, -w4, 0), "rad/s", "rotor 2 command (0: unpowered on "
+             "water; powered_rotors = 4: as rotor 4, not reversed)")
     m.output("omega3", w3, "rad/s", "rear-left rotor command")
     m.output("omega4", w4, "rad/s", "rear-right rotor command (reversed for forward drive)")
     m.output("servo", d_cmd, "rad", "servo command: thrust tilt from body z to x")

@@ -30,6 +30,11 @@ values 0, -1 = gear retracted, ESCs reversed for driving):
     theta' = c (u_R - u_L) / (chi W)
     v'     = c ((u_L + u_R) / 2 - v) / tau_traction - (1 - c) v / tau_skid - c_rr g tanh(v / v_eps)
 
+Ideal model (parameter ``ideal`` = 1, scenarios/mission_ideal.toml): the paper's printed eq. 4
+exactly, in the same FMU: wheel speeds are the (clipped) commands x wheel_radius, algebraically
+(no motor lag), v = (v_R + v_L) / 2 algebraically (no traction lag), theta' = (v_R - v_L) / W
+(no skid factor, chi -> 1), no rolling resistance. The wheel contact of the gear stays.
+
 Hand-over: on a rising edge of ``active``: x, y from ``x0 y0``, heading from ``yaw0``, speed =
 hand-over velocity projected on the heading, rotor speeds zero. While inactive, state is held.
 """
@@ -39,8 +44,8 @@ from models_src import vehicle as V
 from models_src.parameters import declare
 from cyclo_cosim.fmu_build.model import Model
 
-NAMES = ("g", "W", "omega_max", "tau_motor", "wheel_radius", "chi", "c_rr", "tau_traction",
-         "v_eps", "tau_skid", "x_init", "y_init", "yaw_init")
+NAMES = ("g", "mass", "k_P", "W", "omega_max", "tau_motor", "wheel_radius", "chi", "c_rr", "tau_traction",
+         "v_eps", "tau_skid", "x_init", "y_init", "yaw_init", "ideal")
 
 
 def define() -> Model:
@@ -59,13 +64,17 @@ def define() -> Model:
     W = [m.state(f"omega_act{i}", 0.0, "rad/s", f"actual speed of rotor/wheel {i}")
          for i in range(1, 5)]
 
-    u_l = P["wheel_radius"] * (W[0] + W[2]) / 2
-    u_r = P["wheel_radius"] * (W[1] + W[3]) / 2
-    r = contact * (u_r - u_l) / (P["chi"] * P["W"])
+    ideal = P["ideal"] > 0.5
+    Wu = [ca.if_else(ideal, V.clip(-rdir * u[f"omega{i + 1}"], -P["omega_max"], P["omega_max"]),
+                     W[i]) for i in range(4)]
+    u_l = P["wheel_radius"] * (Wu[0] + Wu[2]) / 2
+    u_r = P["wheel_radius"] * (Wu[1] + Wu[3]) / 2
+    r = contact * (u_r - u_l) / (ca.if_else(ideal, 1, P["chi"]) * P["W"])
+    v_out = ca.if_else(ideal, contact * (u_l + u_r) / 2, v)
     vdot = (contact * ((u_l + u_r) / 2 - v) / P["tau_traction"] - gear * v / P["tau_skid"]
             - P["c_rr"] * P["g"] * ca.tanh(v / P["v_eps"]))
-    m.derivative("x", on * v * ca.cos(th))
-    m.derivative("y", on * v * ca.sin(th))
+    m.derivative("x", on * v_out * ca.cos(th))
+    m.derivative("y", on * v_out * ca.sin(th))
     m.derivative("theta", on * r)
     m.derivative("v", on * vdot)
     for i in range(4):
@@ -81,10 +90,13 @@ def define() -> Model:
     for i in range(4):
         m.update(f"omega_act{i + 1}", ca.if_else(rising, 0, W[i]))
 
-    V.planar_outputs(m, x, y, v, th, r)
-    m.output("v", v, "m/s", "forward speed")
+    V.planar_outputs(m, x, y, v_out, th, r)
+    m.output("v", v_out, "m/s", "forward speed")
+    rolling = contact * P["mass"] * ca.if_else(ideal, 0, P["c_rr"]) * P["g"] * ca.fabs(v_out)
+    m.output("power", on * (V.rotor_power(ca.vertcat(*Wu), P["k_P"]) + rolling), "W",
+             "rotor power sum k_P |Omega_i|^3 plus rolling-resistance power while active")
     m.output("v_left", u_l, "m/s", "left wheel surface speed")
     m.output("v_right", u_r, "m/s", "right wheel surface speed")
     for i in range(4):
-        m.output(f"omega_act{i + 1}", W[i], "rad/s", f"actual speed of rotor/wheel {i + 1}")
+        m.output(f"omega_act{i + 1}", Wu[i], "rad/s", f"actual speed of rotor/wheel {i + 1}")
     return m

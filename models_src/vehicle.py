@@ -131,6 +131,11 @@ def rotor_thrust(omega, P):
     return P["k_T"] * omega * ca.fabs(omega)
 
 
+def rotor_power(omega, k_P):
+    """Electrical power of the rotors, sum k_P |Omega_i|^3 (power ~ Omega^3, Sirohi et al.)."""
+    return sum(k_P * ca.fabs(omega[i]) ** 3 for i in range(omega.shape[0]))
+
+
 def rotor_forces(T, delta, P):
     """Body-frame force (3) and torque (3) about the centre of mass of rotor thrusts T1..T4."""
     T1, T2, T3, T4 = T[0], T[1], T[2], T[3]

@@ -131,3 +131,55 @@ def test_study_scenario_is_the_mission_system():
         study = tomllib.load(f)
     assert set(study["connections"]) == set(base["connections"])
     assert study["instances"] == base["instances"]
+
+
+def test_report_gives_energy_per_mode(mission):
+    """The mission report's mode table carries each mode's rotor energy (the plants' power
+    outputs, P = k_P Omega^3, summed over time); flight costs most, roughly 4 k_P Omega_h^3
+    (~15 W) over the aerial time."""
+    from cyclo_cosim.analysis.report import mode_table
+    _, df = mission
+    modes = mode_table(df, mission_columns()).set_index("mode")
+    assert (modes["energy_J"] > 0).all()
+    assert modes["energy_J"].idxmax() == "aerial"
+    from models_src.parameters import operating_point, params
+    hover_w = 4 * params("vehicle")["k_P"] * operating_point()["omega_hover"] ** 3
+    mean_w = modes.loc["aerial", "energy_J"] / modes.loc["aerial", "time"]
+    assert 0.8 * hover_w < mean_w < 1.3 * hover_w
+
+
+def test_aquatic_two_rotors_cost_half_of_four_for_the_same_path(tmp_path):
+    """Paper III-A: on water only the two servo rotors are powered "to save energy". Powering
+    the front pair too (ctrl.powered_rotors = 4, same speeds as the rear rotors of their side)
+    doubles the energy and changes nothing of the motion: without a servo their thrust points
+    along body z."""
+    sc = paths.SCENARIO_DIR / "aquatic_drive.toml"
+    two = run_scenario(sc, output=tmp_path / "two.csv", stop=20.0)
+    four = run_scenario(sc, sets=["ctrl.powered_rotors=4"], output=tmp_path / "four.csv",
+                        stop=20.0)
+    e = {}
+    for name, res in (("two", two), ("four", four)):
+        t, p = res.times, res.column("aquatic.power")
+        e[name] = float(np.sum(p[:-1] * np.diff(t)))
+    np.testing.assert_array_equal(two.column("aquatic.x"), four.column("aquatic.x"))
+    assert e["two"] > 1.0 and abs(e["four"] / e["two"] - 2.0) < 1e-9
+
+
+def test_ideal_mission_is_the_mission_on_eqs_3_to_5_and_passes(tmp_path):
+    """scenarios/mission_ideal.toml: the mission's system with the plants' parameter ideal = 1
+    (printed eqs. 3-5: no lags, drag, slip, rolling resistance), and nothing else changed."""
+    import tomllib
+    with open(paths.SCENARIO_DIR / "mission.toml", "rb") as f:
+        base = tomllib.load(f)
+    with open(paths.SCENARIO_DIR / "mission_ideal.toml", "rb") as f:
+        ideal = tomllib.load(f)
+    assert ideal["connections"] == base["connections"] and ideal["record"] == base["record"]
+    for name, inst in ideal["instances"].items():
+        extra = {"ideal": 1} if name in ("terrestrial", "aerial", "aquatic") else {}
+        assert inst.get("parameters", {}) == dict(base["instances"][name].get("parameters", {}),
+                                                  **extra), name
+    result = run_scenario(paths.SCENARIO_DIR / "mission_ideal.toml", output=tmp_path / "i.csv")
+    assert result.status == "ok", result.failure
+    df = pd.read_csv(tmp_path / "i.csv")
+    table = criteria.check(df, mission_columns())
+    assert table["passed"].all(), table[~table["passed"]].to_string()

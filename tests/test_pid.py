@@ -121,9 +121,15 @@ def test_aerial_outputs_saturate_within_limits(z_ref, x_ref):
 def test_inactive_controllers_output_zero():
     for name, outs in (("pid_aerial", ("thrust", "tau_x", "tau_y", "tau_z")),
                        ("pid_terrestrial", ACT), ("pid_aquatic", ACT)):
-        r = pid_alone(name, {"x_ref": lambda t: 10.0, "active": lambda t: 0.0})
+        # pid_aquatic presets the servo (thrust turned to x) whenever servo_mode = 2, engaged
+        # or not: with servo_mode 0 (not in aquatic mode) every output is 0
+        params = {"servo_mode": 0} if name == "pid_aquatic" else None
+        r = pid_alone(name, {"x_ref": lambda t: 10.0, "active": lambda t: 0.0}, params=params)
         for o in outs:
             assert np.all(r.column(f"c.{o}") == 0.0), (name, o)
+    preset = pid_alone("pid_aquatic", {"x_ref": lambda t: 10.0, "active": lambda t: 0.0})
+    assert np.all(preset.column("c.servo")[1:] == pytest.approx(np.pi / 2))
+    assert all(np.all(preset.column(f"c.omega{i}") == 0.0) for i in range(1, 5))
 
 
 def test_surface_controllers_saturate():
@@ -135,7 +141,7 @@ def test_surface_controllers_saturate():
     assert np.abs(r.column("c.omega1")).max() == pytest.approx(510.0)
     r = pid_alone("pid_aquatic", far)
     assert np.abs(r.column("c.omega3")).max() == pytest.approx(150.0)
-    assert np.abs(r.column("c.servo")).max() <= 0.6 + 1e-12
+    assert np.abs(r.column("c.servo")).max() <= np.pi / 2 + 1e-12   # servo_max_water
     assert np.all(r.column("c.omega1") == 0.0)
 
 

@@ -490,3 +490,61 @@ def test_handover_latch(plant, name):
     p.step(0.01, active=1, x0=1.0, y0=2.0, yaw0=-0.5)
     got = p.get()
     assert abs(got["x"] - 1.0) < 0.1 and abs(got["y"] - 2.0) < 0.1
+
+
+# -- the paper's ideal model (parameter ideal = 1: printed eqs. 3-5) ----------------------------
+
+def test_ideal_aerial_is_eq3_without_lags_or_drag(plant):
+    """ideal = 1: rotor speeds are the commands at once (no motor lag), no drag: a free fall
+    from rest is z0 - g t^2 / 2 exactly (RK4 is exact for it), and a hover command holds."""
+    p = plant("aerial", z_init=50.0, ideal=1.0)
+    out = run(p, lambda t: {}, 2.0, 0.01)
+    t = 0.01 * np.arange(len(out["z"]))
+    np.testing.assert_allclose(out["z"], 50.0 - PA["g"] * t ** 2 / 2, rtol=0, atol=1e-9)
+    real = run(plant("aerial", z_init=50.0), lambda t: {}, 2.0, 0.01)
+    assert real["z"][-1] - out["z"][-1] > 0.02            # the realistic plant has drag
+    h = plant("aerial", z_init=5.0, ideal=1.0)
+    got = run(h, lambda t: hover(1.0), 1.0, 0.01)
+    assert got["omega_act1"][1] == W_HOVER and np.abs(got["z"] - 5.0).max() < 1e-9
+
+
+def test_ideal_terrestrial_is_eq4_with_algebraic_wheel_speeds(plant):
+    """ideal = 1: v = (v_R + v_L) / 2 and theta' = (v_R - v_L) / W from the commanded wheel
+    speeds at once (no lag, chi = 1, no rolling resistance)."""
+    w_l, w_r = 80.0, 120.0
+    out = run(plant("terrestrial", ideal=1.0), lambda t: {"omega1": w_l, "omega3": w_l,
+                                                          "omega2": w_r, "omega4": w_r}, 1.0, 0.01)
+    v_l, v_r = w_l * PT["wheel_radius"], w_r * PT["wheel_radius"]
+    assert np.all(out["v"][1:] == (v_l + v_r) / 2)
+    np.testing.assert_allclose(out["wz"][1:], (v_r - v_l) / PT["W"], rtol=1e-12)
+    # a circle of radius v / theta' through the origin, from the first step on
+    R = (v_l + v_r) / 2 / ((v_r - v_l) / PT["W"])
+    np.testing.assert_allclose(np.hypot(out["x"], out["y"] - R), R, rtol=1e-9)
+
+
+def test_ideal_aquatic_is_eq5_with_algebraic_speed_and_steering(plant):
+    """ideal = 1: theta' = v tan(phi) / W with v the drag-balance speed of the surge force and
+    phi (steer_equiv) the steering angle of the steady yaw rate, both at once."""
+    cmd = {"omega3": 130, "omega4": -110, "servo": math.pi / 2}
+    out = run(plant("aquatic", ideal=1.0), lambda t: cmd, 2.0, 0.02)
+    fx, tz = water_wrench(130, -110, math.pi / 2)
+    v = (-PW["d1"] + math.sqrt(PW["d1"] ** 2 + 4 * PW["d2"] * fx)) / (2 * PW["d2"])
+    r = tz * PW["tau_yaw"] / (PW["Izz"] + PW["added_inertia_z"])
+    np.testing.assert_allclose(out["v"][1:], v, rtol=1e-12)
+    np.testing.assert_allclose(out["wz"][1:], v * np.tan(out["steer_equiv"][1:]) / PW["W"],
+                               rtol=1e-12)
+    np.testing.assert_allclose(out["wz"][1:], r, rtol=1e-9)
+
+
+def test_rotor_power_is_k_p_omega_cubed(plant):
+    """Power outputs: aerial 4 k_P Omega^3 in hover; aquatic k_P k_w / k_T sum |Omega|^3 over
+    all powered rotors (front ones included, though they do not propel); 0 while inactive."""
+    got = run(plant("aerial", z_init=5.0, omega_init=W_HOVER), lambda t: hover(1.0), 0.2, 0.01)
+    np.testing.assert_allclose(got["power"], 4 * PA["k_P"] * W_HOVER ** 3, rtol=1e-12)
+    cmd = {"omega1": 100, "omega2": 100, "omega3": 120, "omega4": -120, "servo": 1.5}
+    w = run(plant("aquatic", ideal=1.0), lambda t: cmd, 0.1, 0.01)
+    k = PW["k_P"] * PW["k_w"] / PW["k_T"]
+    np.testing.assert_allclose(w["power"][1:], k * (2 * 100 ** 3 + 2 * 120 ** 3), rtol=1e-12)
+    off = run(plant("aerial", z_init=5.0, omega_init=W_HOVER, active=0.0),
+              lambda t: dict(hover(1.0), active=0), 0.1, 0.01)
+    assert np.all(off["power"] == 0)

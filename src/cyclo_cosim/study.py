@@ -6,7 +6,7 @@ comparison table (``comparison.md`` and ``comparison.csv``) and overlay plots of
 time (``tracking_xyz.png``). The mission's reference moves smoothly between waypoints and holds
 each hover point for only ~3 s, so step-response figures come from a separate **step segment**
 (``STEPS``): the scenario's own ``aerial``, ``mixer`` and ``ctrl_aerial`` FMUs in a closed loop
-without the FSM, hovering at 5 m, a 2 m step in x and (separately) in z at t = 5 s, 20 s each
+without the FSM, starting trimmed (rotors at the hover speed, ``omega_init``) and hovering at 5 m, a 2 m step in x and (separately) in z at t = 5 s, 20 s each
 (the setting of docs/controllers.md's PID step table), and a large combined step
 (20, -20, +10) m with 1 rad of yaw where the tilt limit binds (its overshoot/settling rows are
 those of x); plotted in ``steps.png``, results in ``steps/``. Mission metrics use the samples where the aerial controller is engaged
@@ -20,7 +20,12 @@ those of x); plotted in ``steps.png``, results in ``steps/``. Mission metrics us
   point) in metres, the time from the reference stopping until the distance to the target
   stays within ``band_min`` (0.1 m; NaN, shown as —, if some set-point is not within it at the
   end of its hold) and the largest distance at the end of a hold; worst over set-points;
-- control effort: integral of thrust^2 and |tau|^2 dt (``analysis.metrics.control_effort``);
+- control effort: integral of thrust^2, of (thrust - m g)^2 (what the controller adds to the
+  hover thrust; thrust^2 is dominated by the weight) and of |tau|^2 dt
+  (``analysis.metrics.control_effort``); steps also the rotor energy (aerial.power, k_P Omega^3);
+- ``ideal=True`` (``cyclo-cosim study --ideal``): both controllers again on the paper's ideal
+  plants (the plants' parameter ``ideal`` = 1, printed eqs. 3-5), columns "PID ideal",
+  "NMPC ideal";
 - constraint violations: |roll|, |pitch| > pi/6 and thrust/mass outside [-5, 15] m/s2
   (``analysis.metrics.constraint_violations``);
 - solve time mean / median / p99 / max of the controller's ``solve_time`` output (wall clock,
@@ -51,20 +56,24 @@ STEPS = {"x 2 m": ("x", (0.0, 0.0, 5.0, 0.0), (2.0, 0.0, 5.0, 0.0)),
          # large combined step (20, -20, +10) m and 1 rad yaw: the tilt limit binds
          "xyz 20 m": ("x", (0.0, 0.0, 5.0, 0.0), (20.0, -20.0, 15.0, 1.0))}
 TILT_MAX = math.pi / 6
+G = 9.81
 ACC = (-5.0, 15.0)
 
 
-def _run(scenario, swaps, extra, out_csv):
+IDEAL_SETS = ("aerial.ideal=1", "terrestrial.ideal=1", "aquatic.ideal=1")
+
+
+def _run(scenario, swaps, extra, out_csv, sets=()):
     from . import scenario as S
     from .master import simulate
-    sc = S.load(scenario, swaps=swaps)
+    sc = S.load(scenario, swaps=swaps, sets=sets)
     if sc.system.record is not None:
         sc.system.record = list(sc.system.record) + [s for s in extra
                                                      if s not in sc.system.record]
     res = simulate(sc.system)
     if res.status != "ok":
-        raise RuntimeError(f"{scenario} with {swaps or 'no swap'}: run {res.status}: "
-                           f"{res.failure}")
+        raise RuntimeError(f"{scenario} with {swaps or 'no swap'} {sets or ''}: run "
+                           f"{res.status}: {res.failure}")
     results.write(out_csv, res, sc)
     return res.frame()
 
@@ -123,6 +132,7 @@ def metrics(df, mass, min_hold=2.5, band_min=0.1) -> dict:
     thrust = d[f"{CTRL}.thrust"].to_numpy()
     tau = np.sqrt(sum(d[f"{CTRL}.tau_{k}"].to_numpy() ** 2 for k in "xyz"))
     out["effort thrust [N2 s]"] = M.control_effort(t, thrust)
+    out["effort (thrust - m g)^2 [N2 s]"] = M.control_effort(t, thrust - mass * G)
     out["effort torque [(N m)2 s]"] = M.control_effort(t, tau)
     viol = {"|roll|": M.constraint_violations(t, d["bus.roll"], -TILT_MAX, TILT_MAX, 1e-9),
             "|pitch|": M.constraint_violations(t, d["bus.pitch"], -TILT_MAX, TILT_MAX, 1e-9),
@@ -149,8 +159,20 @@ def metrics(df, mass, min_hold=2.5, band_min=0.1) -> dict:
     return out
 
 
-def run_steps(scenario, swaps, out_dir) -> dict:
-    """The step segment (module docstring) with the scenario's aerial FMUs: {name: SimResult}."""
+def hover_speed() -> float:
+    """Rotor speed at which the four rotors carry the weight: sqrt(m g / (4 k_T))."""
+    import tomllib
+    with open(paths.MODELS_DIR / "parameters.toml", "rb") as f:
+        v = {k: e["value"] for k, e in tomllib.load(f)["vehicle"].items()}
+    return math.sqrt(v["mass"] * v["g"] / (4 * v["k_T"]))
+
+
+def run_steps(scenario, swaps, out_dir, ideal=False) -> dict:
+    """The step segment (module docstring) with the scenario's aerial FMUs: {name: SimResult}.
+
+    Starts trimmed: the rotors already turn at the hover speed (``omega_init``), so the vehicle
+    hovers from t = 0 and both controllers have STEP_T seconds to settle before the step
+    (``pre-step error`` in the table says how well they did)."""
     from . import scenario as S
     from .master import ExternalInputs, InstanceSpec, System, parse_connection, simulate
     sys_ = S.load(scenario, swaps=swaps).system
@@ -164,8 +186,10 @@ def run_steps(scenario, swaps, out_dir) -> dict:
         cols = {f"{CTRL}.{k}": np.where(t >= STEP_T, r1[i], r0[i])
                 for i, k in enumerate(("x_ref", "y_ref", "z_ref", "yaw_ref"))}
         cols[f"{CTRL}.active"] = np.ones_like(t)
-        insts = [InstanceSpec("aerial", by["aerial"].fmu, {"x_init": r0[0], "y_init": r0[1],
-                                                          "z_init": r0[2]}),
+        start = {"x_init": r0[0], "y_init": r0[1], "z_init": r0[2], "omega_init": hover_speed()}
+        if ideal:
+            start["ideal"] = 1.0
+        insts = [InstanceSpec("aerial", by["aerial"].fmu, start),
                  InstanceSpec(CTRL, by[CTRL].fmu, {}), InstanceSpec("mixer", by["mixer"].fmu, {})]
         system = System(insts, [parse_connection(c) for c in conns], start=0.0, stop=STEP_STOP,
                         step=STEP_H, external=ExternalInputs(t, cols))
@@ -190,6 +214,19 @@ def step_metrics(steps: dict, mass) -> dict:
         tilt = np.maximum(np.abs(res.column("aerial.roll")), np.abs(res.column("aerial.pitch")))
         out[f"step {name}: max tilt [deg]"] = float(np.degrees(tilt.max()))
         out[f"step {name}: tilt > 30 deg [samples]"] = int((tilt > TILT_MAX + 1e-9).sum())
+        pre = (res.times >= STEP_T - 2.0) & (res.times < STEP_T)
+        dev = np.sqrt(sum((res.column(f"aerial.{a}")[pre] - r0[k]) ** 2
+                          for k, a in enumerate("xyz")))
+        out[f"step {name}: pre-step error max [m]"] = float(dev.max())
+        t = res.times[m]
+        thrust = res.column(f"{CTRL}.thrust")[m]
+        tau = np.sqrt(sum(res.column(f"{CTRL}.tau_{k}")[m] ** 2 for k in "xyz"))
+        out[f"step {name}: effort (thrust - m g)^2 [N2 s]"] = M.control_effort(
+            t, thrust - mass * G)
+        out[f"step {name}: effort torque [(N m)2 s]"] = M.control_effort(t, tau)
+        if "aerial.power" in res.columns:
+            out[f"step {name}: rotor energy [J]"] = float(np.trapezoid(
+                res.column("aerial.power")[m], t))
     return out
 
 
@@ -275,7 +312,9 @@ def check_scenario(scenario) -> None:
                            f"mass){hint}")
 
 
-def run_study(scenario, out_dir, nmpc_fmu=None) -> pd.DataFrame:
+def run_study(scenario, out_dir, nmpc_fmu=None, ideal=False) -> pd.DataFrame:
+    """PID and NMPC on ``scenario``; with ``ideal`` also both on the paper's ideal plants
+    (the plants' parameter ``ideal`` = 1: printed eqs. 3-5), four columns side by side."""
     import tomllib
     check_scenario(scenario)
     with open(paths.MODELS_DIR / "parameters.toml", "rb") as f:
@@ -283,17 +322,21 @@ def run_study(scenario, out_dir, nmpc_fmu=None) -> pd.DataFrame:
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     nmpc_fmu = Path(nmpc_fmu or paths.fmu_path("nmpc_aerial", 2))
-    frames = {
-        "PID": _run(scenario, (), (), out_dir / "pid.csv"),
-        "NMPC": _run(scenario, (f"{CTRL}={nmpc_fmu}",), [f"{CTRL}.{v}" for v in NMPC_EXTRA],
-                     out_dir / "nmpc.csv"),
-    }
     swaps = {"PID": (), "NMPC": (f"{CTRL}={nmpc_fmu}",)}
-    steps = {k: run_steps(scenario, sw, out_dir) for k, sw in swaps.items()}
+    extra = {"PID": (), "NMPC": [f"{CTRL}.{v}" for v in NMPC_EXTRA]}
+    variants = [(k, k, False) for k in swaps]
+    if ideal:
+        variants = [v for k in swaps for v in ((k, k, False), (f"{k} ideal", k, True))]
+    frames, steps = {}, {}
+    for name, ctrl, ide in variants:
+        csv = out_dir / (name.lower().replace(" ", "_") + ".csv")
+        frames[name] = _run(scenario, swaps[ctrl], extra[ctrl], csv, IDEAL_SETS if ide else ())
+        steps[name] = run_steps(scenario, swaps[ctrl], out_dir, ide)
     (out_dir / "steps").mkdir(exist_ok=True)
     for k, st in steps.items():
         for name, res in st.items():
-            results.write(out_dir / "steps" / f"{k.lower()}_{name.replace(' ', '_')}.csv", res)
+            results.write(out_dir / "steps" / f"{k.lower().replace(' ', '_')}_"
+                          f"{name.replace(' ', '_')}.csv", res)
     table = pd.DataFrame({k: {**metrics(df, mass), **step_metrics(steps[k], mass)}
                           for k, df in frames.items()})
     table.index.name = "metric"

@@ -27,6 +27,8 @@ class Columns:
     aerial_commands: tuple = ("ctrl_aerial.thrust", "ctrl_aerial.tau_x", "ctrl_aerial.tau_y",
                               "ctrl_aerial.tau_z")
     phase_names: dict = field(default_factory=dict)  # phase code -> name (empty: codes)
+    # power outputs (W) summed into the per-mode energy; absent columns: no energy column
+    power: tuple = ("terrestrial.power", "aerial.power", "aquatic.power")
 
     def required(self):
         return [self.time, self.mode, *self.position, *self.reference]

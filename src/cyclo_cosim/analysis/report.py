@@ -77,11 +77,28 @@ def _step_metrics(df, cols, seg_list, k):
     return {"axis": "xyz"[ax], "step": y1 - y0, **out}
 
 
+def mode_energy(df: pd.DataFrame, cols: Columns) -> dict:
+    """Energy (J) per mode value: the sum of the ``cols.power`` columns held over each sample
+    interval (as the recorded values are), {} when the result has no power columns."""
+    if not cols.power or any(c not in df.columns for c in cols.power):
+        return {}
+    t = df[cols.time].to_numpy(dtype=float)
+    p = sum(df[c].to_numpy(dtype=float) for c in cols.power)
+    dt = np.r_[np.diff(t), 0.0]
+    mode = df[cols.mode].to_numpy()
+    return {m: float(np.sum(p[mode == m] * dt[mode == m])) for m in np.unique(mode)}
+
+
 def mode_table(df: pd.DataFrame, cols: Columns) -> pd.DataFrame:
     times = metrics.time_per_value(df, cols.mode, cols.time)
     total = sum(times.values()) or 1.0
-    return pd.DataFrame([{"mode": MODE_NAMES.get(int(m), str(m)), "time": v,
-                          "share_pct": 100 * v / total} for m, v in sorted(times.items())])
+    energy = mode_energy(df, cols)
+    rows = [{"mode": MODE_NAMES.get(int(m), str(m)), "time": v, "share_pct": 100 * v / total}
+            for m, v in sorted(times.items())]
+    if energy:
+        for row, (m, _) in zip(rows, sorted(times.items())):
+            row["energy_J"] = energy.get(m, 0.0)
+    return pd.DataFrame(rows)
 
 
 def _md_table(table: pd.DataFrame, floatfmt="{:.3g}") -> str:
@@ -120,6 +137,8 @@ def write_report(df: pd.DataFrame, out_dir, cols: Columns, title="Result report"
            "phase's reference step on `axis` (2 % band, at least "
            f"{BAND_MIN} m); effort_omega = sum of the integral of omega_i^2 dt (rad^2/s), "
            "effort_thrust = integral of thrust^2 dt (N^2 s).", "", _md_table(phases), "",
-           "## Time per mode", "", _md_table(modes), ""]
+           "## Time per mode", "", ("energy_J: rotor energy of the mode (sum of the plants' "
+                                   "`power` outputs over time)\n\n" if "energy_J" in modes
+                                   else "") + _md_table(modes), ""]
     write_atomic(paths["report"], "\n".join(md))
     return paths

@@ -9,6 +9,10 @@ tracking error against time, both controllers and the reference), DIR/steps.png 
 DIR/steps/*.csv. Metric definitions: ``cyclo_cosim.study``; results: docs/nmpc.md. Example:
 
     cyclo-cosim study scenarios/aerial_pid_vs_nmpc.toml -o results/study
+    cyclo-cosim study scenarios/aerial_pid_vs_nmpc.toml --ideal -o results/study_ideal
+
+``--ideal`` adds both controllers on the paper's ideal plant model (the plants' parameter
+``ideal`` = 1, the printed eqs. 3-5; docs/plants.md): columns PID, PID ideal, NMPC, NMPC ideal.
 """
 
 
@@ -19,6 +23,9 @@ def register(sub):
                    help="output directory (default: results/study)")
     p.add_argument("--nmpc", metavar="FMU", help="NMPC FMU to swap in (default: "
                    "fmus/fmi2/nmpc_aerial.fmu)")
+    p.add_argument("--ideal", action="store_true", help="also run both controllers on the "
+                   "paper's ideal plant model (plants' ideal = 1: printed eqs. 3-5) and print "
+                   "ideal vs realistic side by side")
     p.set_defaults(func=run)
 
 
@@ -30,7 +37,7 @@ def run(args):
     if not Path(args.scenario).exists():
         raise CliError(f"{args.scenario}: no such scenario file")
     try:
-        table = run_study(args.scenario, args.output, args.nmpc)
+        table = run_study(args.scenario, args.output, args.nmpc, ideal=args.ideal)
     except RuntimeError as err:
         raise CliError(str(err)) from None
     print(_markdown(table))
