@@ -351,8 +351,9 @@ def test_connector_units_convert_with_ssd_units(demo, tmp_path, capsys):
     assert conv.transform.factor == 0.017453292519943295
     assert np.array_equal(r.column("gain.y"), r.column("osc.x") * 0.017453292519943295)
     assert main(["plan", str(p)]) == 0
-    assert "osc.x -> gain.u: connection transform: y = x * 0.017453292519943295" in \
-        capsys.readouterr().out
+    n = line_of(p, "<ssd:Connection ")
+    assert ("osc.x -> gain.u: connection transform (SSP line "
+            f"{n}: unit deg -> rad): y = x * 0.017453292519943295 + 0.0") in capsys.readouterr().out
 
 
 def test_suppress_unit_conversion_and_incompatible_units(demo, tmp_path):

@@ -186,8 +186,11 @@ def _connections(raw, where):
                 if "from" not in item or "to" not in item:
                     raise ValueError("needs both 'from' and 'to'")
                 c = parse_connection(f"{item['from']} -> {item['to']}")
+                note = item.get("description", "")
+                if not isinstance(note, str):
+                    raise ValueError(f"description: expected a string, got {note!r}")
                 out.append(dataclasses.replace(c, transform=_transform(item),
-                                               unit_check=_unit_check(item)))
+                                               unit_check=_unit_check(item), note=note))
             else:
                 raise ValueError("expected 'a.y -> b.u' or {from = 'a.y', to = 'b.u'}")
         except (ValueError, TypeError) as err:

@@ -38,6 +38,7 @@ class Connection:
     # and whether differing units are converted/checked (master/units.py).
     transform: object = None
     unit_check: bool = True
+    note: str = ""  # the scenario's description of the connection (shown by plan)
 
     @property
     def source(self):

@@ -117,7 +117,8 @@ def resolve(models, connections, where="connections"):
             why.append("connection transform")
         total = compose(unit_xf, c.transform)
         if total is not None:
-            conversions.append(Conversion(c, total, " + ".join(why)))
+            reason = " + ".join(why) + (f" ({c.note})" if c.note else "")
+            conversions.append(Conversion(c, total, reason))
         out.append(_with(c, total))
     return out, conversions, errors
 

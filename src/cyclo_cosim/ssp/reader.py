@@ -294,13 +294,13 @@ class Reader:
         for start, node in self.nodes.items():
             if node.comp is None or node.kind != "output":
                 continue
-            for end, hops, xf in self._walk(start, node.unit, None, []):
+            for end, hops, xf, notes in self._walk(start, node.unit, None, [], []):
                 reached.add(end)
                 src = f"{node.comp.name}.{start[1]}"
                 dst = f"{self.nodes[end].comp.name}.{end[1]}"
                 item = {"from": src, "to": dst, "unit_check": False,
-                        "description": "SSP " + ", ".join(
-                            f"line {h.el.sourceline}" for h in hops)}
+                        "description": "SSP " + "; ".join(
+                            notes or [f"line {h.el.sourceline}" for h in hops])}
                 if isinstance(xf, Linear):
                     item.update(factor=xf.factor, offset=xf.offset)
                 elif isinstance(xf, Mapping):
@@ -318,7 +318,8 @@ class Reader:
                                    "inputs)")
         return out
 
-    def _walk(self, node_key, unit, xf, hops):
+    def _walk(self, node_key, unit, xf, hops, notes):
+        """(end node, hops, composed transform, notes) for every component input reached."""
         for end, hop in self.edges.get(node_key, []):
             if any(h is hop for h in hops):
                 raise SspError(f"{at(hop.el, self.where)}: connections form a cycle through "
@@ -337,10 +338,13 @@ class Reader:
                 total = compose(compose(xf, step), hop.transform)
             except ValueError as err:
                 raise SspError(f"{w}: {err}") from None
+            line = f"line {hop.el.sourceline}"
+            more = ([f"{line}: unit {unit} -> {target_unit}"] if step is not None else []) + \
+                ([f"{line}: {hop.transform}"] if hop.transform is not None else [])
             if n.comp is not None:
-                yield end, hops + [hop], total
+                yield end, hops + [hop], total, notes + more
             else:
-                yield from self._walk(end, target_unit, total, hops + [hop])
+                yield from self._walk(end, target_unit, total, hops + [hop], notes + more)
 
     def _unit(self, name, node_key):
         """The definition of unit ``name``: the SSD's, else that of the connector's FMU, else
