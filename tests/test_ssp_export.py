@@ -188,3 +188,12 @@ def test_exported_archive_runs_in_libcosim_like_our_jacobi_run(demo, tmp_path, p
     archive = ssp.export(sc, tmp_path / "j.ssp", parameters=parameters)
     ex = CosimExecution.from_ssp_file(str(archive))
     compare(ours, libcosim_run(sc, ex))
+
+
+def test_the_mission_export_warns_about_the_stepping_order():
+    from cyclo_cosim import paths
+    sc = scenario.load(paths.ROOT / "scenarios" / "mission.toml")
+    warning = ssp.order_warning(sc)
+    assert warning is not None and "depends on the stepping order" in warning
+    assert ssp.order_warning(scenario.load(paths.ROOT / "scenarios" / "mission.toml",
+                                           algorithm="jacobi")) is None
