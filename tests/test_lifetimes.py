@@ -169,7 +169,9 @@ def test_failed_extraction_leaves_nothing(demo, tmp_path, monkeypatch):  # noqa:
     (tmp_path / "t").mkdir()
     monkeypatch.setattr(scratch, "_OWN", {})
     model = FmuModel(bad)
-    with pytest.raises(FmuError, match="cannot extract"):
+    from cyclo_cosim.master import fmu_check
+    assert any("corrupt zip entry" in p for p in fmu_check.problems(model))  # run refuses it
+    with pytest.raises(FmuError, match="cannot extract"):  # and extraction alone cleans up
         model.unzipdir
     own = scratch.process_dir()
     assert [p for p in (tmp_path / "t").rglob("*") if p not in (own, own.parent)] == []

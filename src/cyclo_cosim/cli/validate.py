@@ -11,17 +11,11 @@ def register(sub):
 
 
 def run(args):
-    from fmpy.validation import validate_fmu
-
-    from ..errors import CliError
     from .run import load
+
+    # Everything is checked while the scenario resolves (master.fmu_check: zip entries, size,
+    # platform binary and its exported functions, GUID, fmpy's validation): run does the same.
     sc = load(args)
-    problems = []
-    for name, model in sc.resolved.models.items():
-        for prob in validate_fmu(str(model.path)):
-            problems.append(f"instances.{name} ({model.path}): {prob}")
-    if problems:
-        raise CliError(f"{sc.path}: FMU validation failed:\n  " + "\n  ".join(problems))
     r = sc.resolved
     from pathlib import Path
 

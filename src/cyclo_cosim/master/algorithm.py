@@ -22,7 +22,8 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import CliError
-from .fmu_instance import FmuCallError, FmuInstance, FmuModel, convert
+from . import fmu_check
+from .fmu_instance import FmuCallError, FmuError, FmuInstance, FmuModel, convert
 from . import units
 from .graph import ALGORITHMS, check_connections, make_plan
 from .model_exchange import MeInstance, MeSettings, check_inputs
@@ -176,6 +177,12 @@ class Resolved:
             if m is None or getattr(m, "interface", "cs") != spec.interface:
                 m = FmuModel(spec.fmu, spec.interface)
             self.models[spec.name] = m
+        problems = []  # what loading would refuse, found before anything is instantiated
+        for name, m in self.models.items():
+            problems += [f"{w}: instances.{name}.fmu ({m.path}): {p}"
+                         for p in fmu_check.problems(m)]
+        if problems:
+            raise FmuError("FMU check failed:\n  " + "\n  ".join(problems))
         self.me = {s.name: s.me or MeSettings() for s in system.instances
                    if s.interface == "me"}
         self.values = {}

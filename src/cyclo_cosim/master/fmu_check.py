@@ -1,0 +1,180 @@
+"""Static checks of an FMU file: everything that would make ``run`` fail at load time,
+found without unpacking, loading or instantiating anything.
+
+``validate`` and ``run`` both call ``problems(model)`` on every FMU of a scenario (through
+``Resolved``), so there is one truth: what ``run`` would refuse, ``validate`` refuses first,
+and ``run`` checks all of it before instantiating anything. The checks:
+
+* the zip itself: entry names that would escape or be rewritten on extraction (absolute,
+  ``..``, backslashes, drive letters), duplicate names, symbolic links, the unpacked size
+  and entry count against ``MAX_UNPACKED_BYTES`` / ``MAX_ENTRIES``, and data that does not
+  decompress (CRC errors);
+* fmpy's own validation of modelDescription.xml (schema and semantics), and unique variable
+  names (fmpy's reader keeps the last of two variables with one name);
+* the shared library for this platform exists and exports every function fmpy binds when it
+  loads it (an ELF's dynamic symbol table, read with pyelftools; other formats: presence only);
+* the GUID (FMI 2) / instantiationToken (FMI 3) appears in the library when the library
+  holds GUID-like strings at all (as every FMU built here does): a mismatch would make
+  instantiate return NULL.
+
+Results are cached per file content (sha256), fmpy version and platform under
+``$XDG_CACHE_HOME/cyclo-cosim/fmu-checks``: a file checked once need not be parsed again.
+"""
+from __future__ import annotations
+
+import inspect
+import json
+import os
+import re
+import zipfile
+from pathlib import PurePosixPath
+
+from ..atomic import atomic_path
+
+MAX_UNPACKED_BYTES = 1 << 30  # 1 GiB: what one FMU may take on disk once unpacked
+MAX_ENTRIES = 100_000
+CHECK_VERSION = 2  # bump when the checks change: invalidates the cache
+
+_GUID_RE = re.compile(rb"\{?[0-9a-fA-F]{8}-[0-9a-fA-F]{4}-[0-9a-fA-F]{4}-[0-9a-fA-F]{4}-"
+                      rb"[0-9a-fA-F]{12}\}?")
+
+
+def required_functions(fmi: int, interface: str = "cs") -> list[str]:
+    """The C functions fmpy resolves when it loads the library (all of them, or it fails)."""
+    from fmpy.fmi2 import FMU2Model, FMU2Slave
+    from fmpy.fmi3 import FMU3Model, FMU3Slave
+
+    cls = {(2, "cs"): FMU2Slave, (2, "me"): FMU2Model,
+           (3, "cs"): FMU3Slave, (3, "me"): FMU3Model}[(fmi, interface)]
+    prefix = f"fmi{fmi}"
+    return sorted(n for n, _ in inspect.getmembers(cls) if n.startswith(prefix))
+
+
+def library_path(fmi: int, identifier: str) -> str:
+    """The zip entry fmpy loads on this platform."""
+    from fmpy import platform, platform_tuple, sharedLibraryExtension
+
+    plat = platform if fmi == 2 else platform_tuple
+    return f"binaries/{plat}/{identifier}{sharedLibraryExtension}"
+
+
+def zip_problems(zf: zipfile.ZipFile) -> list[str]:
+    out, seen, total = [], set(), 0
+    infos = zf.infolist()
+    if len(infos) > MAX_ENTRIES:
+        out.append(f"{len(infos)} zip entries, more than the limit of {MAX_ENTRIES}")
+    for info in infos:
+        name = info.filename
+        parts = PurePosixPath(name).parts
+        if (name.startswith("/") or "\\" in name or ".." in parts
+                or re.match(r"^[A-Za-z]:", name)):
+            out.append(f"illegal zip entry '{name}' (absolute, '..', backslash or drive: it "
+                       "would be rewritten or escape the unpack directory)")
+        if name in seen:
+            out.append(f"duplicate zip entry '{name}'")
+        seen.add(name)
+        if (info.external_attr >> 16) & 0o170000 == 0o120000:
+            out.append(f"zip entry '{name}' is a symbolic link")
+        total += info.file_size
+    if total > MAX_UNPACKED_BYTES:
+        out.append(f"unpacks to {total} bytes, more than the limit of {MAX_UNPACKED_BYTES}")
+    elif not out:
+        try:
+            bad = zf.testzip()  # reads every entry: what extraction would trip over
+        except Exception as err:  # zlib.error, EOFError, BadZipFile, NotImplementedError
+            bad = f"? ({err})"
+        if bad is not None:
+            out.append(f"corrupt zip entry '{bad}' (CRC or compressed data): cannot unpack")
+    return out
+
+
+def _exported_symbols(data: bytes):
+    """Names in an ELF's dynamic symbol table that are defined there; None = not ELF."""
+    import io
+
+    from elftools.common.exceptions import ELFError
+    from elftools.elf.elffile import ELFFile
+
+    if not data.startswith(b"\x7fELF"):
+        return None
+    try:
+        elf = ELFFile(io.BytesIO(data))
+        dynsym = elf.get_section_by_name(".dynsym")
+        if dynsym is None:
+            return set()
+        return {s.name for s in dynsym.iter_symbols()
+                if s["st_shndx"] != "SHN_UNDEF" and s["st_info"]["type"] in ("STT_FUNC",
+                                                                              "STT_GNU_IFUNC")}
+    except ELFError:
+        return set()
+
+
+def binary_problems(zf: zipfile.ZipFile, fmi: int, identifier: str, token: str,
+                    interface: str) -> list[str]:
+    lib = library_path(fmi, identifier)
+    if lib not in zf.namelist():
+        return [f"no binary for this platform: {lib} is missing (the FMU has "
+                f"{sorted({n.split('/')[1] for n in zf.namelist() if n.startswith('binaries/') and n.count('/') > 1}) or 'no binaries'})"]
+    data = zf.read(lib)
+    out = []
+    symbols = _exported_symbols(data)
+    if symbols is not None:
+        missing = [f for f in required_functions(fmi, interface) if f not in symbols]
+        if missing:
+            out.append(f"{lib} does not export {', '.join(missing)}")
+    guids = {g.strip(b"{}").lower() for g in _GUID_RE.findall(data)}
+    want = token.strip("{}").lower().encode()
+    if guids and want not in guids:
+        what = "guid" if fmi == 2 else "instantiationToken"
+        out.append(f"{lib} was built for another modelDescription: its {what} "
+                   f"'{token}' is not in the binary, which holds "
+                   f"{', '.join(sorted(g.decode() for g in guids))}")
+    return out
+
+
+def description_problems(model) -> list[str]:
+    from fmpy.validation import validate_fmu
+
+    out = [str(p) for p in validate_fmu(str(model.path))]
+    names, dup = set(), []
+    for v in model.md.modelVariables:
+        if v.name in names and v.name not in dup:
+            dup.append(v.name)
+        names.add(v.name)
+    out += [f"variable name '{n}' is used more than once" for n in dup]
+    return out
+
+
+def _cache_file(model):
+    import fmpy
+    from fmpy import platform_tuple
+
+    base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
+    key = (f"{model.sha256}-{model.interface}-{platform_tuple}-fmpy{fmpy.__version__}-"
+           f"v{CHECK_VERSION}-{MAX_UNPACKED_BYTES}-{MAX_ENTRIES}")
+    return os.path.join(base, "cyclo-cosim", "fmu-checks", key + ".json")
+
+
+def problems(model) -> list[str]:
+    """Every static problem of ``model`` (an ``FmuModel``), as one line each; [] = fine."""
+    cache = _cache_file(model)
+    try:
+        with open(cache) as f:
+            return json.load(f)
+    except (OSError, ValueError):
+        pass
+    with zipfile.ZipFile(model.path) as zf:
+        out = zip_problems(zf)
+        if not out:  # the binary's bytes can be trusted only in a sound zip
+            token = model.md.guid if model.fmi == 2 else model.md.instantiationToken
+            out += binary_problems(zf, model.fmi, model.identifier, token or "",
+                                   model.interface)
+    out += description_problems(model)
+    try:
+        os.makedirs(os.path.dirname(cache), exist_ok=True)
+        with atomic_path(cache) as tmp:
+            with open(tmp, "w") as f:
+                json.dump(out, f)
+    except OSError:
+        pass  # a read-only cache only costs the time of checking again
+    return out
