@@ -154,3 +154,26 @@ def test_step_events_from_completed_integrator_step(cfmu, fmi, solver):
     r = me_run(fmu, 1.0, 0.1, MeSettings(solver, max_step=0.01))
     assert list(r.column("m.crossings")) == [0] * 6 + [1] * 5 == list(ref["crossings"])
     assert np.max(np.abs(r.column("m.x") - ref["x"])) < 1e-12
+
+
+def test_ssp_export_marks_model_exchange_and_refuses_solver_settings(cfmu, tmp_path):
+    import zipfile
+
+    from cyclo_cosim.ssp.writer import export
+
+    body = f"""
+        [run]
+        stop = 1
+        step = 0.01
+        [instances.ball]
+        fmu = "{cfmu('bouncing_ball', 2)}"
+        interface = "me"
+    """
+    sc = scenario.load(write_scenario(tmp_path, body))
+    out = export(sc, tmp_path / "a.ssp")
+    ssd = zipfile.ZipFile(out).read("SystemStructure.ssd").decode()
+    assert 'implementation="ModelExchange"' in ssd
+    sc = scenario.load(write_scenario(tmp_path, body + '        solver = "rk4"\n', "b.toml"))
+    with pytest.raises(CliError, match="instances.ball: SSP cannot carry Model Exchange"):
+        export(sc, tmp_path / "b.ssp")
+    assert not (tmp_path / "b.ssp").exists()

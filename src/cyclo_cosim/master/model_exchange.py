@@ -101,6 +101,33 @@ class _NoInput:
         pass
 
 
+class _Calls:
+    """The solver's callbacks as direct calls of the FMU's C functions (fmpy's wrappers cost
+    several us each, and an exception raised inside a CVODE callback would be lost): a
+    failing status is kept in ``error`` and raised by ``check`` after the solver returns."""
+
+    def __init__(self, inst):
+        self.inst = inst
+        self.prefix = "fmi2" if inst.model.fmi == 2 else "fmi3"
+        self.error = None
+
+    def __call__(self, name):
+        fn = self.inst.slave._functions[self.prefix + name]
+        comp = self.inst.slave.component
+
+        def call(*args):
+            status = fn(comp, *args)
+            if status > 1 and self.error is None:
+                self.error = f"{self.prefix}{name} returned status {status}"
+            return status
+        return call
+
+    def check(self):
+        if self.error is not None:
+            err, self.error = self.error, None
+            raise FmuCallError(self.inst.name, err)
+
+
 class RK4Solver:
     """Explicit fixed-step RK4 with state-event location by bisection; fmpy solver interface
     (``step(t, t_next) -> (state_event, roots, t_reached)``, ``reset(t)``)."""
@@ -161,8 +188,8 @@ class RK4Solver:
             tb = t_next if i == n - 1 else t + (i + 1) * hs
             xb = self._advance(ta, x, tb - ta) if self.nx else x
             zb = self._put(tb, xb)
-            roots = self._crossed(self.z, zb)
-            if roots.any():
+            roots = self._crossed(self.z, zb) if self.nz else None
+            if roots is not None and roots.any():
                 lo, hi, x_hi, z_hi = ta, tb, xb, zb
                 while hi - lo > self.event_tol:
                     mid = 0.5 * (lo + hi)
@@ -228,23 +255,27 @@ class MeInstance(FmuInstance):
 
     # -- integration ----------------------------------------------------------------------------
     def _make_solver(self):
-        md, s, fmu = self.model.md, self.settings, self.slave
-        fmi3 = self.model.fmi == 3
+        md, s = self.model.md, self.settings
+        c = self.calls = _Calls(self)
         args = dict(nx=md.numberOfContinuousStates, nz=md.numberOfEventIndicators,
-                    get_x=fmu.getContinuousStates, set_x=fmu.setContinuousStates,
-                    get_dx=fmu.getContinuousStateDerivatives if fmi3 else fmu.getDerivatives,
-                    get_z=fmu.getEventIndicators)
+                    get_x=c("GetContinuousStates"), set_x=c("SetContinuousStates"),
+                    get_dx=c("GetContinuousStateDerivatives" if self.model.fmi == 3
+                             else "GetDerivatives"),
+                    get_z=c("GetEventIndicators"))
         if s.solver == "rk4":
             h = s.max_step if s.max_step is not None else None
-            return RK4Solver(**args, set_time=fmu.setTime, max_step=h or math.inf,
-                             event_tol=s.event_tolerance)
+            solver = RK4Solver(**args, set_time=c("SetTime"), max_step=h or math.inf,
+                               event_tol=s.event_tolerance)
+            c.check()
+            return solver
         from fmpy import sundials
 
         max_step = s.max_step if s.max_step is not None else (self.stop - self.start) / 50.0
-        solver = sundials.CVodeSolver(get_nominals=fmu.getNominalsOfContinuousStates,
-                                      set_time=fmu.setTime, input=_NoInput(),
+        solver = sundials.CVodeSolver(get_nominals=c("GetNominalsOfContinuousStates"),
+                                      set_time=c("SetTime"), input=_NoInput(),
                                       startTime=self.time, maxStep=max_step,
                                       relativeTolerance=s.rtol, **args)
+        c.check()
         if s.atol is not None:
             solver.npabstol[:] = s.atol
             if sundials.CVodeSVtolerances(solver.cvode_mem, s.rtol, solver.abstol) != 0:
@@ -277,6 +308,7 @@ class MeInstance(FmuInstance):
             self.solver.max_step = (t1 - t) / 10.0
         if self._inputs and self._inputs_changed() and not self.rk4:
             self.solver.reset(t)
+            self.calls.check()
         needs_step_event = bool(self.model.md.modelExchange.needsCompletedIntegratorStep)
         time = t
         while time < t1 and not math.isclose(time, t1):
@@ -287,11 +319,11 @@ class MeInstance(FmuInstance):
             time_event = self.next_event is not None and math.isclose(t_next, self.next_event)
             try:
                 state_event, _, time = self.solver.step(time, t_next)
-            except FmuCallError:
-                raise
             except Exception as err:
+                self.calls.check()  # an FMU call failed inside the solver: that is the cause
                 raise FmuCallError(self.name, f"{self.settings.solver} failed at t={time!r} "
                                    f"({err})") from None
+            self.calls.check()
             self._call("setTime", self.slave.setTime, time)
             step_event = False
             if needs_step_event:
@@ -307,6 +339,7 @@ class MeInstance(FmuInstance):
                     return True
                 self._call("enterContinuousTimeMode", self.slave.enterContinuousTimeMode)
                 self.solver.reset(time)
+                self.calls.check()
         self.time = t1
         return False
 

@@ -85,6 +85,8 @@ def ssd_xml(sc, parameters="inline") -> tuple[bytes, dict, dict]:
         resources[res] = model.path
         comp = ET.SubElement(elements, _q("ssd:Component"), name=spec.name,
                              type="application/x-fmu-sharedlibrary", source=res)
+        if getattr(spec, "interface", "cs") == "me":
+            _model_exchange(comp, spec, sc)
         names = [v for v in exposed.get(spec.name, [])
                  if model.variables[v].causality in KINDS]
         if names:
@@ -179,6 +181,18 @@ def _transform(el, c, dst_type):
         for a, b in xf.pairs:
             cast = (lambda x: _fmt(bool(x))) if kind == "Boolean" else (lambda x: str(int(x)))
             ET.SubElement(m, _q("ssc:MapEntry"), source=cast(a), target=cast(b))
+
+
+def _model_exchange(comp, spec, sc):
+    """An ME instance is a Component with implementation="ModelExchange" (SSP 1.0); SSP has no
+    place for the importer's solver settings, so only the defaults can be exported."""
+    from ..master.model_exchange import MeSettings
+
+    if spec.me is not None and spec.me != MeSettings():
+        raise CliError(f"{sc.path}: instances.{spec.name}: SSP cannot carry Model Exchange "
+                       f"solver settings ({spec.me.describe()}); remove them to export "
+                       "(the importing tool then chooses its solver)")
+    comp.set("implementation", "ModelExchange")
 
 
 def export(sc, out_path, parameters="inline"):
