@@ -92,8 +92,13 @@ def _exported_symbols(data: bytes):
     """Names in an ELF's dynamic symbol table that are defined there; None = not ELF."""
     import io
 
-    from elftools.common.exceptions import ELFError
-    from elftools.elf.elffile import ELFFile
+    try:
+        from elftools.common.exceptions import ELFError
+        from elftools.elf.elffile import ELFFile
+    except ImportError:
+        from .fmu_instance import FmuError
+        raise FmuError("the FMU check needs pyelftools (a dependency in pyproject.toml): "
+                       "pip install -e . (or pip install pyelftools)") from None
 
     if not data.startswith(b"\x7fELF"):
         return None
