@@ -173,14 +173,25 @@ def _chunks(result, chunk=None):
         cols = [map(repr, times[i0:i1].tolist())]
         for j, t in enumerate(types):
             col = result.data[i0:i1, j]
-            cols.append(map(repr, col.tolist()) if t == "Real"
-                        else map(str, col.astype(np.int64).tolist()))
+            if t in ("Real", "Float32"):
+                cols.append(map(repr, col.tolist()))
+            elif t == "String":  # slots hold indices into result.strings
+                cols.append([_csv_text(result.strings[int(x)]) for x in col.tolist()])
+            else:
+                cols.append(map(str, col.astype(np.int64).tolist()))
         yield "".join(",".join(cells) + "\n" for cells in zip(*cols))
 
 
 def csv_text(result) -> str:
     """The whole CSV as one string (small results; ``write`` streams instead)."""
     return "".join(_chunks(result))
+
+
+def _csv_text(s):
+    """A String value as a CSV field (quoted when it holds a comma, quote or line break)."""
+    if any(c in s for c in ',"\n\r'):
+        return '"' + s.replace('"', '""') + '"'
+    return s
 
 
 # -- sidecar -----------------------------------------------------------------------------------
@@ -219,6 +230,9 @@ def sidecar(result, scenario=None) -> dict:
         "executor": getattr(result, "executor", None) or None,  # which stepping loop, why
         "versions": versions(),
     }
+    for key in ("real_time", "loops", "schedule"):
+        if getattr(result, key, None):
+            meta[key] = getattr(result, key)
     return meta
 
 

@@ -28,9 +28,10 @@ from .master.model_exchange import settings_from_table
 from .master.transform import Linear, Mapping
 
 TOP_KEYS = {"name", "description", "run", "instances", "connections", "record", "inputs"}
-RUN_KEYS = {"start", "stop", "step", "algorithm"}
+RUN_KEYS = {"start", "stop", "step", "algorithm", "loops"}
 INSTANCE_KEYS = {"fmu", "parameters", "description", "interface", "solver", "rtol", "atol",
-                 "max_step", "event_tolerance"}  # interface/solver keys: master/model_exchange
+                 "max_step", "event_tolerance",  # interface/solver keys: master/model_exchange
+                 "map", "step_multiple", "step"}  # name mapping, multi-rate
 RECORD_KEYS = {"signals", "decimation"}
 INPUT_KEYS = {"csv", "interpolation"}
 CONNECTION_KEYS = {"from", "to", "unit_check", "factor", "offset", "map", "description"}
@@ -81,7 +82,7 @@ def read_file(path) -> dict:
 
 
 def load(path, sets=(), swaps=(), algorithm=None, start=None, stop=None, step=None,
-         build=True) -> Scenario:
+         build=True, maps=()) -> Scenario:
     """Read, override, check and resolve a scenario; see module docstring."""
     path = Path(path)
     data = copy.deepcopy(read_file(path))
@@ -108,8 +109,25 @@ def load(path, sets=(), swaps=(), algorithm=None, start=None, stop=None, step=No
         params = inst.setdefault("parameters", {})
         if not isinstance(params, dict):
             raise CliError(f"{where}: instances.{name}.parameters: expected a table")
+        mapping = inst.get("map", {})
+        if not isinstance(mapping, dict) or not all(isinstance(v, str)
+                                                    for v in mapping.values()):
+            raise CliError(f"{where}: instances.{name}.map: expected a table of "
+                           "their_name = \"our_name\"")
     for item in sets:
         _apply_set(data, item, where)
+    # name mappings: the file's, except for a swapped instance (the file's map describes the
+    # FMU being replaced), plus --map; kept in the effective scenario only when not empty
+    file_maps = {n: dict(i.get("map", {})) for n, i in instances.items()}
+    swapped = {_parse_swap(item, instances, where)[0] for item in swaps}
+    run_maps = {n: ({} if n in swapped else dict(m)) for n, m in file_maps.items()}
+    for item in maps:
+        name, theirs, ours = _parse_map(item, instances)
+        run_maps[name][theirs] = ours
+    for name, inst in instances.items():
+        inst.pop("map", None)
+        if run_maps[name]:
+            inst["map"] = run_maps[name]
     connections = _connections(data.get("connections", []), where)
     base = path.parent
     fmu_paths = {}
@@ -123,7 +141,7 @@ def load(path, sets=(), swaps=(), algorithm=None, start=None, stop=None, step=No
         new_path = _fmu_path(Path(new_path), f"--swap {item}", build)
         new_model = FmuModel(new_path, me[name][0])
         _check_swap(name, models[name], new_model, connections, instances[name]["parameters"],
-                    item)
+                    item, run_maps[name], file_maps[name])
         models[name] = new_model
         fmu_paths[name] = new_path
         instances[name]["fmu"] = str(new_path)
@@ -153,11 +171,13 @@ def load(path, sets=(), swaps=(), algorithm=None, start=None, stop=None, step=No
         raise CliError(f"{where}: run.algorithm: expected a string")
     external = _external(data.get("inputs"), base, where)
     system = System(
-        instances=[InstanceSpec(n, fmu_paths[n], dict(instances[n]["parameters"]), *me[n])
+        instances=[InstanceSpec(n, fmu_paths[n], dict(instances[n]["parameters"]), *me[n],
+                                step_multiple=_step_multiple(instances[n], n, run_v, where),
+                                map=dict(run_maps[n]))
                    for n in instances],
         connections=connections, start=float(run_v["start"]), stop=float(run_v["stop"]),
         step=float(run_v["step"]), algorithm=run_v["algorithm"], record=signals,
-        decimation=decimation, external=external, where=where)
+        decimation=decimation, external=external, where=where, loops=run_v.get("loops"))
     resolved = Resolved(system, models)
     resolved.warnings[:0] = reader_warnings
     data["run"] = run_v
@@ -261,6 +281,38 @@ def _apply_set(data, item, where):
     data["instances"][inst]["parameters"][var] = value
 
 
+def _parse_map(item, instances):
+    """``--map inst.their_name=our_name`` -> (inst, their_name, our_name)."""
+    left, eq, ours = item.partition("=")
+    inst, dot, theirs = left.strip().partition(".")
+    ours = ours.strip()
+    if not eq or not dot or not theirs or not ours:
+        raise CliError(f"--map {item}: expected inst.their_name=our_name")
+    if inst not in instances:
+        raise CliError(f"--map {item}: unknown instance '{inst}' "
+                       f"(instances: {', '.join(instances)})")
+    return inst, theirs.strip(), ours
+
+
+def _step_multiple(inst, name, run, where):
+    """``step_multiple = m`` or ``step = m * run.step`` under an instance -> m (default 1)."""
+    key = f"{where}: instances.{name}"
+    if "step" in inst and "step_multiple" in inst:
+        raise CliError(f"{key}: give step or step_multiple, not both")
+    if "step" in inst:
+        from .master.algorithm import to_ticks
+        own = to_ticks(inst["step"], f"{key}.step")
+        base = to_ticks(run["step"], f"{where}: run.step")
+        if own <= 0 or own % base:
+            raise CliError(f"{key}.step: {inst['step']!r} s is not a whole multiple of "
+                           f"run.step ({run['step']!r} s)")
+        return own // base
+    m = inst.get("step_multiple", 1)
+    if isinstance(m, bool) or not isinstance(m, int) or m < 1:
+        raise CliError(f"{key}.step_multiple: expected a positive integer, got {m!r}")
+    return m
+
+
 def _parse_swap(item, instances, where):
     name, eq, new = item.partition("=")
     if not eq or not name or not new:
@@ -271,8 +323,21 @@ def _parse_swap(item, instances, where):
     return name, new
 
 
-def _check_swap(name, old, new, connections, params, item):
-    """The new FMU must offer every connected variable with the same type and causality."""
+def _check_swap(name, old, new, connections, params, item, mapping=None, old_mapping=None):
+    """The new FMU, under its name mapping, must offer every connected variable (and every
+    set parameter) with the same type and causality. A missing name comes with the closest
+    names of the new FMU and the --map hint. Units are checked (and converted where they
+    differ but agree in dimension) on the connections themselves (master/units.py)."""
+    from .errors import CliError as _E
+    old_mapping = old_mapping or {}
+    try:
+        old = old.renamed(old_mapping, "instances.map")
+    except _E:
+        pass  # the old FMU's own mapping is checked with the scenario
+    try:
+        new_view = new.renamed(mapping or {}, f"--swap {item}: --map")
+    except _E as err:
+        raise CliError(str(err)) from None
     needed = {}
     for c in connections:
         if c.src == name:
@@ -280,21 +345,32 @@ def _check_swap(name, old, new, connections, params, item):
         if c.dst == name:
             needed[c.dst_var] = old.variables.get(c.dst_var)
     problems = []
+    theirs = [n for n in new.variables if n not in (mapping or {})]
     for var, v in needed.items():
         if v is None:
             continue  # reported by the connection check of the scenario itself
-        nv = new.variables.get(var)
+        nv = new_view.variables.get(var)
         if nv is None:
-            problems.append(f"{var}: missing ({v.causality} {v.type})")
+            why = new.unsupported(var)
+            hint = (f": {why}" if why else
+                    new.closest(var, theirs, v.causality)
+                    .replace(" (closest:", "; closest in the new FMU:")
+                    .rstrip(")"))
+            problems.append(f"{var}: missing ({v.causality} {v.type}){hint}")
         elif nv.causality != v.causality or nv.type != v.type:
             problems.append(f"{var}: is {nv.causality} {nv.type}, connection needs "
                             f"{v.causality} {v.type}")
     for var in params:
-        if var not in new.variables:
-            problems.append(f"{var}: missing (set as a parameter)")
+        if var not in new_view.variables:
+            problems.append(f"{var}: missing (set as a parameter)"
+                            + new.closest(var, theirs).replace(" (closest:",
+                                                              "; closest in the new FMU:")
+                            .rstrip(")"))
     if problems:
         raise CliError(f"--swap {item}: {new.path} does not fit instance '{name}':\n  "
-                       + "\n  ".join(problems))
+                       + "\n  ".join(problems)
+                       + f"\n  (map a name of the new FMU with --map {name}.their_name="
+                         "our_name)")
 
 
 def _fmu_path(path: Path, key, build):

@@ -1,4 +1,9 @@
-"""``cyclo-cosim inspect FMU``: an FMU's identity and its variables as a table."""
+"""``cyclo-cosim inspect FMU``: an FMU's identity and every variable, with type and dimensions.
+
+Arrays are listed once with their dimensions (``[3]``, ``[2,3]``); in scenarios their elements
+are named ``var[i,j]`` (1-based, row-major). Variables the master cannot use (Binary, Clock, an
+array without a size) are listed too, marked ``unsupported`` with the reason at the end.
+"""
 
 
 def register(sub):
@@ -20,16 +25,28 @@ def run(args):
         de = md.defaultExperiment
         print(f"  default experiment: start {de.startTime} stop {de.stopTime} "
               f"step {de.stepSize}")
-    rows = [("name", "causality", "type", "variability", "unit", "start", "vr", "depends on")]
-    for v in m.variables.values():
+    rows = [("name", "causality", "type", "dims", "variability", "unit", "start", "vr",
+             "depends on")]
+    for v in m.declared:
         if args.causality and v.causality != args.causality:
             continue
         dep = "" if v.depends is None else (" ".join(v.depends) or "-")
-        rows.append((v.name, v.causality, v.type, v.variability, v.unit or "",
+        vtype = v.fmi_type or v.type
+        if v.type == "Enumeration" and v.declared:
+            vtype += f"({v.declared})"
+        why = m.unsupported(v.name)
+        if why:
+            vtype += " unsupported"
+        dims = v.dims() if v.shape else ("[?]" if why and "array size" in why else "")
+        rows.append((v.name, v.causality, vtype, dims, v.variability, v.unit or "",
                      "" if v.start is None else str(v.start), str(v.vr), dep))
     widths = [max(len(r[i]) for r in rows) for i in range(len(rows[0]))]
     for i, r in enumerate(rows):
         print("  " + "  ".join(c.ljust(w) for c, w in zip(r, widths)).rstrip())
         if i == 0:
             print("  " + "  ".join("-" * w for w in widths))
+    if m.problems:
+        print("  unsupported:")
+        for name, why in m.problems.items():
+            print(f"    {name}: {why}")
     return 0

@@ -10,6 +10,10 @@ def add_scenario_options(p):
                    help="override a parameter/start value (or run.start/stop/step/algorithm)")
     p.add_argument("--swap", dest="swaps", action="append", default=[], metavar="INST=FMU",
                    help="replace an instance's FMU (checked against its connections)")
+    p.add_argument("--map", dest="maps", action="append", default=[],
+                   metavar="INST.THEIRS=OURS", help="use the FMU variable THEIRS of instance "
+                   "INST under the scenario's name OURS (for an FMU from another tool; with "
+                   "--swap it maps the new FMU's names)")
     p.add_argument("--algorithm", choices=["gauss-seidel", "jacobi"])
     p.add_argument("--start", type=float)
     p.add_argument("--stop", type=float)
@@ -20,7 +24,8 @@ def load(args):
     from .. import scenario
     return scenario.load(args.scenario, sets=args.sets, swaps=args.swaps,
                          algorithm=args.algorithm, start=args.start, stop=args.stop,
-                         step=args.step, build=not getattr(args, "no_build", False))
+                         step=args.step, build=not getattr(args, "no_build", False),
+                         maps=getattr(args, "maps", ()))
 
 
 def register(sub):

@@ -16,13 +16,13 @@ from .graph import Connection, parse_connection
 
 
 def run_scenario(path, sets=(), swaps=(), output=None, progress=False, kernel="auto",
-                 **run_overrides):
+                 maps=(), **run_overrides):
     """Load a scenario file (.toml/.ssp/.ssd), apply overrides, run it, and optionally write
     ``output`` (CSV + ``.json`` sidecar). ``run_overrides``: start, stop, step, algorithm.
     Returns the ``SimResult``. Bad input raises ``cyclo_cosim.errors.CliError``."""
     from .. import results, scenario
 
-    sc = scenario.load(path, sets=sets, swaps=swaps, **run_overrides)
+    sc = scenario.load(path, sets=sets, swaps=swaps, maps=maps, **run_overrides)
     result = simulate(sc.system, progress=progress, kernel=kernel)
     if output is not None:
         results.write(output, result, sc)

@@ -23,11 +23,11 @@ import numpy as np
 
 from ..errors import CliError
 from . import fmu_check
-from .fmu_instance import FmuCallError, FmuError, FmuInstance, FmuModel, convert
+from .fmu_instance import FmuCallError, FmuError, FmuInstance, FmuModel, convert, fit
 from . import units
 from .graph import ALGORITHMS, check_connections, make_plan
 from .model_exchange import MeInstance, MeSettings, check_inputs
-from .observer import Recorder, capacity, select_signals
+from .observer import Recorder, capacity, left_out, select_signals
 from .values import check_column, check_value
 from .program import TICKS_PER_SECOND, Executor, Kernel, build_program
 from .transform import UnmappedValue
@@ -40,6 +40,8 @@ class InstanceSpec:
     values: dict = field(default_factory=dict)  # parameter / start values by variable name
     interface: str = "cs"  # cs | me (Model Exchange: integrated by the master, model_exchange)
     me: object = None  # model_exchange.MeSettings for interface "me" (None: defaults)
+    step_multiple: int = 1  # multi-rate: steps every this many base steps, outputs held
+    map: dict = field(default_factory=dict)  # {FMU's variable name: name used here}
 
 
 @dataclass
@@ -75,6 +77,7 @@ class System:
     external: ExternalInputs | None = None
     where: str = "scenario"  # file name for messages
     allow_nonfinite: bool = False  # opt-in: NaN/inf parameters and external inputs
+    loops: dict | None = None  # Gauss-Seidel loop iteration settings (loops.LoopSettings keys)
 
 
 @dataclass
@@ -97,6 +100,10 @@ class SimResult:
     decimation: int = 1
     step_time: float = 0.0  # wall time (s) of the stepping loop alone (no init, no teardown)
     executor: dict = field(default_factory=dict)  # {"name": "c" | "python", "reason": ...}
+    strings: list = field(default_factory=list)  # String columns hold indices into this
+    schedule: dict = field(default_factory=dict)  # multi-rate: instance -> step multiple
+    real_time: dict | None = None  # --real-time: factor, overruns, worst lag
+    loops: dict | None = None  # Gauss-Seidel loop iteration: iterations, residual
 
     def column(self, name):
         return self.data[:, self.columns.index(name)]
@@ -109,7 +116,12 @@ class SimResult:
         types = self.types or ["Real"] * len(self.columns)
         cols = {"time": self.times}
         for j, (name, kind) in enumerate(zip(self.columns, types)):
-            cols[name] = self.data[:, j] if kind == "Real" else self.data[:, j].astype(np.int64)
+            if kind in ("Real", "Float32"):
+                cols[name] = self.data[:, j]
+            elif kind == "String":
+                cols[name] = [self.strings[int(i)] for i in self.data[:, j]]
+            else:
+                cols[name] = self.data[:, j].astype(np.int64)
         return pd.DataFrame(cols)
 
 
@@ -176,6 +188,8 @@ class Resolved:
             m = (models or {}).get(spec.name)
             if m is None or getattr(m, "interface", "cs") != spec.interface:
                 m = FmuModel(spec.fmu, spec.interface)
+            if spec.map:
+                m = m.renamed(spec.map, f"{w}: instances.{spec.name}.map")
             self.models[spec.name] = m
         problems = []  # what loading would refuse, found before anything is instantiated
         for name, m in self.models.items():
@@ -191,8 +205,12 @@ class Resolved:
             for var, value in spec.values.items():
                 key = f"{w}: instances.{spec.name}.parameters.{var}"
                 if var not in m.variables:
-                    raise CliError(f"{key}: FMU {m.path.name} has no variable '{var}'")
+                    raise CliError(f"{key}: FMU {m.path.name} {m.describe_missing(var)}")
                 v = m.variables[var]
+                if v.causality == "structuralParameter":
+                    raise CliError(f"{key}: '{var}' is a structural parameter; changing it "
+                                   "needs FMI 3 Configuration Mode, which the master does not "
+                                   "use (array sizes come from its start value)")
                 if v.causality not in ("parameter", "input") and v.start is None:
                     raise CliError(f"{key}: '{var}' is {v.causality}; only parameters and "
                                    "inputs (or variables with a start value) can be set")
@@ -202,7 +220,7 @@ class Resolved:
             self.values[spec.name] = vals
         self.interfaces = {n: m.variables for n, m in self.models.items()}
         errors, self.warnings = check_connections(self.interfaces, system.connections,
-                                                  f"{w}: connections")
+                                                  f"{w}: connections", self.models)
         ext = system.external
         self.ext_keys = list(ext.columns) if ext else []
         connected = {c.target for c in system.connections}
@@ -212,9 +230,13 @@ class Resolved:
             if inst not in self.models:
                 errors.append(f"{where}: unknown instance '{inst}'")
             elif var not in self.models[inst].variables:
-                errors.append(f"{where}: instance '{inst}' has no variable '{var}'")
+                errors.append(f"{where}: instance '{inst}' "
+                              f"{self.models[inst].describe_missing(var)}")
             elif self.models[inst].variables[var].causality != "input":
                 errors.append(f"{where}: {key} is not an input")
+            elif self.models[inst].variables[var].type == "String":
+                errors.append(f"{where}: {key} is a String input; the input table holds "
+                              "numbers only")
             elif key in connected:
                 errors.append(f"{where}: {key} is already connected")
             else:
@@ -234,8 +256,33 @@ class Resolved:
         errors += unit_errors
         if errors:
             raise CliError("\n".join(errors))
-        self.plan = make_plan(self.interfaces, system.connections, system.algorithm)
+        self.periods = {}
+        for spec in system.instances:
+            m = spec.step_multiple
+            key = f"{w}: instances.{spec.name}.step_multiple"
+            if isinstance(m, bool) or not isinstance(m, int) or m < 1:
+                raise CliError(f"{key}: expected a positive integer, got {m!r}")
+            if m > 1:
+                if self.nsteps % m:
+                    raise CliError(f"{key}: {m} base steps do not divide the run "
+                                   f"({self.nsteps} steps of {system.step!r} s)")
+                self.periods[spec.name] = m
+        self.loop_settings = None
+        if system.loops is not None:
+            from .loops import LoopSettings
+            self.loop_settings = LoopSettings.parse(system.loops, f"{w}: run.loops")
+        self.plan = make_plan(self.interfaces, system.connections, system.algorithm,
+                              iterate=self.loop_settings is not None)
+        if self.plan.blocks:
+            from .loops import check
+            check(self.models, self.plan.blocks, f"{w}: run.loops")
+        self.plan.periods = dict(self.periods)
+        self.plan.step = system.step
         self.record = select_signals(system.record, self.models, f"{w}: record.signals")
+        if system.record is None:
+            left = left_out(self.models)
+            if left:
+                self.warnings.append(f"{w}: record: the default record leaves out {left}")
         self.memory_bytes = 8 * (self.rows * len(self.record) + self.nsteps * len(self.ext_keys))
         _check_memory(self, w)
 
@@ -264,15 +311,10 @@ def _check_memory(r, w):
 def simulate(system: System, progress=False, kernel="auto", models=None) -> SimResult:
     """Run ``system``; ``kernel`` is "c", "python" or "auto" (C if gcc works)."""
     r = Resolved(system, models)
-    use_c = kernel == "c" or (kernel == "auto" and Kernel.available())
-    executor = {"name": "c" if use_c else "python",
-                "reason": "requested" if kernel != "auto" else
-                ("default" if use_c else "no C compiler for the kernel")}
-    if r.me and use_c:  # the solver loop of ME instances is Python (model_exchange.py)
-        use_c = False
-        executor = {"name": "python", "reason": "Model Exchange instance(s) "
-                    f"{', '.join(r.me)}: integrated by the master's solver in Python"}
-    prog = build_program(r.plan, r.models, r.connections, r.record, r.ext_keys)
+    prog = build_program(r.plan, r.models, r.connections, r.record, r.ext_keys, r.periods)
+    executor = choose_executor(kernel, prog, r)
+    use_c = executor["name"] == "c"
+    solver = None
     recorder = Recorder(r.record, r.nsteps, system.decimation)
     ext_table = (system.external.at(tick_times(r.start_tick, r.step_tick, np.arange(r.nsteps)))
                  if system.external else None)
@@ -294,6 +336,10 @@ def simulate(system: System, progress=False, kernel="auto", models=None) -> SimR
             ex = Executor(prog, instances, r.start_tick, r.step_tick, ext_table, recorder,
                           system.decimation, use_c=use_c)
             ex.vals[:len(prog.init_vals)] = prog.init_vals  # vals has >= 1 slot
+            if prog.blocks:
+                from .loops import LoopSolver
+                solver = ex.loops = LoopSolver(r.loop_settings, prog.blocks, instances,
+                                               r.plan.loops)
             t_loop = _time.perf_counter()
             status, failure, done = _step(ex, r, prog, instances, progress)
             step_time = _time.perf_counter() - t_loop
@@ -312,7 +358,9 @@ def simulate(system: System, progress=False, kernel="auto", models=None) -> SimR
                      r.plan, {n: _fmu_info(n, m, r) for n, m in r.models.items()},
                      failure, list(r.warnings),
                      [r.models[k.split(".")[0]].variables[k.split(".", 1)[1]].type
-                      for k in r.record], system.decimation, step_time, executor)
+                      for k in r.record], system.decimation, step_time, executor,
+                     list(prog.strings), dict(r.periods), None,
+                     solver.stats() if solver is not None else None)
 
 
 def _fmu_info(name, m, r):
@@ -336,6 +384,32 @@ def _cleanup(models):
         m.cleanup()
 
 
+def choose_executor(kernel, prog, r):
+    """{"name": "c" | "python", "reason": ...}. The C kernel moves numbers only and has no
+    solver: programs that exchange String values, iterate algebraic loops or hold Model
+    Exchange instances run in Python, and the sidecar says so."""
+    python = []
+    if r.me:
+        python.append(f"Model Exchange instance(s) {', '.join(r.me)}: integrated by the "
+                      "master's solver in Python")
+    if prog.blocks:
+        python.append("algebraic loops are iterated within the step")
+    if prog.has_strings:
+        python.append("String variables are exchanged (the C kernel moves numbers only)")
+    if python:
+        if kernel == "c":
+            raise CliError(f"--kernel c: {'; '.join(python)}: only the Python executor does "
+                           "this")
+        return {"name": "python", "reason": "; ".join(python)}
+    if kernel == "python":
+        return {"name": "python", "reason": "requested"}
+    if kernel == "c":
+        return {"name": "c", "reason": "requested"}
+    if Kernel.available():
+        return {"name": "c", "reason": "default"}
+    return {"name": "python", "reason": "no C compiler for the kernel"}
+
+
 def _initialize(r, instances, by_name, prog, ext_table):
     """Instantiate, set values, propagate connected inputs in dependency order, exit init."""
     system = r.system
@@ -353,7 +427,7 @@ def _initialize(r, instances, by_name, prog, ext_table):
             v = r.models[key.split(".")[0]].variables[key.split(".", 1)[1]]
             x = ext_table[0, j]
             vals[prog.slots["ext:" + key]] = x
-            by_name[key.split(".")[0]].set_values([(v, convert(v, _py(v, x), key))])
+            by_name[key.split(".")[0]].set_values([(v, _from_slot(prog, v, x, key))])
     # dependency order over the variable graph: outputs are read, connected inputs set
     for node in r.plan.init_order:
         inst, var = node.split(".", 1)
@@ -362,32 +436,46 @@ def _initialize(r, instances, by_name, prog, ext_table):
             if node not in prog.slots:
                 continue  # feedthrough output nobody reads
             x = by_name[inst].get_values([v])[0]
-            _check_finite(inst, v, x)
-            vals[prog.slots[node]] = x
+            vals[prog.slots[node]] = _to_slot(prog, inst, v, x)
         elif node in prog.source_of:
             try:
                 x = prog.input_value(node, vals)
             except UnmappedValue as err:
                 raise FmuCallError(inst, f"input {var}: {err} in connection "
                                    f"{prog.source_of[node]} -> {node}") from None
-            by_name[inst].set_values([(v, _py(v, x))])
+            by_name[inst].set_values([(v, _from_slot(prog, v, x, node))])
     for inst in instances:
         inst.exit_initialization()
-    # outputs and recorded variables at the start time, after initialization
+    # outputs and recorded variables at the start time, after initialization; array elements
+    # that are set but not fed keep the FMU's own value
     for inst in instances:
+        m = r.models[inst.name]
         names = prog.gets[inst.name]
-        if names:
-            m = r.models[inst.name]
-            got = inst.get_values([m.variables[n] for n in names])
-            for n, x in zip(names, got):
-                if m.variables[n].type == "Real":
-                    _check_finite(inst.name, m.variables[n], x)
-                vals[prog.slots[f"{inst.name}.{n}"]] = x
+        elements = [m.variables[n] for n in names]
+        keys = [f"{inst.name}.{v.name}" for v in elements]
+        consts = [(s, e) for s, (i, e) in prog.unfed.items() if i == inst.name]
+        allv = elements + [e for _, e in consts]
+        if allv:
+            got = inst.get_values(allv)
+            for key, v, x in zip(keys, elements, got):
+                vals[prog.slots[key]] = _to_slot(prog, inst.name, v, x)
+            for (s, e), x in zip(consts, got[len(elements):]):
+                vals[s] = _to_slot(prog, inst.name, e, x)
+    for b in prog.blocks:  # loop iteration: the first guess is the value after init
+        vals[b["guess"]] = vals[b["source"]]
     prog.init_vals = vals
 
 
-def _py(v, x):
-    return float(x) if v.type == "Real" else (int(x) if v.type == "Integer" else bool(x))
+def _to_slot(prog, inst, v, x):
+    """A value read from an FMU as its slot value (String: index into ``prog.strings``)."""
+    if v.type == "String":
+        return prog.intern(x)
+    if v.type in ("Real", "Float32") and not math.isfinite(x):
+        raise FmuCallError(inst, f"output {v.name} is {x} during initialization")
+    if v.type in ("Int64", "UInt64") and abs(x) > 2**53:
+        raise FmuCallError(inst, f"{v.name} = {int(x)} is not exact as a double "
+                           "(64-bit integers are carried exactly up to 2^53)")
+    return x
 
 
 def _check_finite(inst, v, x):
@@ -398,6 +486,17 @@ def _check_finite(inst, v, x):
 def _role(v):
     """How a message names a variable: "output", "input", "parameter", "local", ..."""
     return v.causality if v.causality != "calculatedParameter" else "calculated parameter"
+
+
+def _from_slot(prog, v, x, key):
+    """A slot value as the Python value to set into ``v``; a value that does not fit the
+    variable's type stops the run like a failing FMU (FmuCallError naming it)."""
+    if v.type == "String":
+        return prog.strings[int(x)]
+    try:
+        return fit(v, x)
+    except ValueError as err:
+        raise FmuCallError(key.split(".", 1)[0], str(err)) from None
 
 
 # Wall time of one call into the stepping loop. The C loop cannot see Ctrl-C (Python handles
@@ -421,7 +520,7 @@ def _step(ex, r, prog, instances, progress):
             fail = ex.run(k, k1)
             dt = _time.perf_counter() - t_chunk
             if fail is not None:
-                return _stopped(fail, r, prog, instances, ex.recorder)
+                return _stopped(fail, r, prog, instances, ex)
             if bar is not None:
                 bar.update(k1 - k)
             # next chunk: aim at CHUNK_SECONDS from this chunk's rate, growing at most 2x
@@ -440,7 +539,7 @@ def _step(ex, r, prog, instances, progress):
     return "ok", None, nsteps
 
 
-def _stopped(fail, r, prog, instances, recorder):
+def _stopped(fail, r, prog, instances, ex):
     """(status, failure, steps done) for the executor's Failure.
 
     An instance asking to stop (FMI 3 ``terminateSimulation``; FMI 2 ``doStep`` returning
@@ -448,8 +547,9 @@ def _stopped(fail, r, prog, instances, recorder):
     the communication point t+h is kept when the FMU reached it (``lastSuccessfulTime``), as
     fmpy does. A Discard without termination is a failure, and its row is dropped.
     """
-    if fail.kind in (1, 2, 6):
-        return "failed", _describe(fail, r, prog, instances), fail.step
+    if fail.kind in (1, 2, 6, 7, 8, 9):
+        return "failed", _describe(fail, r, prog, instances, ex), fail.step
+    recorder = ex.recorder
     if fail.kind == 5:  # a Model Exchange instance's solver or event handling failed
         t = (r.start_tick + fail.step * r.step_tick) / TICKS_PER_SECOND
         inst = instances[prog.ops[fail.op][1]]
@@ -486,7 +586,7 @@ def _stopped(fail, r, prog, instances, recorder):
                                 "and the FMU does not report fmi2Terminated"}, fail.step
 
 
-def _describe(fail, r, prog, instances):
+def _describe(fail, r, prog, instances, ex):
     t = (r.start_tick + fail.step * r.step_tick) / TICKS_PER_SECOND
     code, inst = prog.ops[fail.op][0], prog.ops[fail.op][1]
     name = instances[inst].name if inst >= 0 else "?"
@@ -505,6 +605,21 @@ def _describe(fail, r, prog, instances):
         reason = (f"value {fail.detail} has no map entry in connection "
                   f"{prog.op_vars[fail.op][0]}")
         name = prog.op_vars[fail.op][0].split(" -> ")[1].split(".", 1)[0]
+    elif fail.kind == 7:
+        var = prog.op_vars[fail.op][fail.detail]
+        v = r.models[name].variables[var.split(".", 1)[1]]
+        x = float(ex.vals[ex.idx[prog.ops[fail.op][5] + fail.detail]])
+        src = prog.source_of.get(var)
+        reason = (f"value {x!r}{' from ' + src if src else ''} does not fit input "
+                  f"{v.name} ({v.type}) at t={t!r}")
+    elif fail.kind == 8:
+        var = prog.op_vars[fail.op][fail.detail]
+        reason = (f"output {var.split('.', 1)[1]} is a 64-bit integer beyond 2^53, which the "
+                  f"result table (doubles) cannot hold exactly, after the step from t={t!r}")
+    elif fail.kind == 9:
+        reason = fail.message
+        name = ", ".join(instances[i].name for b in prog.blocks
+                         if b["ops"][0] == fail.op for i in b["instances"]) or name
     else:
         var = prog.op_vars[fail.op][fail.detail]
         v = r.models[var.split(".", 1)[0]].variables[var.split(".", 1)[1]]

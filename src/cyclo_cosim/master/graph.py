@@ -61,7 +61,9 @@ class AlgebraicLoopError(GraphError):
         self.cycle = cycle  # list of "inst.var", first == last
         insts = sorted({n.split(".", 1)[0] for n in cycle})
         super().__init__("algebraic loop (a cycle of direct feedthrough) through instances "
-                         f"{', '.join(insts)}: {' -> '.join(cycle)}")
+                         f"{', '.join(insts)}: {' -> '.join(cycle)} (Jacobi accepts it, every "
+                         "connection being delayed there; or iterate it within the step: "
+                         "[run.loops] method = \"fixed-point\" or \"newton\")")
 
 
 def parse_connection(text: str) -> Connection:
@@ -79,10 +81,22 @@ def split_ref(ref: str):
     return inst, var
 
 
-def check_connections(interfaces, connections, where="connections"):
+def compatible(s, d):
+    """Can output ``s`` feed input ``d``? The same type; or two integer types (each value is
+    range-checked when it is set); or Real/Float32 (a Float32 overflow is an error); or two
+    enumerations of the same declared type."""
+    from .fmu_instance import FLOAT_TYPES, INTEGER_TYPES
+    if s.type == d.type:
+        return s.type != "Enumeration" or not (s.declared and d.declared) \
+            or s.declared == d.declared
+    return ({s.type, d.type} <= set(INTEGER_TYPES)) or ({s.type, d.type} <= set(FLOAT_TYPES))
+
+
+def check_connections(interfaces, connections, where="connections", models=None):
     """All problems with ``connections`` as a list of messages (empty = fine), plus warnings.
 
-    ``interfaces`` maps instance name -> {variable name -> Var}.
+    ``interfaces`` maps instance name -> {variable name -> Var}; ``models`` (instance ->
+    FmuModel), when given, explains a missing name (unsupported type, closest names).
     """
     errors, warnings = [], []
     seen_targets = {}
@@ -95,7 +109,9 @@ def check_connections(interfaces, connections, where="connections"):
                               f"(instances: {', '.join(interfaces)})")
                 ok = False
             elif var not in interfaces[inst]:
-                errors.append(f"{key}: instance '{inst}' has no variable '{var}'")
+                why = (models[inst].describe_missing(var) if models and inst in models
+                       else f"has no variable '{var}'")
+                errors.append(f"{key}: instance '{inst}' {why}")
                 ok = False
         if not ok:
             continue
@@ -105,10 +121,13 @@ def check_connections(interfaces, connections, where="connections"):
         if d.causality != "input":
             errors.append(f"{key}: target {c.target} is {d.causality}, not an input")
         if not s.supported or not d.supported:
-            errors.append(f"{key}: unsupported type ({s.type} -> {d.type})")
-        elif s.type != d.type:
-            errors.append(f"{key}: type mismatch, {c.source} is {s.type} but {c.target} is "
-                          f"{d.type}")
+            bad = s if not s.supported else d
+            errors.append(f"{key}: {c.source if bad is s else c.target} has type {bad.type}, "
+                          "which the master does not support")
+        elif not compatible(s, d):
+            st = s.type + (f" ({s.declared})" if s.declared and s.type == "Enumeration" else "")
+            dt = d.type + (f" ({d.declared})" if d.declared and d.type == "Enumeration" else "")
+            errors.append(f"{key}: type mismatch, {c.source} is {st} but {c.target} is {dt}")
         if c.target in seen_targets:
             errors.append(f"{key}: input {c.target} is already connected by "
                           f"{where}[{seen_targets[c.target]}]")
@@ -124,6 +143,12 @@ class Plan:
     delayed: list[Connection]  # connections whose consumer sees last step's value
     init_order: list[str]  # "inst.var" nodes in the order initialization propagates them
     feedthrough: dict[str, dict[str, tuple[str, ...]]] = field(default_factory=dict)
+    periods: dict[str, int] = field(default_factory=dict)  # multi-rate: instance -> m
+    loops: list = field(default_factory=list)  # algebraic loops: one cycle ["a.u", ..., "a.u"]
+    # Gauss-Seidel loop iteration: per block, its instances (contiguous in ``order``) and the
+    # connections iterated within the step (the backward ones inside the block)
+    blocks: list = field(default_factory=list)
+    step: float | None = None  # base communication step (s), for describe()
 
     def describe(self) -> str:
         lines = [f"algorithm: {self.algorithm}"]
@@ -133,9 +158,25 @@ class Plan:
         else:
             lines.append("step order:")
             lines += [f"  {i + 1}. {name}" for i, name in enumerate(self.order)]
+        if self.periods:
+            lines.append("multi-rate schedule (base step "
+                         f"{self.step!r} s; others step every base step):")
+            for n, m in self.periods.items():
+                h = f" = {m * self.step:g} s" if self.step else ""
+                lines.append(f"  {n}: every {m} base steps{h} (set + doStep at k % {m} == 0, "
+                             f"outputs read at k % {m} == {m - 1}, held in between)")
+        for cyc in self.loops:
+            how = ("accepted: Jacobi delays every connection" if self.algorithm == "jacobi"
+                   else "iterated within the step")
+            lines.append(f"algebraic loop ({how}): {' -> '.join(cyc)}")
+        for b in self.blocks:
+            lines.append(f"  iterated block: {', '.join(b['instances'])}; iterated "
+                         f"connections: {'; '.join(map(str, b['torn']))}")
+        torn = {c for b in self.blocks for c in b["torn"]}
+        delayed = [c for c in self.delayed if c not in torn]
         lines.append(f"connections read from the previous communication point "
-                     f"({len(self.delayed)}; docs/timing.md):")
-        lines += [f"  {c}  {self.delay_note(c)}" for c in self.delayed] or ["  (none)"]
+                     f"({len(delayed)}; docs/timing.md):")
+        lines += [f"  {c}  {self.delay_note(c)}" for c in delayed] or ["  (none)"]
         return "\n".join(lines)
 
     def delay_note(self, c) -> str:
@@ -233,13 +274,61 @@ def _toposort_variables(interfaces, connections):
     return out
 
 
-def make_plan(interfaces, connections, algorithm="gauss-seidel") -> Plan:
-    """Check for algebraic loops and derive the schedule (see module docstring)."""
+def algebraic_loops(interfaces, connections):
+    """One cycle per strongly connected component of the variable graph (Tarjan)."""
+    succ = _variable_graph(interfaces, connections)
+    index, low, stack, on, comps = {}, {}, [], set(), []
+
+    def strong(v):
+        index[v] = low[v] = len(index)
+        stack.append(v)
+        on.add(v)
+        for w in succ.get(v, ()):
+            if w not in index:
+                strong(w)
+                low[v] = min(low[v], low[w])
+            elif w in on:
+                low[v] = min(low[v], index[w])
+        if low[v] == index[v]:
+            comp = []
+            while True:
+                w = stack.pop()
+                on.discard(w)
+                comp.append(w)
+                if w == v:
+                    break
+            if len(comp) > 1:
+                comps.append(set(comp))
+
+    for n in list(succ):
+        if n not in index:
+            strong(n)
+    cycles = []
+    for comp in comps:
+        sub = {n: [m for m in succ.get(n, ()) if m in comp] for n in comp}
+        start = min(comp)
+        path, seen = [start], {start}
+        while True:  # walk inside the component until a node repeats: a cycle
+            nxt = min(sub[path[-1]])
+            if nxt in seen:
+                cycles.append(path[path.index(nxt):] + [nxt])
+                break
+            path.append(nxt)
+            seen.add(nxt)
+    return cycles
+
+
+def make_plan(interfaces, connections, algorithm="gauss-seidel", iterate=False) -> Plan:
+    """Check for algebraic loops and derive the schedule (see module docstring).
+
+    A loop is refused, except in Jacobi mode (every connection is delayed there, so nothing
+    is algebraic) and when ``iterate`` is set (Gauss-Seidel: the loop's instances form a block
+    stepped repeatedly within the step until its backward connections agree)."""
     if algorithm not in ALGORITHMS:
         raise GraphError(f"unknown algorithm '{algorithm}' (expected {' or '.join(ALGORITHMS)})")
-    cycle = find_algebraic_loop(interfaces, connections)
-    if cycle:
-        raise AlgebraicLoopError(cycle)
+    loops = algebraic_loops(interfaces, connections)
+    if loops and algorithm != "jacobi" and not iterate:
+        raise AlgebraicLoopError(find_algebraic_loop(interfaces, connections) or loops[0])
     fmap = feedthrough_map(interfaces, connections)
     names = list(interfaces)
     if algorithm == "jacobi":
@@ -249,7 +338,39 @@ def make_plan(interfaces, connections, algorithm="gauss-seidel") -> Plan:
         order = _gauss_seidel_order(names, connections, fmap)
         pos = {n: i for i, n in enumerate(order)}
         delayed = [c for c in connections if pos[c.src] >= pos[c.dst]]
-    return Plan(algorithm, order, delayed, _toposort_variables(interfaces, connections), fmap)
+    init = _toposort_variables(interfaces, connections)
+    rest = [n for n in _variable_graph(interfaces, connections) if n not in init]
+    # variables inside (or after) a loop: one pass in graph order; a loop is not solved at
+    # the start time
+    plan = Plan(algorithm, order, delayed, init + rest, fmap)
+    plan.loops = loops
+    if loops and algorithm != "jacobi":
+        plan.blocks = _blocks(loops, order, connections)
+    return plan
+
+
+def _blocks(loops, order, connections):
+    """Contiguous spans of ``order`` covering each loop's instances (overlaps merged); a
+    block's iterated connections are those from a later to an earlier instance in it."""
+    pos = {n: i for i, n in enumerate(order)}
+    spans = []
+    for cyc in loops:
+        idx = [pos[n.split(".", 1)[0]] for n in cyc]
+        spans.append([min(idx), max(idx)])
+    spans.sort()
+    merged = []
+    for a, b in spans:
+        if merged and a <= merged[-1][1]:
+            merged[-1][1] = max(merged[-1][1], b)
+        else:
+            merged.append([a, b])
+    blocks = []
+    for a, b in merged:
+        insts = order[a:b + 1]
+        torn = [c for c in connections if c.src in insts and c.dst in insts
+                and pos[c.src] >= pos[c.dst]]
+        blocks.append({"instances": insts, "torn": torn})
+    return blocks
 
 
 def _gauss_seidel_order(names, connections, fmap):

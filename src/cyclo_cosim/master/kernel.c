@@ -6,28 +6,120 @@
  * which is what lets the master run close to the sum of the FMUs' bare doStep times. The logic is
  * identical to the Python executor in program.py; a test checks they give bit-identical results.
  *
- * Time is integer ticks: t_k = (start + k*step) / ticks_per_second, never accumulated.
+ * Values live in one double slot vector. Every numeric FMI type is converted at the call: a value
+ * set into an integer variable must be whole and inside the target type's range, a Float32 must
+ * not overflow, a 64-bit integer read must be exact as a double (|x| <= 2^53); anything else
+ * stops the run (rc 7; rc 8 for an inexact 64-bit read) naming the op and element. Strings are not handled here (Python runs
+ * programs that exchange them).
+ *
+ * Time is integer ticks: t_k = (start + k*step) / ticks_per_second, never accumulated. The ops of
+ * a multi-rate instance (period m > 1) run once per m base steps: set and doStep (covering m
+ * base steps) at k % m == 0, get at k % m == m - 1, so its outputs change exactly at its own
+ * communication points and are held in between.
  */
+#include <float.h>
 #include <math.h>
 #include <stdint.h>
 #include <stdlib.h>
 
-typedef int (*set_r2)(void *, const uint32_t *, size_t, const double *);
-typedef int (*set_i2)(void *, const uint32_t *, size_t, const int32_t *);
-typedef int (*get_r2)(void *, const uint32_t *, size_t, double *);
-typedef int (*get_i2)(void *, const uint32_t *, size_t, int32_t *);
-typedef int (*set_r3)(void *, const uint32_t *, size_t, const double *, size_t);
-typedef int (*set_i3)(void *, const uint32_t *, size_t, const int32_t *, size_t);
-typedef int (*set_b3)(void *, const uint32_t *, size_t, const _Bool *, size_t);
-typedef int (*get_r3)(void *, const uint32_t *, size_t, double *, size_t);
-typedef int (*get_i3)(void *, const uint32_t *, size_t, int32_t *, size_t);
-typedef int (*get_b3)(void *, const uint32_t *, size_t, _Bool *, size_t);
+typedef int (*get2)(void *, const uint32_t *, size_t, void *);
+typedef int (*get3)(void *, const uint32_t *, size_t, void *, size_t);
 typedef int (*step2)(void *, double, double, int);
 typedef int (*step3)(void *, double, double, _Bool, _Bool *, _Bool *, _Bool *, double *);
 
 enum { OP_SET = 1, OP_GET = 2, OP_STEP = 3, OP_EXT = 4, OP_LIN = 5, OP_MAP = 6 };
-enum { T_REAL = 0, T_INT = 1, T_BOOL = 2 };
-#define OPW 6
+enum { T_REAL = 0, T_INT = 1, T_BOOL = 2, T_F32 = 3, T_I8 = 4, T_I16 = 5, T_I64 = 6, T_U8 = 7,
+       T_U16 = 8, T_U32 = 9, T_U64 = 10, NTYPES = 11 };
+#define OPW 8
+#define EXACT 9007199254740992.0 /* 2^53 */
+
+/* integer range of each type code (T_INT: int32) */
+static const double LO[NTYPES] = {0, -2147483648.0, 0, 0, -128, -32768, -9223372036854775808.0,
+                                  0, 0, 0, 0};
+static const double HI[NTYPES] = {0, 2147483647.0, 0, 0, 127, 32767, 9223372036854775807.0,
+                                  255, 65535, 4294967295.0, 18446744073709551615.0};
+
+/* slot values -> typed buffer; returns the index of the first value that does not fit, or -1 */
+static int64_t pack(int64_t ty, int fmi, const double *vals, const int64_t *ix, int64_t n,
+                    void *buf) {
+    if (ty == T_REAL) {
+        for (int64_t i = 0; i < n; i++) ((double *)buf)[i] = vals[ix[i]];
+        return -1;
+    }
+    for (int64_t i = 0; i < n; i++) {
+        double x = vals[ix[i]];
+        switch (ty) {
+        case T_REAL: ((double *)buf)[i] = x; break;
+        case T_BOOL:
+            if (fmi == 2) ((int32_t *)buf)[i] = x != 0.0;
+            else ((_Bool *)buf)[i] = x != 0.0;
+            break;
+        case T_F32:
+            if (isfinite(x) && fabs(x) > FLT_MAX) return i;
+            ((float *)buf)[i] = (float)x;
+            break;
+        default:
+            /* x < HI for the 64-bit types: HI rounds up to 2^63 / 2^64 as a double */
+            if (!(x >= LO[ty] && (ty == T_I64 || ty == T_U64 ? x < HI[ty] : x <= HI[ty]))
+                || x != trunc(x)) return i;
+            switch (ty) {
+            case T_INT: ((int32_t *)buf)[i] = (int32_t)x; break;
+            case T_I8: ((int8_t *)buf)[i] = (int8_t)x; break;
+            case T_I16: ((int16_t *)buf)[i] = (int16_t)x; break;
+            case T_I64: ((int64_t *)buf)[i] = (int64_t)x; break;
+            case T_U8: ((uint8_t *)buf)[i] = (uint8_t)x; break;
+            case T_U16: ((uint16_t *)buf)[i] = (uint16_t)x; break;
+            case T_U32: ((uint32_t *)buf)[i] = (uint32_t)x; break;
+            case T_U64: ((uint64_t *)buf)[i] = (uint64_t)x; break;
+            }
+        }
+    }
+    return -1;
+}
+
+/* typed buffer -> slot values; returns (index << 1 | 0) of a non-finite Real/Float32,
+ * (index << 1 | 1) of a 64-bit integer that a double cannot hold exactly, or -1 */
+static int64_t unpack(int64_t ty, int fmi, const void *buf, const int64_t *ix, int64_t n,
+                      double *vals) {
+    if (ty == T_REAL) {
+        for (int64_t i = 0; i < n; i++) {
+            double x = ((const double *)buf)[i];
+            if (!isfinite(x)) return i << 1;
+            vals[ix[i]] = x;
+        }
+        return -1;
+    }
+    for (int64_t i = 0; i < n; i++) {
+        double x;
+        switch (ty) {
+        case T_REAL: x = ((const double *)buf)[i]; if (!isfinite(x)) return i << 1; break;
+        case T_F32: x = ((const float *)buf)[i]; if (!isfinite(x)) return i << 1; break;
+        case T_BOOL:
+            x = fmi == 2 ? (double)(((const int32_t *)buf)[i] != 0)
+                         : (double)(((const _Bool *)buf)[i] != 0);
+            break;
+        case T_INT: x = ((const int32_t *)buf)[i]; break;
+        case T_I8: x = ((const int8_t *)buf)[i]; break;
+        case T_I16: x = ((const int16_t *)buf)[i]; break;
+        case T_U8: x = ((const uint8_t *)buf)[i]; break;
+        case T_U16: x = ((const uint16_t *)buf)[i]; break;
+        case T_U32: x = ((const uint32_t *)buf)[i]; break;
+        case T_I64: {
+            int64_t v = ((const int64_t *)buf)[i];
+            if (v > 9007199254740992LL || v < -9007199254740992LL) return i << 1 | 1;
+            x = (double)v;
+            break;
+        }
+        default: {
+            uint64_t v = ((const uint64_t *)buf)[i];
+            if (v > 9007199254740992ULL) return i << 1 | 1;
+            x = (double)v;
+        }
+        }
+        vals[ix[i]] = x;
+    }
+    return -1;
+}
 
 int64_t cosim_run(const uint64_t *comp, const int64_t *fmi, const uint64_t *dostep,
                   const uint64_t *getf, const uint64_t *setf, const int64_t *ops, int64_t nops,
@@ -35,9 +127,7 @@ int64_t cosim_run(const uint64_t *comp, const int64_t *fmi, const uint64_t *dost
                   int64_t start_tick, int64_t step_tick, double ticks_per_s, int64_t k0,
                   int64_t k1, const double *ext, int64_t next, const int64_t *rec_idx,
                   int64_t nrec, int64_t decim, double *rec, int64_t *row, int64_t *fail) {
-    double *rbuf = malloc(sizeof(double) * (maxn + 1));
-    int32_t *ibuf = malloc(sizeof(int32_t) * (maxn + 1));
-    _Bool *bbuf = malloc(sizeof(_Bool) * (maxn + 1));
+    void *buf = malloc(sizeof(double) * (maxn + 1));
     double h = (double)step_tick / ticks_per_s;
     int64_t rc = 0;
     for (int64_t k = k0; k < k1 && rc == 0; k++) {
@@ -48,11 +138,12 @@ int64_t cosim_run(const uint64_t *comp, const int64_t *fmi, const uint64_t *dost
         int64_t stop_rc = 0, stop_op = 0;
         for (int64_t o = 0; o < nops; o++) {
             const int64_t *op = ops + o * OPW;
-            int64_t code = op[0], in = op[1], ty = op[2], n = op[3];
+            int64_t code = op[0], in = op[1], ty = op[2], n = op[3], nvr = op[6], per = op[7];
             const uint32_t *vr = vrs + op[4];
             const int64_t *ix = idx + op[5];
             void *c = (void *)comp[in < 0 ? 0 : in];
             int st = 0;
+            if (per > 1 && k % per != (code == OP_GET ? per - 1 : 0)) continue;
             if (code == OP_EXT) {
                 for (int64_t i = 0; i < n; i++) vals[ix[i]] = ext[k * next + op[4] + i];
                 continue;
@@ -76,52 +167,30 @@ int64_t cosim_run(const uint64_t *comp, const int64_t *fmi, const uint64_t *dost
                 continue;
             }
             if (code == OP_STEP) {
+                double hh = per > 1 ? (double)(step_tick * per) / ticks_per_s : h;
                 if (fmi[in] == 2) {
-                    st = ((step2)dostep[in])(c, t, h, 1);
+                    st = ((step2)dostep[in])(c, t, hh, 1);
                     if (st == 2) { if (!stop_rc) { stop_rc = 4; stop_op = o; } continue; }
                 } else {
                     _Bool evt = 0, term = 0, early = 0;
                     double last = 0;
-                    st = ((step3)dostep[in])(c, t, h, 1, &evt, &term, &early, &last);
+                    st = ((step3)dostep[in])(c, t, hh, 1, &evt, &term, &early, &last);
                     if (st <= 1 && term && !stop_rc) { stop_rc = 3; stop_op = o; }
                 }
             } else if (code == OP_SET) {
-                void *f = (void *)setf[in * 3 + ty];
-                if (ty == T_REAL) {
-                    for (int64_t i = 0; i < n; i++) rbuf[i] = vals[ix[i]];
-                    st = fmi[in] == 2 ? ((set_r2)f)(c, vr, n, rbuf) : ((set_r3)f)(c, vr, n, rbuf, n);
-                } else if (ty == T_INT) {
-                    for (int64_t i = 0; i < n; i++) ibuf[i] = (int32_t)vals[ix[i]];
-                    st = fmi[in] == 2 ? ((set_i2)f)(c, vr, n, ibuf) : ((set_i3)f)(c, vr, n, ibuf, n);
-                } else if (fmi[in] == 2) {
-                    for (int64_t i = 0; i < n; i++) ibuf[i] = vals[ix[i]] != 0.0;
-                    st = ((set_i2)f)(c, vr, n, ibuf);
-                } else {
-                    for (int64_t i = 0; i < n; i++) bbuf[i] = vals[ix[i]] != 0.0;
-                    st = ((set_b3)f)(c, vr, n, bbuf, n);
-                }
+                void *f = (void *)setf[in * NTYPES + ty];
+                int64_t bad = pack(ty, (int)fmi[in], vals, ix, n, buf);
+                if (bad >= 0) { rc = 7; fail[0] = k; fail[1] = o; fail[2] = bad; break; }
+                st = fmi[in] == 2 ? ((get2)f)(c, vr, nvr, buf) : ((get3)f)(c, vr, nvr, buf, n);
             } else if (code == OP_GET) {
-                void *f = (void *)getf[in * 3 + ty];
-                if (ty == T_REAL) {
-                    st = fmi[in] == 2 ? ((get_r2)f)(c, vr, n, rbuf) : ((get_r3)f)(c, vr, n, rbuf, n);
-                    if (st <= 1) {
-                        for (int64_t i = 0; i < n; i++) {
-                            if (!isfinite(rbuf[i])) {
-                                rc = 2; fail[0] = k; fail[1] = o; fail[2] = i; break;
-                            }
-                            vals[ix[i]] = rbuf[i];
-                        }
-                        if (rc) break;
+                void *f = (void *)getf[in * NTYPES + ty];
+                st = fmi[in] == 2 ? ((get2)f)(c, vr, nvr, buf) : ((get3)f)(c, vr, nvr, buf, n);
+                if (st <= 1) {
+                    int64_t bad = unpack(ty, (int)fmi[in], buf, ix, n, vals);
+                    if (bad >= 0) {
+                        rc = bad & 1 ? 8 : 2; fail[0] = k; fail[1] = o; fail[2] = bad >> 1;
+                        break;
                     }
-                } else if (ty == T_INT || fmi[in] == 2) {
-                    st = fmi[in] == 2 ? ((get_i2)f)(c, vr, n, ibuf) : ((get_i3)f)(c, vr, n, ibuf, n);
-                    if (st <= 1)
-                        for (int64_t i = 0; i < n; i++)
-                            vals[ix[i]] = ty == T_INT ? (double)ibuf[i] : (double)(ibuf[i] != 0);
-                } else {
-                    st = ((get_b3)f)(c, vr, n, bbuf, n);
-                    if (st <= 1)
-                        for (int64_t i = 0; i < n; i++) vals[ix[i]] = (double)(bbuf[i] != 0);
                 }
             }
             if (st > 1) { rc = 1; fail[0] = k; fail[1] = o; fail[2] = st; break; }
@@ -135,6 +204,6 @@ int64_t cosim_run(const uint64_t *comp, const int64_t *fmi, const uint64_t *dost
             rc = stop_rc; fail[0] = k; fail[1] = stop_op; fail[2] = (k + 1) % decim == 0;
         }
     }
-    free(rbuf); free(ibuf); free(bbuf);
+    free(buf);
     return rc;
 }

@@ -31,7 +31,8 @@ def select_signals(patterns, models, where="record.signals"):
     be recorded too (the value the FMU stepped with).
     A pattern that matches nothing is an error, so a typo cannot silently drop a column.
     """
-    recordable = ("output", "input", "local", "parameter", "calculatedParameter")
+    recordable = ("output", "input", "local", "parameter", "calculatedParameter",
+                  "structuralParameter")
     if patterns is None:
         return [f"{n}.{v.name}" for n, m in models.items() for v in m.variables.values()
                 if v.causality == "output" and v.supported and not is_wall_clock(v)]
@@ -40,26 +41,52 @@ def select_signals(patterns, models, where="record.signals"):
         inst_pat, dot, var_pat = pat.partition(".")
         if not dot:
             raise CliError(f"{where}[{i}]: '{pat}' is not of the form 'instance.variable'")
-        hits = []
+        hits, unsupported = [], []
+        wild = "*" in var_pat or "?" in var_pat
+        # '[' is an array index in a variable name, never a character class
+        literal = var_pat.replace("[", "[[]")
         for n, m in models.items():
             if not fnmatch.fnmatchcase(n, inst_pat):
                 continue
+            if var_pat in m.arrays and m.arrays[var_pat].supported:
+                # a whole array: all its elements (row-major)
+                hits += [f"{n}.{e}" for e, v in m.variables.items() if v.array == var_pat]
+                continue
+            for name, why in m.problems.items():
+                if fnmatch.fnmatchcase(name, literal) or name == var_pat.split("[", 1)[0]:
+                    unsupported.append(f"{n}.{name} ({why})")
             for v in m.variables.values():
                 if not v.supported or v.causality not in recordable:
                     continue
-                if fnmatch.fnmatchcase(v.name, var_pat):
+                if fnmatch.fnmatchcase(v.name, literal):
                     # a wildcard pulls in outputs only (and no wall-clock measurements);
                     # name inputs or wall-clock outputs explicitly to record them
-                    if ("*" in var_pat or "?" in var_pat) and \
-                            (v.causality != "output" or is_wall_clock(v)):
+                    if wild and (v.causality != "output" or is_wall_clock(v)):
                         continue
                     hits.append(f"{n}.{v.name}")
         if not hits:
             if inst_pat not in models and not any(c in inst_pat for c in "*?["):
                 raise CliError(f"{where}[{i}]: unknown instance '{inst_pat}'")
+            if unsupported:
+                raise CliError(f"{where}[{i}]: '{pat}' names only variables the master does "
+                               f"not support: {'; '.join(unsupported)}")
             raise CliError(f"{where}[{i}]: '{pat}' matches no variable")
         out += [h for h in hits if h not in out]
     return out
+
+
+def left_out(models):
+    """What the default record (every output) cannot include, e.g. '1 output (a.blob:
+    type Binary is not supported by the master)', or '' when nothing is left out."""
+    missed = []
+    for n, m in models.items():
+        for name, why in m.problems.items():
+            v = next((d for d in m.declared if d.name == name), None)
+            if v is not None and v.causality == "output":
+                missed.append(f"{n}.{name}: {why}")
+    if not missed:
+        return ""
+    return f"{len(missed)} output{'s' if len(missed) > 1 else ''} ({'; '.join(missed)})"
 
 
 class Recorder:
