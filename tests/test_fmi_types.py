@@ -245,8 +245,8 @@ def test_fmi2_string_and_enumeration(cfmus, tmp_path):
     csv = tmp_path / "o.csv"
     results.write(csv, r, sc)
     assert pd.read_csv(csv)["b.label_out"].tolist() == df["b.label_out"].tolist()
-    with pytest.raises(CliError, match="--kernel c: String variables"):
-        run(p, kernel="c")
+    _, r = run(p, kernel="c")  # Strings: the Python executor runs, and says why
+    assert r.executor["name"] == "python" and "String" in r.executor["reason"]
 
 
 def test_inspect_lists_every_variable_with_type_and_dimensions(cfmus, capsys):

@@ -40,6 +40,9 @@ def register(sub):
     p.add_argument("--no-build", action="store_true",
                    help="use the project's FMUs as they are (skip the staleness check; sweeps "
                    "check once for all their runs)")
+    p.add_argument("--real-time", nargs="?", const=1.0, type=float, metavar="FACTOR",
+                   help="pace the run against the wall clock, FACTOR simulated seconds per "
+                   "wall second (default 1); overruns and the worst lag go into the sidecar")
     p.add_argument("--timeout", type=float, metavar="S",
                    help="run in a child process and kill it after S seconds of wall time; "
                    "a hang or a crash of an FMU is then recorded in the sidecar (exit 1)")
@@ -54,6 +57,9 @@ def run(args):
 
     if args.timeout is not None and not args.timeout > 0:
         raise CliError(f"--timeout must be positive, got {args.timeout}")
+    rt = getattr(args, "real_time", None)
+    if rt is not None and not (rt > 0 and rt < float("inf")):
+        raise CliError(f"--real-time: the factor must be a positive number, got {rt}")
     out = Path(args.output) if args.output else \
         Path("results") / f"{Path(args.scenario).stem}.csv"
     results.check_output(out)  # a bad -o is refused before anything is built or simulated
@@ -164,9 +170,16 @@ def _run(args, sc, out):
               f"{plan.delay_summary()}"
               + (": " + "; ".join(map(str, plan.delayed)) if plan.delayed else ""),
               file=sys.stderr)
+    if getattr(args, "real_time", None) is not None:
+        import dataclasses
+        sc.system = dataclasses.replace(sc.system, real_time=args.real_time)
     result = simulate(sc.system, progress=not args.quiet and sys.stderr.isatty(),
                       kernel=args.kernel, models=sc.resolved.models)
     csv_path, side = results.write(out, result, sc)
+    if result.real_time and not args.quiet:
+        rt = result.real_time
+        print(f"real time x{rt['factor']:g}: {rt['overruns']} overrun(s) of {rt['points']} "
+              f"points, worst lag {rt['worst_lag_s'] * 1e3:.3f} ms", file=sys.stderr)
     if result.status == "failed":
         f = result.failure
         print(f"cyclo-cosim run: FMU failure at t={f['time']!r} in instance '{f['instance']}': "

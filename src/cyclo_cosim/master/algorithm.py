@@ -78,6 +78,7 @@ class System:
     where: str = "scenario"  # file name for messages
     allow_nonfinite: bool = False  # opt-in: NaN/inf parameters and external inputs
     loops: dict | None = None  # Gauss-Seidel loop iteration settings (loops.LoopSettings keys)
+    real_time: float | None = None  # pace against the wall clock at this factor (Pacer)
 
 
 @dataclass
@@ -315,6 +316,8 @@ def simulate(system: System, progress=False, kernel="auto", models=None) -> SimR
     executor = choose_executor(kernel, prog, r)
     use_c = executor["name"] == "c"
     solver = None
+    pacer = (Pacer(system.real_time, r.start_tick, r.step_tick)
+             if system.real_time is not None else None)
     recorder = Recorder(r.record, r.nsteps, system.decimation)
     ext_table = (system.external.at(tick_times(r.start_tick, r.step_tick, np.arange(r.nsteps)))
                  if system.external else None)
@@ -341,7 +344,10 @@ def simulate(system: System, progress=False, kernel="auto", models=None) -> SimR
                 solver = ex.loops = LoopSolver(r.loop_settings, prog.blocks, instances,
                                                r.plan.loops)
             t_loop = _time.perf_counter()
-            status, failure, done = _step(ex, r, prog, instances, progress)
+            if pacer is not None:
+                status, failure, done = _paced(ex, r, prog, instances, pacer)
+            else:
+                status, failure, done = _step(ex, r, prog, instances, progress)
             step_time = _time.perf_counter() - t_loop
             if status == "ok":
                 recorder.record_final(ex.vals[ex.rec_idx])
@@ -359,7 +365,8 @@ def simulate(system: System, progress=False, kernel="auto", models=None) -> SimR
                      failure, list(r.warnings),
                      [r.models[k.split(".")[0]].variables[k.split(".", 1)[1]].type
                       for k in r.record], system.decimation, step_time, executor,
-                     list(prog.strings), dict(r.periods), None,
+                     list(prog.strings), dict(r.periods),
+                     pacer.stats() if pacer is not None else None,
                      solver.stats() if solver is not None else None)
 
 
@@ -387,7 +394,7 @@ def _cleanup(models):
 def choose_executor(kernel, prog, r):
     """{"name": "c" | "python", "reason": ...}. The C kernel moves numbers only and has no
     solver: programs that exchange String values, iterate algebraic loops or hold Model
-    Exchange instances run in Python, and the sidecar says so."""
+    Exchange instances run in Python (also under --kernel c), and the sidecar says why."""
     python = []
     if r.me:
         python.append(f"Model Exchange instance(s) {', '.join(r.me)}: integrated by the "
@@ -396,10 +403,7 @@ def choose_executor(kernel, prog, r):
         python.append("algebraic loops are iterated within the step")
     if prog.has_strings:
         python.append("String variables are exchanged (the C kernel moves numbers only)")
-    if python:
-        if kernel == "c":
-            raise CliError(f"--kernel c: {'; '.join(python)}: only the Python executor does "
-                           "this")
+    if python:  # even when C was asked for: the reason says why it did not run
         return {"name": "python", "reason": "; ".join(python)}
     if kernel == "python":
         return {"name": "python", "reason": "requested"}
@@ -503,6 +507,59 @@ def _from_slot(prog, v, x, key):
 # signals only between calls), so this bounds how late an interrupt is answered; a call costs
 # ~20 us, so 40 ms chunks cost < 0.1 % of the run.
 CHUNK_SECONDS = 0.04
+
+
+class Pacer:
+    """--real-time FACTOR: communication point t_k+1 is due at wall0 + (t_k+1 - t_0) / FACTOR.
+
+    After each step the pacer sleeps until the point is due; a step that ends after its due
+    time is an overrun (the run then goes on at once, without catching up by skipping).
+    ``lag`` of a point = wall time when it was reached (after any sleep) - due time: positive
+    means late. The stats go into the sidecar (``real_time``)."""
+
+    def __init__(self, factor, start_tick, step_tick):
+        if isinstance(factor, bool) or not isinstance(factor, (int, float)) or not factor > 0 \
+                or not math.isfinite(factor):
+            raise CliError(f"--real-time: the factor must be a positive number, got {factor!r}")
+        self.factor = float(factor)
+        self.step_s = step_tick / TICKS_PER_SECOND
+        self.overruns = 0
+        self.lags = []
+        self.wall0 = None
+
+    def start(self):
+        self.wall0 = _time.perf_counter()
+
+    def wait(self, k1):
+        """After step k1 - 1: sleep until t_k1 is due; record its lag."""
+        due = self.wall0 + k1 * self.step_s / self.factor
+        now = _time.perf_counter()
+        if now > due:
+            self.overruns += 1
+        else:
+            while now < due:  # sleep, then spin the last ~0.2 ms (sleep overshoots)
+                if due - now > 4e-4:
+                    _time.sleep(due - now - 2e-4)
+                now = _time.perf_counter()
+        self.lags.append(now - due)
+
+    def stats(self):
+        lags = np.array(self.lags or [0.0])
+        return {"factor": self.factor, "points": len(self.lags), "overruns": self.overruns,
+                "worst_lag_s": round(float(lags.max()), 6),
+                "mean_lag_s": round(float(lags.mean()), 6),
+                "p99_lag_s": round(float(np.percentile(lags, 99)), 6)}
+
+
+def _paced(ex, r, prog, instances, pacer):
+    """Step by step against the wall clock (see Pacer); returns status, failure, steps."""
+    pacer.start()
+    for k in range(r.nsteps):
+        fail = ex.run(k, k + 1)
+        if fail is not None:
+            return _stopped(fail, r, prog, instances, ex)
+        pacer.wait(k + 1)
+    return "ok", None, r.nsteps
 
 
 def _step(ex, r, prog, instances, progress):
