@@ -360,6 +360,8 @@ def convert(var: Var, value, where=""):
         raise CliError(f"{where}: {var.name} is Boolean, got {value!r}")
     if isinstance(value, bool) or not isinstance(value, (int, float)):
         raise CliError(f"{where}: {var.name} is {t}, got {value!r}")
+    if t == "Integer" and (isinstance(value, int) or value.is_integer()):
+        return int(value)  # its int32 range: values.check_value
     try:
         return fit(var, value)
     except ValueError as err:

@@ -32,8 +32,17 @@ def check_value(var, value, where, allow_nonfinite=False):
 
 def check_column(var, col, where, interpolation, allow_nonfinite=False):
     """An external input column for input ``var``; CliError naming the first bad row."""
+    from .fmu_instance import FLOAT32_MAX, RANGES
     col = np.asarray(col, dtype=float)
-    if var.type == "Real":
+    if var.type == "String":
+        raise CliError(f"{where}: {var.name} is a String input; the input table holds numbers")
+    if var.type == "Float32":
+        big = np.isfinite(col) & (np.abs(col) > FLOAT32_MAX)
+        if big.any():
+            i = int(np.argmax(big))
+            raise CliError(f"{where}: row {i + 1}: {col[i]!r} does not fit Float32 input "
+                           f"{var.name}")
+    if var.type in ("Real", "Float32"):
         if not allow_nonfinite:
             bad = ~np.isfinite(col)
             if bad.any():
@@ -43,9 +52,14 @@ def check_column(var, col, where, interpolation, allow_nonfinite=False):
     if interpolation == "linear":
         raise CliError(f"{where}: {var.name} is {var.type}; linear interpolation would feed "
                        "it values between the table's; use interpolation = \"hold\"")
-    if var.type == "Integer":
-        ok = np.isfinite(col) & (col == np.round(col)) & (col >= INT32_MIN) & (col <= INT32_MAX)
-        what = "a whole number within int32"
+    if var.type in RANGES or var.type == "Enumeration":
+        lo, hi = RANGES.get(var.type, RANGES["Int64"])
+        ok = np.isfinite(col) & (col == np.round(col)) & (col >= lo) & (col <= hi)
+        what = ("a whole number within int32" if var.type == "Integer" else
+                f"a whole number within {var.type} ({lo}..{hi})")
+        if var.type == "Enumeration" and var.items:
+            ok &= np.isin(col, [v for _, v in var.items])
+            what = f"an item of {var.declared} ({', '.join(f'{n}={v}' for n, v in var.items)})"
     else:
         ok = (col == 0) | (col == 1)
         what = "0 or 1"
