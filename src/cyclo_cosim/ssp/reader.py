@@ -8,8 +8,8 @@ What the reader does, in order:
 3. flatten connections through system connectors into component-to-component connections,
    composing on the way unit conversions (connector units, ``ssd:Units`` or the FMUs' own
    UnitDefinitions; not where ``suppressUnitConversion``) and the connections' transformations;
-4. apply parameter bindings (inline ``ssv:ParameterSet`` or ``source=`` .ssv, optional .ssm
-   mapping, prefix; later bindings win, higher levels win over lower ones, as SSP says);
+4. apply parameter bindings (``bindings.py``: inline ``ssv:ParameterSet`` or ``source=`` .ssv,
+   optional .ssm mapping, prefix; later bindings win, higher levels over lower ones);
 5. take start/stop from ``ssd:DefaultExperiment`` and the step from the OSP
    (``FixedStepAlgorithm``) or cyclo-cosim annotation;
 6. refuse every element that no step above used (``unsupported element ... at line N``),
@@ -28,9 +28,10 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from ..master.fmu_instance import FmuModel
-from ..master.transform import Linear, Mapping, UnmappedValue, compose
+from ..master.transform import Linear, Mapping, compose
 from ..master.units import Unit, UnitError, conversion, units_of
 from . import common
+from .bindings import Bindings
 from .schema import SspError, at, load, q, tag
 
 GRAPHICAL = {"ssd:ElementGeometry", "ssd:ConnectorGeometry", "ssd:ConnectionGeometry",
@@ -40,8 +41,6 @@ KINDS = {"input": "input", "output": "output", "parameter": "parameter",
          "calculatedParameter": "calculatedParameter",
          "structuralParameter": "structuralParameter", "local": "local"}
 FMU_TYPE = "application/x-fmu-sharedlibrary"
-PARAMETER_SET = "application/x-ssp-parameter-set"
-PARAMETER_MAPPING = "application/x-ssp-parameter-mapping"
 
 _TMP_DIRS = []
 
@@ -85,7 +84,7 @@ def read(path) -> dict:
     return Reader(Path(path)).read()
 
 
-class Reader:
+class Reader(Bindings):
     def __init__(self, path: Path):
         self.path = path
         if path.suffix.lower() == ".ssp":
@@ -361,115 +360,6 @@ class Reader:
             if found is not None:
                 return found
         return Unit(name, None)
-
-    # -- parameters ----------------------------------------------------------------------------
-    def _parameters(self):
-        # deeper levels first, so that higher levels (applied later) take precedence
-        for depth, order, b, owner, is_comp in sorted(self.bindings,
-                                                      key=lambda x: (-x[0], x[1])):
-            self._binding(b, owner, is_comp)
-
-    def _binding(self, b, owner, is_comp):
-        from .params import read_mapping, read_parameter_set
-        self.seen.add(b)
-        w = at(b, self.where)
-        btype = b.get("type", PARAMETER_SET)
-        if btype != PARAMETER_SET:
-            raise SspError(f"{w}: type={btype!r}: only SSP parameter sets ({PARAMETER_SET})")
-        if b.get("sourceBase", "SSD") != "SSD":
-            raise SspError(f"{w}: sourceBase={b.get('sourceBase')!r}: parameter sources "
-                           "inside a component are not supported")
-        prefix = b.get("prefix", "")
-        values_el = b.find(q("ssd:ParameterValues"))
-        if b.get("source"):
-            path = self._resolve(b.get("source"), w)
-            pset, where = read_parameter_set(path, self._shown(path), self.seen)
-            self.files.append((pset.el, where))
-        elif values_el is not None:
-            self.seen.add(values_el)
-            pset_el = values_el.find(q("ssv:ParameterSet"))
-            if pset_el is None:
-                raise SspError(f"{at(values_el, self.where)}: no ssv:ParameterSet inside")
-            pset, where = read_parameter_set(None, self.where, self.seen, pset_el)
-        else:
-            raise SspError(f"{w}: neither source nor ssd:ParameterValues")
-        mapping = {}
-        m_el = b.find(q("ssd:ParameterMapping"))
-        if m_el is not None:
-            self.seen.add(m_el)
-            if m_el.get("type", PARAMETER_MAPPING) != PARAMETER_MAPPING:
-                raise SspError(f"{at(m_el, self.where)}: type={m_el.get('type')!r} is not "
-                               f"{PARAMETER_MAPPING}")
-            if m_el.get("sourceBase", "SSD") != "SSD":
-                raise SspError(f"{at(m_el, self.where)}: sourceBase="
-                               f"{m_el.get('sourceBase')!r} is not supported")
-            if m_el.get("source"):
-                path = self._resolve(m_el.get("source"), at(m_el, self.where))
-                mapping, m_root = read_mapping(path, self._shown(path), self.seen)
-                self.files.append((m_root, self._shown(path)))
-            else:
-                inner = m_el.find(q("ssm:ParameterMapping"))
-                if inner is None:
-                    raise SspError(f"{at(m_el, self.where)}: no ssm:ParameterMapping inside")
-                mapping, _ = read_mapping(None, self.where, self.seen, inner)
-        self._annotations(b.find(q("ssd:Annotations")), b)
-        for p in pset.parameters:
-            name = prefix + p.name
-            entry = mapping.get(name)
-            target = entry.target if entry else name
-            comp, var = self._parameter_target(target, owner, is_comp, p, where)
-            self._set_parameter(comp, var, p, entry, where)
-
-    def _parameter_target(self, target, owner, is_comp, p, where):
-        w = f"{where}:{p.line}: parameter {p.name!r}"
-        if is_comp:
-            comp = self.comps[owner]
-            if target not in comp.model.variables:
-                raise SspError(f"{w}: {comp.model.path.name} (instance {comp.name}) has no "
-                               f"variable {target!r}")
-            return comp, comp.model.variables[target]
-        # hierarchical name inside system ``owner``: element names, then the variable
-        parts, path = target.split("."), owner
-        for i in range(len(parts)):
-            sub = f"{path}/{parts[i]}" if path else parts[i]
-            if sub in self.comps:
-                var = ".".join(parts[i + 1:])
-                comp = self.comps[sub]
-                if var not in comp.model.variables:
-                    raise SspError(f"{w}: instance {comp.name} has no variable {var!r}")
-                return comp, comp.model.variables[var]
-            if not any(k[0] == sub or k[0].startswith(sub + "/") for k in self.nodes) and \
-                    not any(c.startswith(sub + "/") for c in self.comps):
-                break
-            path = sub
-        if (owner, target) in self.nodes:
-            raise SspError(f"{w}: parameters of system connectors are not supported")
-        raise SspError(f"{w}: names no variable of system {owner or '(root)'} (expected "
-                       "ELEMENT.VARIABLE)")
-
-    def _set_parameter(self, comp, var, p, entry, where):
-        w = f"{where}:{p.line}: parameter {p.name!r}"
-        value = p.value
-        if p.type != var.type:
-            raise SspError(f"{w}: {p.type} value for {comp.name}.{var.name}, which is "
-                           f"{var.type}")
-        suppress = entry is not None and entry.suppress
-        if p.unit and var.unit and p.unit != var.unit and not suppress:
-            try:
-                conv = conversion(p.units.get(p.unit) or self._unit(p.unit, None),
-                                  self._unit(var.unit, (comp.name, var.name)))
-            except UnitError as err:
-                raise SspError(f"{w}: incompatible units: {err}") from None
-            if conv is not None:
-                value = conv.apply(value)
-        if entry is not None and entry.transform is not None:
-            try:
-                value = entry.transform.apply(value)
-            except UnmappedValue as err:
-                raise SspError(f"{entry.where}: {err}") from None
-            if isinstance(entry.transform, Mapping):
-                value = bool(value) if var.type == "Boolean" else int(value)
-        comp.params[var.name] = value
 
     # -- experiment and annotations ------------------------------------------------------------
     def _experiment(self, el):
