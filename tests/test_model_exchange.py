@@ -173,6 +173,10 @@ def test_ssp_export_marks_model_exchange_and_refuses_solver_settings(cfmu, tmp_p
     out = export(sc, tmp_path / "a.ssp")
     ssd = zipfile.ZipFile(out).read("SystemStructure.ssd").decode()
     assert 'implementation="ModelExchange"' in ssd
+    back = scenario.load(out)  # read back as an ME instance: the same run
+    assert back.data["instances"]["ball"]["interface"] == "me"
+    a, b = simulate(sc.system), simulate(back.system)
+    assert a.status == b.status == "ok" and a.data.tobytes() == b.data.tobytes()
     sc = scenario.load(write_scenario(tmp_path, body + '        solver = "rk4"\n', "b.toml"))
     with pytest.raises(CliError, match="instances.ball: SSP cannot carry Model Exchange"):
         export(sc, tmp_path / "b.ssp")

@@ -152,12 +152,14 @@ def test_connection_from_an_input_is_an_error(demo, tmp_path):
 
 @pytest.mark.parametrize("attrs,msg", [
     ('type="application/x-ssp-definition"', "only FMU components"),
-    ('implementation="ModelExchange"', "only co-simulation"),
+    ('implementation="ScheduledExecution"', "implementation='ScheduledExecution' is not "
+                                            "supported"),  # SSP 2.0
+    ('implementation="ModelExchange"', "has no Model Exchange interface"),
 ])
 def test_component_attributes(demo, tmp_path, attrs, msg):
     gain = GAIN.replace('<ssd:Component name="gain"', f'<ssd:Component name="gain" {attrs}')
     with pytest.raises(CliError, match=r"<ssd:Component name='gain'>: .*" + msg):
-        scenario.load(ssd(tmp_path, demo, flat(gain=gain)))
+        scenario.load(ssd(tmp_path, demo, flat(gain=gain), version="2.0"))
 
 
 # -- nested systems ---------------------------------------------------------------------------

@@ -70,6 +70,7 @@ class Comp:
     fmu: str
     model: FmuModel
     params: dict = field(default_factory=dict)  # var -> value
+    interface: str = "cs"  # cs | me (implementation="ModelExchange")
 
 
 @dataclass
@@ -133,7 +134,8 @@ class Reader(Bindings):
         if "algorithm" in self.run:
             run["algorithm"] = self.run["algorithm"]
         data = {"name": root.get("name") or self.path.stem, "run": run,
-                "instances": {c.name: {"fmu": c.fmu, "parameters": dict(c.params)}
+                "instances": {c.name: {"fmu": c.fmu, "parameters": dict(c.params),
+                                       **({"interface": "me"} if c.interface == "me" else {})}
                               for c in self.comps.values()},
                 "connections": connections}
         if "record" in self.run:
@@ -191,18 +193,21 @@ class Reader(Bindings):
             raise SspError(f"{w}: type={ctype!r}: only FMU components ({FMU_TYPE}) are "
                            "supported")
         impl = el.get("implementation", "any")
-        if impl not in ("any", "CoSimulation"):
-            raise SspError(f"{w}: implementation={impl!r}: only co-simulation is supported")
+        interfaces = {"any": "cs", "CoSimulation": "cs", "ModelExchange": "me"}
+        if impl not in interfaces:
+            raise SspError(f"{w}: implementation={impl!r} is not supported (CoSimulation, "
+                           "ModelExchange)")
+        interface = interfaces[impl]
         source = el.get("source")
         if not source:
             raise SspError(f"{w}: no source (a component must name its FMU)")
         fmu = self._resolve(source, w)
         try:
-            model = FmuModel(fmu)
+            model = FmuModel(fmu, interface)
         except Exception as err:
             raise SspError(f"{w}: {err}") from None
         shown = str(fmu) if self.archive else source
-        comp = Comp(name, el, shown, model)
+        comp = Comp(name, el, shown, model, interface=interface)
         self.comps[name] = comp
         for cn in _children(el, "ssd:Connectors", "ssd:Connector", self.seen):
             self.nodes[(name, cn.get("name"))] = self._connector(cn, comp)
