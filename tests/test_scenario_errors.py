@@ -124,8 +124,8 @@ def test_set_overrides_parameters_and_run_settings(demo, tmp_path):
     assert sc.hash != scenario.load(p).hash
     with pytest.raises(Exception, match="--set nope.k=1: unknown instance 'nope'"):
         scenario.load(p, sets=["nope.k=1"])
-    with pytest.raises(Exception, match="cannot read value"):
-        scenario.load(p, sets=["gain.k=abc"])
+    with pytest.raises(Exception, match="k is Real, got 'abc'"):
+        scenario.load(p, sets=["gain.k=abc"])  # a string, refused by the type check
 
 
 def test_swap_checks_the_interface(demo, tmp_path, capsys):

@@ -39,7 +39,7 @@ from .atomic import write_atomic
 from .compare import compare_files, write_report
 from .errors import CliError
 
-GOLDEN_DIR = paths.ROOT / "tests" / "golden"
+GOLDEN_DIR = paths.GOLDEN_DIR  # at import; the functions read paths.GOLDEN_DIR (--project)
 
 @dataclass
 class Reference:
@@ -121,7 +121,7 @@ def names(selected=None) -> list[str]:
 
 
 def golden_csv(name, golden_dir=None) -> Path:
-    return Path(golden_dir or GOLDEN_DIR) / f"{name}.csv"
+    return Path(golden_dir or paths.GOLDEN_DIR) / f"{name}.csv"
 
 
 def run_reference(name, out_csv, sets=(), swaps=(), quiet=True):
@@ -194,7 +194,10 @@ def update(selected=None, golden_dir=None, log=print) -> dict:
     A run that fails (FMU error) is an error: no reference is written from a failed run.
     Warns when models or scenarios have uncommitted changes (the references would then
     not match any commit)."""
-    out_dir = Path(golden_dir or GOLDEN_DIR)
+    out_dir = Path(golden_dir or paths.GOLDEN_DIR)
+    if golden_dir is None and paths.project().kind == "bundled":
+        raise CliError(f"golden update: the project bundled with the package ({paths.ROOT}) is "
+                       "not for writing; use --project DIR (a copy of it)")
     dirty = uncommitted_sources()
     if dirty:
         log(f"warning: uncommitted changes in {', '.join(dirty[:5])}"
@@ -277,7 +280,7 @@ def add(name, scenario, signals, decimate=1, rtol=1e-6, atol=1e-6, sets=(), swap
 
 def tolerances(name, golden_dir=None):
     """(rtol, atol) stored with the reference (falls back to the table above)."""
-    meta = Path(golden_dir or GOLDEN_DIR) / f"{name}.json"
+    meta = Path(golden_dir or paths.GOLDEN_DIR) / f"{name}.json"
     if meta.is_file():
         d = json.loads(meta.read_text())
         return d["rtol"], d["atol"]

@@ -1,7 +1,7 @@
 """Scenario files: TOML (or SSP) -> a checked ``master.System``; overrides and FMU swaps.
 
 The file format is documented in ``docs/scenarios.md``. Every error names the file and the key
-(``scenarios/x.toml: instances.ctrl.fmu: ...``) and is a ``CliError`` (exit 2); nothing is
+(``scenarios/x.toml: instances.ctrl.fmu: ...``) and is a ``ScenarioError`` (exit 2); nothing is
 instantiated or written before the whole scenario has been checked against the FMUs'
 modelDescriptions. Relative paths are relative to the scenario file. FMUs under the project's
 ``fmus/`` directory that name a model in ``models_src/`` are built first when missing or stale.
@@ -20,7 +20,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import CliError
+from .errors import CliError, ScenarioError  # noqa: F401  (CliError: alias of CosimError)
 from .master.algorithm import ExternalInputs, InstanceSpec, Resolved, System
 from .master.fmu_instance import FmuModel
 from .master.graph import parse_connection
@@ -64,21 +64,19 @@ def read_file(path) -> dict:
     checked)."""
     path = Path(path)
     if not path.is_file():
-        raise CliError(f"{path}: scenario file not found")
+        raise ScenarioError(f"{path}: scenario file not found")
     if path.suffix.lower() in (".ssp", ".ssd"):
         from . import ssp
         return ssp.read(path)
-    if path.suffix.lower() == ".xml":
-        from . import osp
-        if osp.is_osp(path):
-            return osp.read(path)
-        raise CliError(f"{path}: an XML file that is not libcosim's OspSystemStructure (the "
-                       "XML scenario formats read here: .ssd, OspSystemStructure.xml)")
+    from . import formats
+    other = formats.read_other(path)  # OSP, Maestro, FMU, ...: a reader, or a clear error
+    if other is not None:
+        return other
     try:
         with open(path, "rb") as f:
             return tomllib.load(f)
     except tomllib.TOMLDecodeError as err:
-        raise CliError(f"{path}: invalid TOML: {err}") from None
+        raise ScenarioError(f"{path}: invalid TOML: {err}") from None
 
 
 def load(path, sets=(), swaps=(), algorithm=None, start=None, stop=None, step=None,
@@ -88,10 +86,13 @@ def load(path, sets=(), swaps=(), algorithm=None, start=None, stop=None, step=No
     data = copy.deepcopy(read_file(path))
     where = str(path)
     reader_warnings = data.pop("__warnings__", [])  # what an SSP/OSP reader did not use
+    if path.suffix.lower() == ".fmu":  # one FMU: --set VAR=V means its instance's VAR
+        from .formats import fmu_set
+        sets = [fmu_set(item, next(iter(data["instances"]))) for item in sets]
     _check_keys(data, TOP_KEYS, where, "")
     run = data.setdefault("run", {})
     if not isinstance(run, dict):
-        raise CliError(f"{where}: run: expected a table")
+        raise ScenarioError(f"{where}: run: expected a table")
     _check_keys(run, RUN_KEYS, where, "run.")
     for key, value in (("algorithm", algorithm), ("start", start), ("stop", stop),
                        ("step", step)):
@@ -99,20 +100,20 @@ def load(path, sets=(), swaps=(), algorithm=None, start=None, stop=None, step=No
             run[key] = value
     instances = data.get("instances")
     if not isinstance(instances, dict) or not instances:
-        raise CliError(f"{where}: instances: at least one [instances.NAME] table is required")
+        raise ScenarioError(f"{where}: instances: at least one [instances.NAME] table is required")
     for name, inst in instances.items():
         if not isinstance(inst, dict):
-            raise CliError(f"{where}: instances.{name}: expected a table")
+            raise ScenarioError(f"{where}: instances.{name}: expected a table")
         _check_keys(inst, INSTANCE_KEYS, where, f"instances.{name}.")
         if "fmu" not in inst or not isinstance(inst["fmu"], str):
-            raise CliError(f"{where}: instances.{name}.fmu: missing (path of the FMU file)")
+            raise ScenarioError(f"{where}: instances.{name}.fmu: missing (path of the FMU file)")
         params = inst.setdefault("parameters", {})
         if not isinstance(params, dict):
-            raise CliError(f"{where}: instances.{name}.parameters: expected a table")
+            raise ScenarioError(f"{where}: instances.{name}.parameters: expected a table")
         mapping = inst.get("map", {})
         if not isinstance(mapping, dict) or not all(isinstance(v, str)
                                                     for v in mapping.values()):
-            raise CliError(f"{where}: instances.{name}.map: expected a table of "
+            raise ScenarioError(f"{where}: instances.{name}.map: expected a table of "
                            "their_name = \"our_name\"")
     for item in sets:
         _apply_set(data, item, where)
@@ -147,28 +148,28 @@ def load(path, sets=(), swaps=(), algorithm=None, start=None, stop=None, step=No
         instances[name]["fmu"] = str(new_path)
     rec = data.get("record", {})
     if not isinstance(rec, dict):
-        raise CliError(f"{where}: record: expected a table")
+        raise ScenarioError(f"{where}: record: expected a table")
     _check_keys(rec, RECORD_KEYS, where, "record.")
     signals = rec.get("signals")
     if signals is not None and (not isinstance(signals, list)
                                 or not all(isinstance(s, str) for s in signals)):
-        raise CliError(f"{where}: record.signals: expected a list of 'instance.variable' "
+        raise ScenarioError(f"{where}: record.signals: expected a list of 'instance.variable' "
                        "strings")
     decimation = rec.get("decimation", 1)
     if isinstance(decimation, bool) or not isinstance(decimation, int) or decimation < 1:
-        raise CliError(f"{where}: record.decimation: expected a positive integer, "
+        raise ScenarioError(f"{where}: record.decimation: expected a positive integer, "
                        f"got {decimation!r}")
     run_v = {**DEFAULT_RUN, **run}
     for key in ("stop", "step"):
         if run_v[key] is None:  # an SSP/OSP file without it: no silent default
-            raise CliError(f"{where}: run.{key}: the file does not give the "
+            raise ScenarioError(f"{where}: run.{key}: the file does not give the "
                            f"{'stop time' if key == 'stop' else 'communication step'}; "
                            f"give --{key}")
     for key in ("start", "stop", "step"):
         if isinstance(run_v[key], bool) or not isinstance(run_v[key], (int, float)):
-            raise CliError(f"{where}: run.{key}: expected a number, got {run_v[key]!r}")
+            raise ScenarioError(f"{where}: run.{key}: expected a number, got {run_v[key]!r}")
     if not isinstance(run_v["algorithm"], str):
-        raise CliError(f"{where}: run.algorithm: expected a string")
+        raise ScenarioError(f"{where}: run.algorithm: expected a string")
     external = _external(data.get("inputs"), base, where)
     system = System(
         instances=[InstanceSpec(n, fmu_paths[n], dict(instances[n]["parameters"]), *me[n],
@@ -188,13 +189,13 @@ def load(path, sets=(), swaps=(), algorithm=None, start=None, stop=None, step=No
 def _check_keys(table, allowed, where, prefix):
     unknown = [k for k in table if k not in allowed]
     if unknown:
-        raise CliError(f"{where}: unknown key {prefix}{unknown[0]} "
+        raise ScenarioError(f"{where}: unknown key {prefix}{unknown[0]} "
                        f"(allowed: {', '.join(sorted(prefix + a for a in allowed))})")
 
 
 def _connections(raw, where):
     if not isinstance(raw, list):
-        raise CliError(f"{where}: connections: expected a list")
+        raise ScenarioError(f"{where}: connections: expected a list")
     out = []
     for i, item in enumerate(raw):
         key = f"{where}: connections[{i}]"
@@ -214,7 +215,7 @@ def _connections(raw, where):
             else:
                 raise ValueError("expected 'a.y -> b.u' or {from = 'a.y', to = 'b.u'}")
         except (ValueError, TypeError) as err:
-            raise CliError(f"{key}: {err}") from None
+            raise ScenarioError(f"{key}: {err}") from None
     return out
 
 
@@ -253,10 +254,15 @@ def _transform(item):
 
 
 def _parse_value(text, key):
+    """A --set value: TOML when it parses as one (numbers, true/false, "quoted strings",
+    arrays), otherwise the text itself as a string (``run.algorithm=jacobi``). A string where
+    a number is expected is still an error, reported by the type check that follows."""
     try:
         return tomllib.loads(f"v = {text}")["v"]
     except tomllib.TOMLDecodeError:
-        raise CliError(f"{key}: cannot read value '{text}' (a number, true/false)") from None
+        if not text:
+            raise ScenarioError(f"{key}: missing value") from None
+        return text
 
 
 def _apply_set(data, item, where):
@@ -265,18 +271,18 @@ def _apply_set(data, item, where):
     target = target.strip()
     inst, dot, var = target.partition(".")
     if not eq or not dot or not var:
-        raise CliError(f"{key}: expected inst.var=value or run.KEY=value")
+        raise ScenarioError(f"{key}: expected inst.var=value or run.KEY=value")
     value = _parse_value(text.strip(), key)
     if isinstance(value, float) and not math.isfinite(value):
-        raise CliError(f"{key}: {text.strip()} is not a finite number"
+        raise ScenarioError(f"{key}: {text.strip()} is not a finite number"
                        + (" (it overflows a double)" if "n" not in text.lower() else ""))
     if inst == "run":
         if var not in RUN_KEYS:
-            raise CliError(f"{key}: unknown run key '{var}' (allowed: {', '.join(RUN_KEYS)})")
+            raise ScenarioError(f"{key}: unknown run key '{var}' (allowed: {', '.join(RUN_KEYS)})")
         data["run"][var] = value
         return
     if inst not in data["instances"]:
-        raise CliError(f"{key}: unknown instance '{inst}' in {where} "
+        raise ScenarioError(f"{key}: unknown instance '{inst}' in {where} "
                        f"(instances: {', '.join(data['instances'])})")
     data["instances"][inst]["parameters"][var] = value
 
@@ -287,9 +293,9 @@ def _parse_map(item, instances):
     inst, dot, theirs = left.strip().partition(".")
     ours = ours.strip()
     if not eq or not dot or not theirs or not ours:
-        raise CliError(f"--map {item}: expected inst.their_name=our_name")
+        raise ScenarioError(f"--map {item}: expected inst.their_name=our_name")
     if inst not in instances:
-        raise CliError(f"--map {item}: unknown instance '{inst}' "
+        raise ScenarioError(f"--map {item}: unknown instance '{inst}' "
                        f"(instances: {', '.join(instances)})")
     return inst, theirs.strip(), ours
 
@@ -298,27 +304,27 @@ def _step_multiple(inst, name, run, where):
     """``step_multiple = m`` or ``step = m * run.step`` under an instance -> m (default 1)."""
     key = f"{where}: instances.{name}"
     if "step" in inst and "step_multiple" in inst:
-        raise CliError(f"{key}: give step or step_multiple, not both")
+        raise ScenarioError(f"{key}: give step or step_multiple, not both")
     if "step" in inst:
         from .master.algorithm import to_ticks
         own = to_ticks(inst["step"], f"{key}.step")
         base = to_ticks(run["step"], f"{where}: run.step")
         if own <= 0 or own % base:
-            raise CliError(f"{key}.step: {inst['step']!r} s is not a whole multiple of "
+            raise ScenarioError(f"{key}.step: {inst['step']!r} s is not a whole multiple of "
                            f"run.step ({run['step']!r} s)")
         return own // base
     m = inst.get("step_multiple", 1)
     if isinstance(m, bool) or not isinstance(m, int) or m < 1:
-        raise CliError(f"{key}.step_multiple: expected a positive integer, got {m!r}")
+        raise ScenarioError(f"{key}.step_multiple: expected a positive integer, got {m!r}")
     return m
 
 
 def _parse_swap(item, instances, where):
     name, eq, new = item.partition("=")
     if not eq or not name or not new:
-        raise CliError(f"--swap {item}: expected inst=path.fmu")
+        raise ScenarioError(f"--swap {item}: expected inst=path.fmu")
     if name not in instances:
-        raise CliError(f"--swap {item}: unknown instance '{name}' in {where} "
+        raise ScenarioError(f"--swap {item}: unknown instance '{name}' in {where} "
                        f"(instances: {', '.join(instances)})")
     return name, new
 
@@ -328,7 +334,7 @@ def _check_swap(name, old, new, connections, params, item, mapping=None, old_map
     set parameter) with the same type and causality. A missing name comes with the closest
     names of the new FMU and the --map hint. Units are checked (and converted where they
     differ but agree in dimension) on the connections themselves (master/units.py)."""
-    from .errors import CliError as _E
+    from .errors import ScenarioError as _E
     old_mapping = old_mapping or {}
     try:
         old = old.renamed(old_mapping, "instances.map")
@@ -337,7 +343,7 @@ def _check_swap(name, old, new, connections, params, item, mapping=None, old_map
     try:
         new_view = new.renamed(mapping or {}, f"--swap {item}: --map")
     except _E as err:
-        raise CliError(str(err)) from None
+        raise ScenarioError(str(err)) from None
     needed = {}
     for c in connections:
         if c.src == name:
@@ -367,14 +373,15 @@ def _check_swap(name, old, new, connections, params, item, mapping=None, old_map
                                                               "; closest in the new FMU:")
                             .rstrip(")"))
     if problems:
-        raise CliError(f"--swap {item}: {new.path} does not fit instance '{name}':\n  "
+        raise ScenarioError(f"--swap {item}: {new.path} does not fit instance '{name}':\n  "
                        + "\n  ".join(problems)
                        + f"\n  (map a name of the new FMU with --map {name}.their_name="
                          "our_name)")
 
 
 def _fmu_path(path: Path, key, build):
-    path = Path(path).resolve()
+    from . import paths
+    path = paths.project().fmu_file(Path(path).resolve())  # bundled project: FMUs in the cache
     if build:
         try:
             from .fmu_build.build import ensure_built
@@ -384,9 +391,9 @@ def _fmu_path(path: Path, key, build):
             try:
                 ensure_built(path)
             except Exception as err:  # BuildError, ModelError, CompileError
-                raise CliError(f"{key}: building {path.name} failed: {err}") from None
+                raise ScenarioError(f"{key}: building {path.name} failed: {err}") from None
     if not path.is_file():
-        raise CliError(f"{key}: FMU file not found: {path}")
+        raise ScenarioError(f"{key}: FMU file not found: {path}")
     return path
 
 
@@ -394,78 +401,78 @@ def _external(raw, base, where):
     if raw is None:
         return None
     if not isinstance(raw, dict):
-        raise CliError(f"{where}: inputs: expected a table")
+        raise ScenarioError(f"{where}: inputs: expected a table")
     _check_keys(raw, INPUT_KEYS, where, "inputs.")
     if "csv" not in raw:
-        raise CliError(f"{where}: inputs.csv: missing (path of the time table)")
+        raise ScenarioError(f"{where}: inputs.csv: missing (path of the time table)")
     interp = raw.get("interpolation", "hold")
     if interp not in ("hold", "linear"):
-        raise CliError(f"{where}: inputs.interpolation: '{interp}' (expected hold or linear)")
+        raise ScenarioError(f"{where}: inputs.interpolation: '{interp}' (expected hold or linear)")
     csv_path = base / raw["csv"]
     if not csv_path.is_file():
-        raise CliError(f"{where}: inputs.csv: file not found: {csv_path}")
+        raise ScenarioError(f"{where}: inputs.csv: file not found: {csv_path}")
     time, columns = read_input_table(csv_path)
     return ExternalInputs(time, columns, interp, source=f"inputs.csv ({csv_path})")
 
 
 def read_input_table(path):
-    """An external input CSV -> (time, {"inst.var": column}); every problem is a CliError
+    """An external input CSV -> (time, {"inst.var": column}); every problem is a ScenarioError
     naming the file, line and column: a UTF-8 BOM, an empty, duplicate or malformed column
     name, a ragged row, an empty cell, a value that is not a number or not finite (NaN, inf,
     1e400), a time that does not strictly increase."""
     path = Path(path)
     raw = path.read_bytes()
     if raw.startswith(b"\xef\xbb\xbf"):
-        raise CliError(f"{path}: line 1: starts with a UTF-8 byte-order mark; save the file "
+        raise ScenarioError(f"{path}: line 1: starts with a UTF-8 byte-order mark; save the file "
                        "as UTF-8 without BOM")
     try:
         text = raw.decode("utf-8")
     except UnicodeDecodeError as err:
-        raise CliError(f"{path}: not UTF-8 text (byte {err.start})") from None
+        raise ScenarioError(f"{path}: not UTF-8 text (byte {err.start})") from None
     reader = csv.reader(text.splitlines(keepends=True))
     try:
         rows = [(reader.line_num, r) for r in reader]
     except csv.Error as err:
-        raise CliError(f"{path}: line {reader.line_num}: {err}") from None
+        raise ScenarioError(f"{path}: line {reader.line_num}: {err}") from None
     if not rows:
-        raise CliError(f"{path}: empty; first row must be 'time,inst.var,...'")
+        raise ScenarioError(f"{path}: empty; first row must be 'time,inst.var,...'")
     line, header = rows[0]
     header = [h.strip() for h in header]
     if len(header) < 2 or header[0] != "time":
-        raise CliError(f"{path}: line {line}: first row must be 'time,inst.var,...'")
+        raise ScenarioError(f"{path}: line {line}: first row must be 'time,inst.var,...'")
     seen = {}
     for j, h in enumerate(header):
         col = f"column {j + 1}"
         if h in seen:
-            raise CliError(f"{path}: line {line}, {col}: duplicate column '{h}' (also "
+            raise ScenarioError(f"{path}: line {line}, {col}: duplicate column '{h}' (also "
                            f"column {seen.get(h, 0) + 1})")
         seen[h] = j
         if j and not h.partition(".")[1]:
-            raise CliError(f"{path}: line {line}, {col}: '{h}' is not 'instance.variable'")
+            raise ScenarioError(f"{path}: line {line}, {col}: '{h}' is not 'instance.variable'")
     table = []
     for line, r in rows[1:]:
         if not r:
             continue  # a blank line
         if len(r) != len(header):
-            raise CliError(f"{path}: line {line}: {len(r)} values, the header has "
+            raise ScenarioError(f"{path}: line {line}: {len(r)} values, the header has "
                            f"{len(header)} columns")
         vals = []
         for j, cell in enumerate(r):
             where = f"{path}: line {line}, column {j + 1} ({header[j]})"
             if not cell.strip():
-                raise CliError(f"{where}: empty value")
+                raise ScenarioError(f"{where}: empty value")
             try:
                 x = float(cell)
             except ValueError:
-                raise CliError(f"{where}: '{cell}' is not a number") from None
+                raise ScenarioError(f"{where}: '{cell}' is not a number") from None
             if not math.isfinite(x):
-                raise CliError(f"{where}: '{cell.strip()}' is not a finite number")
+                raise ScenarioError(f"{where}: '{cell.strip()}' is not a finite number")
             vals.append(x)
         if table and not vals[0] > table[-1][0]:
-            raise CliError(f"{path}: line {line}, column 1 (time): {vals[0]!r} after "
+            raise ScenarioError(f"{path}: line {line}, column 1 (time): {vals[0]!r} after "
                            f"{table[-1][0]!r}; time must be strictly increasing")
         table.append(vals)
     if not table:
-        raise CliError(f"{path}: no data rows after the header")
+        raise ScenarioError(f"{path}: no data rows after the header")
     arr = np.array(table, dtype=float)
     return arr[:, 0], {h: arr[:, j + 1] for j, h in enumerate(header[1:])}

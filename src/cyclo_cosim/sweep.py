@@ -284,7 +284,9 @@ def run_task(task: dict) -> dict:
     log = csv.with_suffix(".log")
     for p in (csv, side, rec_path):
         p.unlink(missing_ok=True)  # never leave an old run's files beside a new record
-    cmd = list(task.get("command") or RUN_CMD) + [task["scenario"], "-o", str(csv), "-q"]
+    # the run's own log file would be this .log, which holds the run's captured output here
+    cmd = list(task.get("command") or RUN_CMD) + [task["scenario"], "-o", str(csv), "-q",
+                                                  "--log-file", "none"]
     for s in task["sets"]:
         cmd += ["--set", s]
     for s in task.get("swaps", ()):

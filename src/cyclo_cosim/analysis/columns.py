@@ -46,15 +46,12 @@ def mission_columns() -> Columns:
 
 
 def fsm_module_attr(name, default):
-    """An attribute of ``models_src/fsm.py`` (phase names, waypoints); ``default`` when the
-    models are not there (package used outside the repository)."""
-    import importlib
-    import sys
-
-    from ..paths import ROOT
-    if str(ROOT) not in sys.path:
-        sys.path.append(str(ROOT))
+    """An attribute of the active project's ``models_src/fsm.py`` (phase names, waypoints);
+    ``default`` when that project has no FSM model. Loaded from the project's folder
+    (``cyclo_cosim.paths``), never from a ``models_src`` that happens to be on ``sys.path`` or in
+    the current directory."""
+    from ..fmu_build.build import import_module
     try:
-        return getattr(importlib.import_module("models_src.fsm"), name)
+        return getattr(import_module("fsm"), name)
     except (ImportError, AttributeError):
         return default

@@ -24,8 +24,16 @@ from .columns import Columns, fsm_module_attr
 
 
 def mission_waypoints():
-    """The FSM's waypoint list (models_src/fsm.py WAYPOINTS) and the landing waypoint index."""
-    return [tuple(map(float, w)) for w in fsm_module_attr("WAYPOINTS", [])], 5
+    """The FSM's waypoint list (models_src/fsm.py WAYPOINTS of the active project) and the
+    landing waypoint index. Without them every criterion would be NaN: an error instead."""
+    from .. import paths
+    from ..errors import CosimError
+
+    waypoints = fsm_module_attr("WAYPOINTS", None)
+    if not waypoints:
+        raise CosimError(f"mission criteria: the project {paths.ROOT} has no "
+                         "models_src/fsm.py with WAYPOINTS (use --project DIR)")
+    return [tuple(map(float, w)) for w in waypoints], 5
 
 
 def check(df: pd.DataFrame, cols: Columns | None = None, waypoints=None, landing_index=5,

@@ -1,7 +1,8 @@
 """``cyclo-cosim mission [-o DIR]``: the paper's multimodal mission, end to end.
 
-Builds the FMUs that are missing or stale, runs ``scenarios/mission.toml`` (drive, fly, swim
-under the FSM with the PID controllers), writes DIR/mission.csv (+ .json sidecar), the report
+Builds the FMUs that are missing or stale, runs the project's ``scenarios/mission.toml``
+(drive, fly, swim under the FSM with the PID controllers), writes DIR/mission.csv (+ .json
+sidecar, mission.log), the report
 (DIR/report.md, phases.csv, modes.csv, criteria.csv) and the plots (DIR/*.png), checks the pass
 criteria (docs/mission.md) and prints where everything is. Exit 0 when every criterion passes,
 1 otherwise. ``--swap ctrl_aerial=OTHER.fmu`` flies the aerial part with another controller.
@@ -21,15 +22,22 @@ def register(sub):
                    help="replace an instance's FMU, e.g. ctrl_aerial=fmus/fmi2/nmpc.fmu")
     p.add_argument("--step", type=float, help="communication step (s)")
     p.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
+    p.add_argument("--kernel", choices=["auto", "c", "python"], default="auto",
+                   help="stepping loop (see `cyclo-cosim run --help`)")
+    from .run import add_run_options
+    add_run_options(p)
     p.set_defaults(func=run)
 
 
 def run(args):
+    import logging
     import time
     from pathlib import Path
 
 
-    from .. import results, scenario
+    from .. import log, results, scenario
+    from ..master.fmu_log import Logging
+    from .run import progress_mode
     from ..analysis import criteria
     from ..analysis.columns import mission_columns
     from ..master import simulate
@@ -40,8 +48,15 @@ def run(args):
     sc = scenario.load(args.scenario or SCENARIO_DIR / "mission.toml", sets=args.sets,
                        swaps=args.swaps, step=args.step)
     out = Path(args.output)
-    result = simulate(sc.system, progress=sys.stderr.isatty(), models=sc.resolved.models)
-    csv_path, side = results.write(out / "mission.csv", result, sc)
+    with log.log_file(out / "mission.log"):
+        result = simulate(sc.system, progress=progress_mode(args), kernel=args.kernel,
+                          models=sc.resolved.models,
+                          fmi_logging=Logging.parse(args.fmi_logging))
+        csv_path, side = results.write(out / "mission.csv", result, sc)
+        logging.getLogger("cyclo_cosim.mission").info(
+            "%s: %s, %d steps in %.3f s, executor %s%s", sc.path, result.status, result.steps,
+            result.wall_time, result.executor.get("name"),
+            f" ({result.executor.get('reason')})")
     if result.status != "ok":
         f = result.failure or {}
         print(f"cyclo-cosim mission: run {result.status} at t={f.get('time')!r} in "
@@ -52,12 +67,13 @@ def run(args):
     paths, checks = make_report(df, mission_columns(), out, csv_path, True, not args.no_plots)
     sim_t = result.stop - result.start
     print(f"mission: {result.steps} steps of {result.step:g} s ({sim_t:g} s simulated) in "
-          f"{result.wall_time:.2f} s ({sim_t / max(result.wall_time, 1e-9):.0f}x real time); "
+          f"{result.wall_time:.2f} s ({sim_t / max(result.wall_time, 1e-9):.0f}x real time, "
+          f"{result.executor.get('name')} executor); "
           f"total {time.perf_counter() - t0:.1f} s with build, report and plots")
     for _, row in checks.iterrows():
         print(f"  [{'ok' if row.passed else 'FAIL'}] {row.criterion}: {row.value:.4g} "
               f"(limit {row.limit:g})")
-    print(f"result     {csv_path}\nsidecar    {side}")
+    print(f"result     {csv_path}\nsidecar    {side}\nlog        {out / 'mission.log'}")
     for name, p in paths.items():
         print(f"{name:10s} {p}")
     ok = criteria.passed(checks)

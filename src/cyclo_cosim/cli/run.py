@@ -1,13 +1,28 @@
-"""``cyclo-cosim run SCENARIO``: run a scenario (.toml, .ssp, .ssd) and write CSV + sidecar."""
+"""``cyclo-cosim run SCENARIO|MODEL.fmu``: run a scenario (TOML, SSP) or a single FMU and
+write the result CSV, its JSON sidecar (how the table was made, which executor ran) and a log.
+
+Examples:
+
+    cyclo-cosim run scenarios/aerial_step.toml -o results/step.csv
+    cyclo-cosim run scenarios/mission.toml --set fsm.v_air=4 --set run.algorithm=jacobi
+    cyclo-cosim run model.fmu --stop 10 --step 0.01 --set k=2 -o model.csv
+
+A single FMU runs as a one-instance scenario (instance = its model identifier, all outputs
+recorded, start/stop/step from its DefaultExperiment unless given; ``--set VAR=V`` sets its
+variable VAR). --set VALUE is read as TOML when it parses (numbers, true/false, "strings"),
+else as a plain string: ``--set run.algorithm=jacobi`` needs no quotes.
+Exit 0 ok, 1 an FMU failed (partial results kept, sidecar says where), 2 bad input.
+"""
 import sys
 
 
 def add_scenario_options(p):
     """Options shared by run, plan, validate and export-ssp."""
     p.add_argument("scenario", help="scenario file (.toml, .ssp, .ssd or libcosim's "
-                   "OspSystemStructure.xml)")
+                   "OspSystemStructure.xml) or a single .fmu")
     p.add_argument("--set", dest="sets", action="append", default=[], metavar="INST.VAR=VALUE",
-                   help="override a parameter/start value (or run.start/stop/step/algorithm)")
+                   help="override a parameter/start value, or run.start/stop/step/algorithm; "
+                   "VALUE is TOML if it parses (1.5, true, \"text\"), else a plain string")
     p.add_argument("--swap", dest="swaps", action="append", default=[], metavar="INST=FMU",
                    help="replace an instance's FMU (checked against its connections)")
     p.add_argument("--map", dest="maps", action="append", default=[],
@@ -20,6 +35,25 @@ def add_scenario_options(p):
     p.add_argument("--step", type=float)
 
 
+def add_run_options(p):
+    """Progress and FMU logging options (run and mission)."""
+    from ..master.progress import MODES
+
+    p.add_argument("--progress", choices=MODES, default="auto",
+                   help="auto: a progress bar on a terminal for long runs; bar: always a bar; "
+                   "lines: 'cyclo-cosim progress: percent=...' lines for CI logs; none")
+    p.add_argument("--fmi-logging", nargs="?", const="", metavar="CATEGORY,...",
+                   help="switch the FMUs' debug logging on (loggingOn, setDebugLogging with "
+                   "these categories; all if none given) and log the master's FMI calls; "
+                   "shown with -v/-vv and in the log file")
+
+
+def progress_mode(args):
+    if getattr(args, "quiet", False):
+        return "none"
+    return {"auto": sys.stderr.isatty()}.get(args.progress, args.progress)
+
+
 def load(args):
     from .. import scenario
     return scenario.load(args.scenario, sets=args.sets, swaps=args.swaps,
@@ -29,14 +63,21 @@ def load(args):
 
 
 def register(sub):
-    p = sub.add_parser("run", help="run a scenario; write CSV + JSON sidecar",
-                       description=__doc__)
+    import argparse
+
+    p = sub.add_parser("run", help="run a scenario or a single FMU; write CSV + JSON sidecar",
+                       description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     add_scenario_options(p)
     p.add_argument("-o", "--output", help="result CSV (default: results/<scenario>.csv); the "
-                   "sidecar is the same path with .json")
+                   "sidecar is the same path with .json, the log with .log")
     p.add_argument("--kernel", choices=["auto", "c", "python"], default="auto",
-                   help="stepping loop: compiled C (default when gcc works) or Python")
-    p.add_argument("-q", "--quiet", action="store_true", help="no summary, no progress bar")
+                   help="stepping loop: compiled C (auto: C if it can be compiled, else Python "
+                   "with a warning; the sidecar's 'executor' says which ran)")
+    p.add_argument("-q", "--quiet", action="store_true",
+                   help="no summary, no progress, errors only")
+    p.add_argument("--log-file", metavar="FILE", help="log of the run (default: the result "
+                   "CSV's path with .log; 'none': no log file)")
+    add_run_options(p)
     p.add_argument("--no-build", action="store_true",
                    help="use the project's FMUs as they are (skip the staleness check; sweeps "
                    "check once for all their runs)")
@@ -159,33 +200,44 @@ def die_with_parent(parent_pid):
 
 
 def _run(args, sc, out):
-    from .. import results
-    from ..master import simulate
+    import logging
 
-    for w in sc.resolved.warnings:
-        print(f"warning: {w}", file=sys.stderr)
-    plan = sc.resolved.plan
-    if not args.quiet:
-        print(f"{sc.path}: {plan.algorithm}, order {' -> '.join(plan.order)}, "
-              f"{plan.delay_summary()}"
-              + (": " + "; ".join(map(str, plan.delayed)) if plan.delayed else ""),
-              file=sys.stderr)
-    if getattr(args, "real_time", None) is not None:
-        import dataclasses
-        sc.system = dataclasses.replace(sc.system, real_time=args.real_time)
-    result = simulate(sc.system, progress=not args.quiet and sys.stderr.isatty(),
-                      kernel=args.kernel, models=sc.resolved.models)
-    csv_path, side = results.write(out, result, sc)
-    if result.real_time and not args.quiet:
-        rt = result.real_time
-        print(f"real time x{rt['factor']:g}: {rt['overruns']} overrun(s) of {rt['points']} "
-              f"points, worst lag {rt['worst_lag_s'] * 1e3:.3f} ms", file=sys.stderr)
-    if result.status == "failed":
-        f = result.failure
-        print(f"cyclo-cosim run: FMU failure at t={f['time']!r} in instance '{f['instance']}': "
-              f"{f['reason']} (partial results: {csv_path}, {side})", file=sys.stderr)
-        return 1
+    from .. import log, results
+    from ..master import simulate
+    from ..master.fmu_log import Logging
+
+    logger = logging.getLogger("cyclo_cosim.run")
+    log_path = args.log_file or out.with_suffix(".log")
+    with log.log_file(None if log_path == "none" else log_path,
+                      logging.DEBUG if args.fmi_logging is not None else logging.INFO):
+        for w in sc.resolved.warnings:
+            logger.warning("%s", w)
+        plan = sc.resolved.plan
+        logger.info("%s: %s, order %s, %s%s", sc.path, plan.algorithm, " -> ".join(plan.order),
+                    plan.delay_summary(),
+                    ": " + "; ".join(map(str, plan.delayed)) if plan.delayed else "")
+        if getattr(args, "real_time", None) is not None:
+            import dataclasses
+            sc.system = dataclasses.replace(sc.system, real_time=args.real_time)
+        result = simulate(sc.system, progress=progress_mode(args), kernel=args.kernel,
+                          models=sc.resolved.models, fmi_logging=Logging.parse(args.fmi_logging))
+        csv_path, side = results.write(out, result, sc)
+        if result.real_time:
+            rt = result.real_time
+            if not args.quiet:  # the pacing summary, as the run's own output
+                print(f"real time x{rt['factor']:g}: {rt['overruns']} overrun(s) of "
+                      f"{rt['points']} points, worst lag {rt['worst_lag_s'] * 1e3:.3f} ms",
+                      file=sys.stderr)
+        logger.info("%s: %d steps in %.3f s, executor %s%s", result.status, result.steps,
+                    result.wall_time, result.executor.get("name"),
+                    f" ({result.executor.get('reason')})")
+        if result.status == "failed":
+            f = result.failure
+            logger.error("FMU failure at t=%r in instance '%s': %s (partial results: %s, %s)",
+                         f["time"], f["instance"], f["reason"], csv_path, side)
+            return 1
     if not args.quiet:
         print(f"{result.status}: {result.steps} steps, {result.data.shape[0]} rows x "
-              f"{len(result.columns)} signals in {result.wall_time:.3f} s -> {csv_path}")
+              f"{len(result.columns)} signals in {result.wall_time:.3f} s "
+              f"({result.executor.get('name')} executor) -> {csv_path}")
     return 0

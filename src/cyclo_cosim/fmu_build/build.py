@@ -40,6 +40,7 @@ import casadi as ca
 
 from .. import paths
 from ..atomic import atomic_path, write_atomic
+from ..errors import BuildError
 from . import codegen, render
 from . import units as _units
 from .compile import CFLAGS, CompileError, compile_shared, compiler_version, fmi_headers
@@ -47,10 +48,6 @@ from .model import Model, ModelError
 
 PLATFORM = {2: "linux64", 3: "x86_64-linux"} if platform.machine() == "x86_64" else \
     {2: "linux64", 3: f"{platform.machine()}-linux"}
-
-
-class BuildError(RuntimeError):
-    """A model could not be turned into an FMU; the message names the model."""
 
 
 @dataclass
@@ -241,6 +238,16 @@ def load_model(name: str, models_dir: Path) -> Model:
         raise BuildError(f"model '{name}': define() returned a model named '{model.name}'; "
                          "the file name and the model name must agree")
     return model.check()
+
+
+def import_module(name: str, models_dir: Path | None = None):
+    """``models_src.NAME`` of the project's models folder (not whatever ``models_src`` the
+    current directory or ``sys.path`` would offer); ImportError when it has no such module."""
+    models_dir = Path(models_dir or paths.MODELS_DIR)
+    if not (models_dir / f"{name}.py").is_file():
+        raise ImportError(f"{models_dir / name}.py: no such model module")
+    with _models_package(models_dir) as package:
+        return importlib.import_module(f"{package}.{name}")
 
 
 def _zip_atomic(files: dict[str, bytes], target: Path, comment: str) -> None:

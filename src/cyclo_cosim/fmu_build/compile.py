@@ -12,12 +12,14 @@ import subprocess
 from functools import lru_cache
 from pathlib import Path
 
+from ..errors import BuildError
+
 CC = os.environ.get("CC", "gcc")
 CFLAGS = ["-O2", "-fPIC", "-shared", "-fvisibility=hidden", "-DCASADI_SYMBOL_EXPORT=",
           "-Wall", "-Wno-unused-variable", "-Wno-unused-function", "-Wno-unused-but-set-variable"]
 
 
-class CompileError(RuntimeError):
+class CompileError(BuildError):
     """The C compiler failed; the message carries its full output."""
 
 

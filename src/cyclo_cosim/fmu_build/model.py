@@ -33,13 +33,14 @@ from dataclasses import dataclass, field
 
 import casadi as ca
 
+from ..errors import BuildError
 from . import units as _units
 
 CAUSALITIES = ("parameter", "input", "output")
 TYPES = ("Real", "Integer", "Boolean")
 
 
-class ModelError(ValueError):
+class ModelError(BuildError, ValueError):
     """A model definition is inconsistent; the message names the model and the variable."""
 
 

@@ -19,7 +19,8 @@ def run_scenario(path, sets=(), swaps=(), output=None, progress=False, kernel="a
                  maps=(), **run_overrides):
     """Load a scenario file (.toml/.ssp/.ssd), apply overrides, run it, and optionally write
     ``output`` (CSV + ``.json`` sidecar). ``run_overrides``: start, stop, step, algorithm.
-    Returns the ``SimResult``. Bad input raises ``cyclo_cosim.errors.CliError``."""
+    Returns the ``SimResult``. Bad input raises a ``cyclo_cosim.errors.CosimError`` (``ScenarioError``,
+    ``MasterError``)."""
     from .. import results, scenario
 
     sc = scenario.load(path, sets=sets, swaps=swaps, maps=maps, **run_overrides)

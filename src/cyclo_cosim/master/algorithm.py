@@ -5,7 +5,7 @@ recorded signals and an external input table, all plain data (the TOML scenario 
 one; so can any Python caller). ``simulate(system)`` returns a ``SimResult`` and never raises for
 an FMU that fails while running: it stops at that step and says so in ``result.failure``, because
 the user needs the partial results to see what went wrong. Bad input (unknown variable, wrong
-type, missing FMU, algebraic loop) raises ``CliError`` before any instance exists.
+type, missing FMU, algebraic loop) raises ``MasterError`` before any instance exists.
 
 Time is kept in integer ticks of 1 ns: t_k = (start + k * step) / 1e9 is computed, never summed,
 so there is no drift over 10^6 steps and t_k is the double nearest to the decimal time. Every
@@ -21,7 +21,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import CliError
+from ..errors import MasterError
 from . import fmu_check
 from .fmu_instance import FmuCallError, FmuError, FmuInstance, FmuModel, convert, fit
 from . import units
@@ -131,14 +131,14 @@ def to_ticks(seconds, key):
     try:
         d = Decimal(repr(float(seconds))) * TICKS_PER_SECOND
     except (InvalidOperation, ValueError, TypeError):
-        raise CliError(f"{key}: not a number: {seconds!r}") from None
+        raise MasterError(f"{key}: not a number: {seconds!r}") from None
     if not d.is_finite():
-        raise CliError(f"{key}: {seconds!r} is not a finite number")
+        raise MasterError(f"{key}: {seconds!r} is not a finite number")
     if d != d.to_integral_value():
-        raise CliError(f"{key}: {seconds!r} s is not a whole number of nanoseconds")
+        raise MasterError(f"{key}: {seconds!r} s is not a whole number of nanoseconds")
     if abs(d) >= MAX_TICKS:
-        raise CliError(f"{key}: {seconds!r} s is beyond the master's time range "
-                       f"(+-{MAX_TICKS / TICKS_PER_SECOND:.3g} s in 1 ns ticks)")
+        raise MasterError(f"{key}: {seconds!r} s is beyond the master's time range "
+                          f"(+-{MAX_TICKS / TICKS_PER_SECOND:.3g} s in 1 ns ticks)")
     return int(d)
 
 
@@ -162,29 +162,29 @@ class Resolved:
     def __init__(self, system: System, models=None):
         w = system.where
         if system.algorithm not in ALGORITHMS:
-            raise CliError(f"{w}: run.algorithm: unknown '{system.algorithm}' "
+            raise MasterError(f"{w}: run.algorithm: unknown '{system.algorithm}' "
                            f"(expected {' or '.join(ALGORITHMS)})")
         self.start_tick = to_ticks(system.start, f"{w}: run.start")
         stop_tick = to_ticks(system.stop, f"{w}: run.stop")
         self.step_tick = to_ticks(system.step, f"{w}: run.step")
         if self.step_tick <= 0:
-            raise CliError(f"{w}: run.step must be positive, got {system.step!r}")
+            raise MasterError(f"{w}: run.step must be positive, got {system.step!r}")
         if stop_tick <= self.start_tick:
-            raise CliError(f"{w}: run.stop ({system.stop!r}) must be greater than run.start "
+            raise MasterError(f"{w}: run.stop ({system.stop!r}) must be greater than run.start "
                            f"({system.start!r})")
         span = stop_tick - self.start_tick
         if span % self.step_tick:
-            raise CliError(f"{w}: run.stop - run.start ({(span) / 1e9!r} s) is not a whole "
+            raise MasterError(f"{w}: run.stop - run.start ({(span) / 1e9!r} s) is not a whole "
                            f"number of steps of {system.step!r} s")
         if not isinstance(system.decimation, int) or system.decimation < 1:
-            raise CliError(f"{w}: record.decimation must be a positive integer")
+            raise MasterError(f"{w}: record.decimation must be a positive integer")
         self.nsteps = span // self.step_tick
         self.rows = capacity(self.nsteps, system.decimation)
         self.system = system
         self.models = {}
         names = [i.name for i in system.instances]
         if len(set(names)) != len(names):
-            raise CliError(f"{w}: duplicate instance names")
+            raise MasterError(f"{w}: duplicate instance names")
         for spec in system.instances:
             m = (models or {}).get(spec.name)
             if m is None or getattr(m, "interface", "cs") != spec.interface:
@@ -206,14 +206,14 @@ class Resolved:
             for var, value in spec.values.items():
                 key = f"{w}: instances.{spec.name}.parameters.{var}"
                 if var not in m.variables:
-                    raise CliError(f"{key}: FMU {m.path.name} {m.describe_missing(var)}")
+                    raise MasterError(f"{key}: FMU {m.path.name} {m.describe_missing(var)}")
                 v = m.variables[var]
                 if v.causality == "structuralParameter":
-                    raise CliError(f"{key}: '{var}' is a structural parameter; changing it "
+                    raise MasterError(f"{key}: '{var}' is a structural parameter; changing it "
                                    "needs FMI 3 Configuration Mode, which the master does not "
                                    "use (array sizes come from its start value)")
                 if v.causality not in ("parameter", "input") and v.start is None:
-                    raise CliError(f"{key}: '{var}' is {v.causality}; only parameters and "
+                    raise MasterError(f"{key}: '{var}' is {v.causality}; only parameters and "
                                    "inputs (or variables with a start value) can be set")
                 x = convert(v, value, key)
                 check_value(v, x, key, system.allow_nonfinite)
@@ -244,7 +244,7 @@ class Resolved:
                 try:
                     check_column(self.models[inst].variables[var], ext.columns[key], where,
                                  ext.interpolation, system.allow_nonfinite)
-                except CliError as err:
+                except MasterError as err:
                     errors.append(str(err))
         for name in self.me:
             targets = [c.dst_var for c in system.connections if c.dst == name]
@@ -256,16 +256,16 @@ class Resolved:
             self.models, system.connections, f"{w}: connections")
         errors += unit_errors
         if errors:
-            raise CliError("\n".join(errors))
+            raise MasterError("\n".join(errors))
         self.periods = {}
         for spec in system.instances:
             m = spec.step_multiple
             key = f"{w}: instances.{spec.name}.step_multiple"
             if isinstance(m, bool) or not isinstance(m, int) or m < 1:
-                raise CliError(f"{key}: expected a positive integer, got {m!r}")
+                raise MasterError(f"{key}: expected a positive integer, got {m!r}")
             if m > 1:
                 if self.nsteps % m:
-                    raise CliError(f"{key}: {m} base steps do not divide the run "
+                    raise MasterError(f"{key}: {m} base steps do not divide the run "
                                    f"({self.nsteps} steps of {system.step!r} s)")
                 self.periods[spec.name] = m
         self.loop_settings = None
@@ -303,14 +303,18 @@ def _check_memory(r, w):
     memory, rather than fail with a MemoryError after the FMUs are instantiated."""
     avail = available_memory()
     if avail is not None and r.memory_bytes > avail:
-        raise CliError(f"{w}: the run needs {r.memory_bytes / 2**20:.4g} MiB for its recording "
+        raise MasterError(f"{w}: the run needs {r.memory_bytes / 2**20:.4g} MiB for its recording "
                        f"({r.rows} rows x {len(r.record)} signals, {r.nsteps} steps) and "
                        f"{avail / 2**20:.4g} MiB are available; record fewer signals, a larger "
                        "record.decimation or a shorter run (run.stop)")
 
 
-def simulate(system: System, progress=False, kernel="auto", models=None) -> SimResult:
-    """Run ``system``; ``kernel`` is "c", "python" or "auto" (C if gcc works)."""
+def simulate(system: System, progress=False, kernel="auto", models=None,
+             fmi_logging=None) -> SimResult:
+    """Run ``system``; ``kernel`` is "c", "python" or "auto" (C when it can be built, else
+    Python with a warning; ``SimResult.executor`` says which ran). ``progress``: False, True
+    (a bar on a terminal), "bar", "lines" (see ``progress.py``); ``fmi_logging``: a
+    ``fmu_log.Logging`` to switch the FMUs' debug logging on."""
     r = Resolved(system, models)
     prog = build_program(r.plan, r.models, r.connections, r.record, r.ext_keys, r.periods)
     executor = choose_executor(kernel, prog, r)
@@ -322,7 +326,7 @@ def simulate(system: System, progress=False, kernel="auto", models=None) -> SimR
     ext_table = (system.external.at(tick_times(r.start_tick, r.step_tick, np.arange(r.nsteps)))
                  if system.external else None)
     instances = [MeInstance(n, m, r.me[n], system.start, system.stop) if n in r.me
-                 else FmuInstance(n, m) for n, m in r.models.items()]
+                 else FmuInstance(n, m, fmi_logging) for n, m in r.models.items()]
     by_name = {i.name: i for i in instances}
     status, failure = "ok", None
     step_time = 0.0
@@ -407,11 +411,18 @@ def choose_executor(kernel, prog, r):
         return {"name": "python", "reason": "; ".join(python)}
     if kernel == "python":
         return {"name": "python", "reason": "requested"}
-    if kernel == "c":
-        return {"name": "c", "reason": "requested"}
-    if Kernel.available():
-        return {"name": "c", "reason": "default"}
-    return {"name": "python", "reason": "no C compiler for the kernel"}
+    if kernel not in ("auto", "c"):
+        raise MasterError(f"kernel: unknown '{kernel}' (auto, c or python)")
+    try:
+        Kernel.load()
+    except MasterError as err:  # never silent: "c" refuses, "auto" warns and says why
+        if kernel == "c":
+            raise
+        import logging
+        logging.getLogger("cyclo_cosim.master").warning(
+            "%s; running the Python executor instead (slower)", err)
+        return {"name": "python", "reason": str(err)}
+    return {"name": "c", "reason": "requested" if kernel == "c" else "default"}
 
 
 def _initialize(r, instances, by_name, prog, ext_table):
@@ -520,7 +531,7 @@ class Pacer:
     def __init__(self, factor, start_tick, step_tick):
         if isinstance(factor, bool) or not isinstance(factor, (int, float)) or not factor > 0 \
                 or not math.isfinite(factor):
-            raise CliError(f"--real-time: the factor must be a positive number, got {factor!r}")
+            raise MasterError(f"--real-time: the factor must be a positive number, got {factor!r}")
         self.factor = float(factor)
         self.step_s = step_tick / TICKS_PER_SECOND
         self.overruns = 0
@@ -564,12 +575,14 @@ def _paced(ex, r, prog, instances, pacer):
 
 def _step(ex, r, prog, instances, progress):
     """Step in chunks of about CHUNK_SECONDS of wall time (so Ctrl-C and SIGTERM are answered
-    and a progress bar can update); returns status, failure, steps done."""
+    and progress can be reported: ``progress.py``); returns status, failure, steps done."""
+    from .progress import reporter
+
     nsteps = r.nsteps
-    bar = None
-    chunk = min(nsteps, 16)
+    rep = reporter(progress, nsteps)
+    limit = rep.max_chunk if rep is not None else nsteps
+    chunk = min(nsteps, 16, limit)
     k = 0
-    t_start = _time.perf_counter()
     try:
         while k < nsteps:
             k1 = min(nsteps, k + chunk)
@@ -578,21 +591,15 @@ def _step(ex, r, prog, instances, progress):
             dt = _time.perf_counter() - t_chunk
             if fail is not None:
                 return _stopped(fail, r, prog, instances, ex)
-            if bar is not None:
-                bar.update(k1 - k)
             # next chunk: aim at CHUNK_SECONDS from this chunk's rate, growing at most 2x
             fit = int(CHUNK_SECONDS * (k1 - k) / dt) if dt > 0 else 2 * chunk
-            chunk = max(1, min(2 * chunk, fit))
+            chunk = max(1, min(2 * chunk, fit, limit))
             k = k1
-            if progress and bar is None and _time.perf_counter() - t_start > 0.5:
-                elapsed = _time.perf_counter() - t_start
-                if elapsed / k * nsteps > 2.0:
-                    from tqdm import tqdm
-                    bar = tqdm(total=nsteps, initial=k, unit="step", leave=False,
-                               disable=None)
+            if rep is not None:
+                rep.update(k, (r.start_tick + k * r.step_tick) / TICKS_PER_SECOND)
     finally:
-        if bar is not None:
-            bar.close()
+        if rep is not None:
+            rep.close()
     return "ok", None, nsteps
 
 

@@ -20,7 +20,7 @@ import zipfile
 from dataclasses import dataclass, replace
 from pathlib import Path
 
-from ..errors import CliError
+from ..errors import MasterError
 
 # Type names as the master uses them: FMI 2's names for FMI 2 variables and for FMI 3's
 # Float64/Int32 (Real, Integer, as the rest of the tool always called them), FMI 3's own names
@@ -49,7 +49,7 @@ def api_name(code, fmi):
     return {0: "Float64", 1: "Int32"}.get(code, CODE_NAMES[code])
 
 
-class FmuError(CliError):
+class FmuError(MasterError):
     """A missing, corrupt or unsupported FMU file (bad input: exit 2)."""
 
 
@@ -242,7 +242,7 @@ class FmuModel:
         full = {}
         for theirs, ours in mapping.items():
             if not isinstance(ours, str) or not ours or "." in ours.split("[", 1)[0]:
-                raise CliError(f"{where}: {theirs} = {ours!r}: expected a variable name")
+                raise MasterError(f"{where}: {theirs} = {ours!r}: expected a variable name")
             if theirs in self.arrays:
                 for e, v in self.variables.items():
                     if v.array == theirs:
@@ -252,18 +252,18 @@ class FmuModel:
                 full[theirs] = ours
             else:
                 why = self.unsupported(theirs)
-                raise CliError(f"{where}: {theirs} = {ours!r}: "
+                raise MasterError(f"{where}: {theirs} = {ours!r}: "
                                + (f"cannot map '{theirs}': {why}" if why else
                                   f"FMU {self.path.name} has no variable '{theirs}'"
                                   f"{self.closest(theirs)}"))
         targets = {}
         for theirs, ours in full.items():
             if ours in targets:
-                raise CliError(f"{where}: '{theirs}' and '{targets[ours]}' are both mapped to "
+                raise MasterError(f"{where}: '{theirs}' and '{targets[ours]}' are both mapped to "
                                f"'{ours}'")
             targets[ours] = theirs
             if (ours in self.variables or ours in self.arrays) and ours not in full:
-                raise CliError(f"{where}: {theirs} = {ours!r}: FMU {self.path.name} already "
+                raise MasterError(f"{where}: {theirs} = {ours!r}: FMU {self.path.name} already "
                                f"has a variable '{ours}' (map it to another name too)")
         new = copy.copy(self)
         new._unzipdir = None
@@ -342,30 +342,30 @@ def convert(var: Var, value, where=""):
     an item name; a String takes text only."""
     t = var.type
     if not var.supported:
-        raise CliError(f"{where}: {var.name} has type {var.fmi_type or t}, which the master "
+        raise MasterError(f"{where}: {var.name} has type {var.fmi_type or t}, which the master "
                        "does not support")
     if t == "String":
         if not isinstance(value, str):
-            raise CliError(f"{where}: {var.name} is String, got {value!r}")
+            raise MasterError(f"{where}: {var.name} is String, got {value!r}")
         return value
     if t == "Enumeration" and isinstance(value, str):
         names = dict(var.items)
         if value not in names:
-            raise CliError(f"{where}: {var.name} is an enumeration ({var.declared}); "
+            raise MasterError(f"{where}: {var.name} is an enumeration ({var.declared}); "
                            f"'{value}' is not one of its items ({', '.join(names)})")
         return names[value]
     if t == "Boolean":
         if isinstance(value, bool) or value in (0, 1):
             return bool(value)
-        raise CliError(f"{where}: {var.name} is Boolean, got {value!r}")
+        raise MasterError(f"{where}: {var.name} is Boolean, got {value!r}")
     if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise CliError(f"{where}: {var.name} is {t}, got {value!r}")
+        raise MasterError(f"{where}: {var.name} is {t}, got {value!r}")
     if t == "Integer" and (isinstance(value, int) or value.is_integer()):
         return int(value)  # its int32 range: values.check_value
     try:
         return fit(var, value)
     except ValueError as err:
-        raise CliError(f"{where}: {err}") from None
+        raise MasterError(f"{where}: {err}") from None
 
 
 def fit(var: Var, x):
@@ -397,9 +397,10 @@ def fit(var: Var, x):
 class FmuInstance:
     """One instantiated slave. Every FMI status above Warning becomes ``FmuCallError``."""
 
-    def __init__(self, name: str, model: FmuModel):
+    def __init__(self, name: str, model: FmuModel, fmi_logging=None):
         self.name = name
         self.model = model
+        self.fmi_logging = fmi_logging  # fmu_log.Logging (debug logging on) or None
         self.slave = None
         self.state = "new"  # new | instantiated | initializing | stepping | terminated | error
 
@@ -408,16 +409,29 @@ class FmuInstance:
         from fmpy.fmi2 import FMU2Slave
         from fmpy.fmi3 import FMU3Slave
 
+        from . import fmu_log
+
         m = self.model
         cls = FMU2Slave if m.fmi == 2 else FMU3Slave
+        on = self.fmi_logging is not None
         try:
             self.slave = cls(guid=m.md.guid if m.fmi == 2 else m.md.instantiationToken,
                              unzipDirectory=m.unzipdir, modelIdentifier=m.identifier,
-                             instanceName=self.name)
+                             instanceName=self.name,
+                             fmiCallLogger=fmu_log.call_logger(self.name) if on else None)
         except Exception as err:
             raise FmuError(f"{m.path}: cannot load the shared library ({err})") from None
-        self._call("instantiate", self.slave.instantiate)
+        # FMU messages go to logging (instance, status, category), not to stdout
+        if m.fmi == 2:
+            self._call("instantiate", self.slave.instantiate,
+                       callbacks=fmu_log.fmi2_callbacks(self.name), loggingOn=on)
+        else:
+            self._call("instantiate", self.slave.instantiate, loggingOn=on,
+                       logMessage=fmu_log.fmi3_log_message(self.name))
         self.state = "instantiated"
+        if on:
+            self._call("setDebugLogging", self.slave.setDebugLogging, True,
+                       list(self.fmi_logging.categories))
 
     def enter_initialization(self, start: float, stop: float):
         if self.model.fmi == 2:

@@ -23,7 +23,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-from ..errors import CliError
+from ..errors import MasterError
 
 ALGORITHMS = ("gauss-seidel", "jacobi")
 
@@ -52,7 +52,7 @@ class Connection:
         return f"{self.source} -> {self.target}"
 
 
-class GraphError(CliError):
+class GraphError(MasterError):
     """A connection set that cannot be run; the message names instances and variables."""
 
 

@@ -22,7 +22,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..errors import CliError
+from ..errors import MasterError
 
 METHODS = ("fixed-point", "newton")
 KEYS = {"method", "tolerance", "max_iterations", "relaxation"}
@@ -39,22 +39,22 @@ class LoopSettings:
     def parse(cls, raw, where):
         """From the scenario's ``[run.loops]`` table; errors name the key."""
         if not isinstance(raw, dict):
-            raise CliError(f"{where}: expected a table (method, tolerance, max_iterations, "
+            raise MasterError(f"{where}: expected a table (method, tolerance, max_iterations, "
                            "relaxation)")
         unknown = sorted(set(raw) - KEYS)
         if unknown:
-            raise CliError(f"{where}: unknown key {unknown[0]} (allowed: "
+            raise MasterError(f"{where}: unknown key {unknown[0]} (allowed: "
                            f"{', '.join(sorted(KEYS))})")
         s = cls(**raw)
         if s.method not in METHODS:
-            raise CliError(f"{where}.method: '{s.method}' (expected {' or '.join(METHODS)})")
+            raise MasterError(f"{where}.method: '{s.method}' (expected {' or '.join(METHODS)})")
         for key in ("tolerance", "relaxation"):
             x = getattr(s, key)
             if isinstance(x, bool) or not isinstance(x, (int, float)) or not x > 0:
-                raise CliError(f"{where}.{key}: expected a positive number, got {x!r}")
+                raise MasterError(f"{where}.{key}: expected a positive number, got {x!r}")
         if (isinstance(s.max_iterations, bool) or not isinstance(s.max_iterations, int)
                 or s.max_iterations < 1):
-            raise CliError(f"{where}.max_iterations: expected a positive integer, got "
+            raise MasterError(f"{where}.max_iterations: expected a positive integer, got "
                            f"{s.max_iterations!r}")
         return s
 
@@ -67,7 +67,7 @@ def check(models, blocks, where):
             cs = m.md.coSimulation
             if not (getattr(cs, "canGetAndSetFMUstate", False)
                     or getattr(cs, "canGetAndSetFMUState", False)):
-                raise CliError(f"{where}: loop iteration needs every instance of the loop to "
+                raise MasterError(f"{where}: loop iteration needs every instance of the loop to "
                                f"roll back, but {name} ({m.path.name}) declares "
                                "canGetAndSetFMUstate=false (use Jacobi for this loop)")
 

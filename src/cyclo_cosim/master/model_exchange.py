@@ -30,7 +30,7 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
-from ..errors import CliError
+from ..errors import MasterError
 from .fmu_instance import FmuCallError, FmuError, FmuInstance
 
 INTERFACES = ("cs", "me")
@@ -56,17 +56,17 @@ def settings_from_table(table: dict, where: str):
     """(interface, MeSettings | None) from a scenario instance table; errors name the key."""
     interface = table.get("interface", "cs")
     if interface not in INTERFACES:
-        raise CliError(f"{where}.interface: expected \"cs\" or \"me\", got {interface!r}")
+        raise MasterError(f"{where}.interface: expected \"cs\" or \"me\", got {interface!r}")
     given = [k for k in KEYS if k in table]
     if interface == "cs":
         if given:
-            raise CliError(f"{where}.{given[0]}: solver settings need interface = \"me\" "
+            raise MasterError(f"{where}.{given[0]}: solver settings need interface = \"me\" "
                            "(a co-simulation FMU integrates itself)")
         return "cs", None
     s = MeSettings()
     if "solver" in table:
         if table["solver"] not in SOLVERS:
-            raise CliError(f"{where}.solver: expected one of {', '.join(SOLVERS)}, got "
+            raise MasterError(f"{where}.solver: expected one of {', '.join(SOLVERS)}, got "
                            f"{table['solver']!r}")
         s.solver = table["solver"]
     for key in ("rtol", "atol", "max_step", "event_tolerance"):
@@ -74,10 +74,10 @@ def settings_from_table(table: dict, where: str):
             x = table[key]
             if isinstance(x, bool) or not isinstance(x, (int, float)) or not x > 0 \
                     or not math.isfinite(x):
-                raise CliError(f"{where}.{key}: expected a positive number, got {x!r}")
+                raise MasterError(f"{where}.{key}: expected a positive number, got {x!r}")
             setattr(s, key, float(x))
     if s.solver == "rk4" and ("rtol" in table or "atol" in table):
-        raise CliError(f"{where}.{'rtol' if 'rtol' in table else 'atol'}: the fixed-step rk4 "
+        raise MasterError(f"{where}.{'rtol' if 'rtol' in table else 'atol'}: the fixed-step rk4 "
                        "solver has no tolerances (set max_step)")
     return "me", s
 

@@ -10,7 +10,7 @@ import fnmatch
 
 import numpy as np
 
-from ..errors import CliError
+from ..errors import MasterError
 
 
 # Outputs whose modelDescription description carries this tag are wall-clock measurements
@@ -40,7 +40,7 @@ def select_signals(patterns, models, where="record.signals"):
     for i, pat in enumerate(patterns):
         inst_pat, dot, var_pat = pat.partition(".")
         if not dot:
-            raise CliError(f"{where}[{i}]: '{pat}' is not of the form 'instance.variable'")
+            raise MasterError(f"{where}[{i}]: '{pat}' is not of the form 'instance.variable'")
         hits, unsupported = [], []
         wild = "*" in var_pat or "?" in var_pat
         # '[' is an array index in a variable name, never a character class
@@ -66,11 +66,11 @@ def select_signals(patterns, models, where="record.signals"):
                     hits.append(f"{n}.{v.name}")
         if not hits:
             if inst_pat not in models and not any(c in inst_pat for c in "*?["):
-                raise CliError(f"{where}[{i}]: unknown instance '{inst_pat}'")
+                raise MasterError(f"{where}[{i}]: unknown instance '{inst_pat}'")
             if unsupported:
-                raise CliError(f"{where}[{i}]: '{pat}' names only variables the master does "
+                raise MasterError(f"{where}[{i}]: '{pat}' names only variables the master does "
                                f"not support: {'; '.join(unsupported)}")
-            raise CliError(f"{where}[{i}]: '{pat}' matches no variable")
+            raise MasterError(f"{where}[{i}]: '{pat}' matches no variable")
         out += [h for h in hits if h not in out]
     return out
 

@@ -260,22 +260,41 @@ def _ptr(a, ctype):
 
 
 class Kernel:
-    """The compiled ``kernel.c`` (cached per source hash)."""
+    """The compiled ``kernel.c``: shipped as source in the package and compiled with the system
+    C compiler on first use into the per-user cache (``$XDG_CACHE_HOME/cyclo-cosim``), one
+    library per source hash. ``load`` raises ``MasterError`` saying why when that fails."""
 
     _lib = None
+    _error = None
+
+    @classmethod
+    def source(cls) -> Path:
+        return Path(__file__).with_name("kernel.c")
 
     @classmethod
     def load(cls):
         if cls._lib is None:
-            src = Path(__file__).with_name("kernel.c")
-            digest = hashlib.sha256(src.read_bytes()).hexdigest()[:16]
-            cache = Path(os.environ.get("XDG_CACHE_HOME", Path.home() / ".cache")) / "cyclo-cosim"
-            so = cache / f"kernel-{digest}.so"
-            if not so.exists():
-                with atomic_path(so) as tmp:
-                    subprocess.run(["gcc", "-O2", "-fPIC", "-shared", "-o", str(tmp), str(src),
-                                    "-lm"], check=True, capture_output=True)
-            lib = ctypes.CDLL(str(so))
+            from ..errors import MasterError
+            from ..paths import user_cache
+
+            if cls._error is not None:
+                raise MasterError(cls._error)
+            src = cls.source()
+            try:
+                digest = hashlib.sha256(src.read_bytes()).hexdigest()[:16]
+                so = user_cache() / f"kernel-{digest}.so"
+                if not so.exists():
+                    cc = os.environ.get("CC", "gcc")
+                    with atomic_path(so) as tmp:
+                        proc = subprocess.run([cc, "-O2", "-fPIC", "-shared", "-o", str(tmp),
+                                               str(src), "-lm"], capture_output=True, text=True)
+                        if proc.returncode != 0:
+                            raise OSError(f"{cc} failed (exit {proc.returncode}): "
+                                          f"{proc.stderr.strip()[:500]}")
+                lib = ctypes.CDLL(str(so))
+            except OSError as err:  # no compiler, no source, unwritable cache, bad library
+                cls._error = f"C stepping kernel unavailable ({src}): {err}"
+                raise MasterError(cls._error) from None
             lib.cosim_run.restype = ctypes.c_int64
             cls._lib = lib
         return cls._lib

@@ -15,42 +15,42 @@ import math
 
 import numpy as np
 
-from ..errors import CliError
+from ..errors import MasterError
 
 INT32_MIN, INT32_MAX = -2**31, 2**31 - 1
 
 
 def check_value(var, value, where, allow_nonfinite=False):
-    """``value`` (already converted for ``var``'s type) fits; CliError naming ``where``."""
+    """``value`` (already converted for ``var``'s type) fits; MasterError naming ``where``."""
     if var.type == "Real" and not allow_nonfinite and not math.isfinite(value):
-        raise CliError(f"{where}: {value!r} is not a finite number (NaN, inf, or a literal "
+        raise MasterError(f"{where}: {value!r} is not a finite number (NaN, inf, or a literal "
                        "like 1e400 that overflows a double)")
     if var.type == "Integer" and not INT32_MIN <= value <= INT32_MAX:
-        raise CliError(f"{where}: {value} is outside the Integer (int32) range "
+        raise MasterError(f"{where}: {value} is outside the Integer (int32) range "
                        f"[{INT32_MIN}, {INT32_MAX}]")
 
 
 def check_column(var, col, where, interpolation, allow_nonfinite=False):
-    """An external input column for input ``var``; CliError naming the first bad row."""
+    """An external input column for input ``var``; MasterError naming the first bad row."""
     from .fmu_instance import FLOAT32_MAX, RANGES
     col = np.asarray(col, dtype=float)
     if var.type == "String":
-        raise CliError(f"{where}: {var.name} is a String input; the input table holds numbers")
+        raise MasterError(f"{where}: {var.name} is a String input; the input table holds numbers")
     if var.type == "Float32":
         big = np.isfinite(col) & (np.abs(col) > FLOAT32_MAX)
         if big.any():
             i = int(np.argmax(big))
-            raise CliError(f"{where}: row {i + 1}: {col[i]!r} does not fit Float32 input "
+            raise MasterError(f"{where}: row {i + 1}: {col[i]!r} does not fit Float32 input "
                            f"{var.name}")
     if var.type in ("Real", "Float32"):
         if not allow_nonfinite:
             bad = ~np.isfinite(col)
             if bad.any():
                 i = int(np.argmax(bad))
-                raise CliError(f"{where}: row {i + 1}: {col[i]!r} is not finite")
+                raise MasterError(f"{where}: row {i + 1}: {col[i]!r} is not finite")
         return
     if interpolation == "linear":
-        raise CliError(f"{where}: {var.name} is {var.type}; linear interpolation would feed "
+        raise MasterError(f"{where}: {var.name} is {var.type}; linear interpolation would feed "
                        "it values between the table's; use interpolation = \"hold\"")
     if var.type in RANGES or var.type == "Enumeration":
         lo, hi = RANGES.get(var.type, RANGES["Int64"])
@@ -65,5 +65,5 @@ def check_column(var, col, where, interpolation, allow_nonfinite=False):
         what = "0 or 1"
     if not ok.all():
         i = int(np.argmax(~ok))
-        raise CliError(f"{where}: row {i + 1}: {col[i]!r} for {var.type} input {var.name} "
+        raise MasterError(f"{where}: row {i + 1}: {col[i]!r} for {var.type} input {var.name} "
                        f"(expected {what})")

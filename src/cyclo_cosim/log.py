@@ -1,0 +1,85 @@
+"""Logging for the tool and the FMUs it runs, through the standard ``logging`` module.
+
+Loggers: ``cyclo_cosim`` (and children such as ``cyclo_cosim.master``) for the tool's own
+messages; ``cyclo_cosim.fmu`` for what the FMUs report through their logger callback, each
+record carrying the instance name, the FMI status and the category (see
+``master/fmu_log.py``). The CLI sets the level (``--log-level``, ``-v``/``-q``) once with
+``setup``; ``run`` and ``mission`` also write a log file beside their results
+(``log_file``), at INFO or finer, without time stamps (the same run gives the same file).
+Library users configure ``logging`` as they like; nothing is printed unless they do.
+"""
+from __future__ import annotations
+
+import logging
+from contextlib import contextmanager
+from pathlib import Path
+
+LEVELS = {"debug": logging.DEBUG, "info": logging.INFO, "warning": logging.WARNING,
+          "error": logging.ERROR}
+FORMAT = "%(levelname)s %(name)s: %(message)s"
+ROOT = "cyclo_cosim"
+
+
+def level_from(name=None, verbose=0, quiet=0) -> int:
+    """--log-level wins; otherwise warning, -v info, -vv debug, -q error."""
+    if name:
+        return LEVELS[name]
+    if quiet:
+        return logging.ERROR
+    return {0: logging.WARNING, 1: logging.INFO}.get(int(verbose or 0), logging.DEBUG)
+
+
+class _Console(logging.StreamHandler):
+    """stderr, looked up at emit time (tests capture sys.stderr after setup)."""
+
+    def __init__(self):
+        super().__init__()
+
+    @property
+    def stream(self):
+        import sys
+        return sys.stderr
+
+    @stream.setter
+    def stream(self, value):
+        pass
+
+
+def setup(level=logging.WARNING) -> logging.Logger:
+    """Console logging for the CLI: ``cyclo-cosim: LEVEL name: message`` on stderr."""
+    logger = logging.getLogger(ROOT)
+    for h in [h for h in logger.handlers if isinstance(h, _Console)]:
+        logger.removeHandler(h)
+    console = _Console()
+    console.setFormatter(logging.Formatter("cyclo-cosim: " + FORMAT))
+    console.setLevel(level)
+    logger.addHandler(console)
+    logger.setLevel(min(level, logging.INFO))  # the log file gets INFO even when stderr doesn't
+    logger.propagate = False
+    return logger
+
+
+@contextmanager
+def log_file(path, level=logging.INFO):
+    """Also write the tool's and the FMUs' messages (``level`` and above) to ``path`` while the
+    block runs (a run that fails or is interrupted keeps the log of what happened).
+    ``path`` None: no file."""
+    if path is None:
+        yield None
+        return
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    handler = logging.FileHandler(path, mode="w", encoding="utf-8")
+    handler.setFormatter(logging.Formatter(FORMAT))
+    handler.setLevel(level)
+    logger = logging.getLogger(ROOT)
+    old_level = logger.level
+    logger.addHandler(handler)
+    if logger.level == logging.NOTSET or logger.level > level:
+        logger.setLevel(level)
+    try:
+        yield path
+    finally:
+        logger.removeHandler(handler)
+        logger.setLevel(old_level)
+        handler.close()
