@@ -2,10 +2,10 @@
 
 The repository keeps ``models_src/``, ``scenarios/`` and ``tests/golden/`` at its top level
 (where the editable install and the tests use them). A built wheel (``pip install .``,
-``python -m build``) carries a copy of them as ``cyclo_cosim/project/`` — the bundled default
-project that ``cyclo_cosim.paths`` falls back to outside a checkout. Every file is copied except
-``__pycache__``/``*.pyc`` (which the build hash ignores too), so the copy hashes like the
-checkout and the FMUs built from either are byte-identical.
+``python -m build``) carries a copy of them as ``cyclo_cosim/default_project/`` — the
+bundled default project that ``cyclo_cosim.paths`` falls back to outside a checkout. Every
+file is copied except ``__pycache__``/``*.pyc`` (which the build hash ignores too), so the
+copy hashes like the checkout and the FMUs built from either are byte-identical.
 """
 import shutil
 from pathlib import Path
@@ -22,7 +22,7 @@ class build_py_with_project(build_py):
         super().run()
         if getattr(self, "editable_mode", False):
             return  # the editable install uses the checkout itself
-        target = Path(self.build_lib) / "cyclo_cosim" / "project"
+        target = Path(self.build_lib) / "cyclo_cosim" / "default_project"
         shutil.rmtree(target, ignore_errors=True)
         for part in PROJECT_PARTS:
             for f in sorted((HERE / part).rglob("*")):

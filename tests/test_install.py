@@ -61,11 +61,14 @@ def test_wheel_carries_the_kernel_source_and_the_default_project(wheel):
     assert "cyclo_cosim/master/kernel.c" in names
     for f in ("models_src/fsm.py", "models_src/parameters.toml", "scenarios/mission.toml",
               "scenarios/examples/demo_chain.toml", "tests/golden/mission.json"):
-        assert f"cyclo_cosim/project/{f}" in names
+        assert f"cyclo_cosim/default_project/{f}" in names
     assert not [n for n in names if "__pycache__" in n or n.endswith(".pyc")]
-    tracked = subprocess.run(["git", "ls-files", "models_src"], cwd=REPO, capture_output=True,
-                             text=True).stdout.split()
-    assert {f"cyclo_cosim/project/{f}" for f in tracked} <= names
+    tracked = subprocess.run(["git", "ls-files", "models_src", "scenarios", "tests/golden"],
+                             cwd=REPO, capture_output=True, text=True).stdout.split()
+    assert {f"cyclo_cosim/default_project/{f}" for f in tracked} <= names
+    data = subprocess.run(["git", "ls-files", "src/cyclo_cosim"], cwd=REPO, capture_output=True,
+                          text=True).stdout.split()  # templates, kernel.c, SSP schemas, ...
+    assert {f[len("src/"):] for f in data} <= names
 
 
 def test_installed_tool_runs_a_copied_scenario_from_an_empty_directory(installed, tmp_path,

@@ -91,7 +91,7 @@ def parse_reference(path: Path) -> Reference:
 
 def load_references(golden_dir=None) -> dict:
     """name -> Reference for every ``*.toml`` in the golden folder."""
-    return {f.stem: parse_reference(f) for f in sorted(Path(golden_dir or GOLDEN_DIR)
+    return {f.stem: parse_reference(f) for f in sorted(Path(golden_dir or paths.GOLDEN_DIR)
                                                           .glob("*.toml"))}
 
 
@@ -246,7 +246,7 @@ def add(name, scenario, signals, decimate=1, rtol=1e-6, atol=1e-6, sets=(), swap
         description="", golden_dir=None, force=False, log=print) -> Path:
     """Declare a new reference (``NAME.toml``) and make its table: the scenario is run first,
     so a bad scenario or signal leaves no declaration behind."""
-    out_dir = Path(golden_dir or GOLDEN_DIR)
+    out_dir = Path(golden_dir or paths.GOLDEN_DIR)
     if not name.replace("-", "_").isidentifier():
         raise CliError(f"golden add: name '{name}' must be letters, digits, _ or -")
     target = out_dir / f"{name}.toml"

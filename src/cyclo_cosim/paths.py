@@ -12,10 +12,10 @@ The active project is, in this order of precedence:
 1. ``--project DIR`` on the command line, or the ``CYCLO_COSIM_ROOT`` environment variable;
 2. the source checkout this package runs from (an editable install: the checkout holds
    ``pyproject.toml`` and ``models_src/`` two levels above this file);
-3. the default project bundled in the installed package (``cyclo_cosim/project``, found through
-   ``importlib.resources``). It is read-only in principle, so its FMUs are built into a
-   per-user cache (``$XDG_CACHE_HOME/cyclo-cosim/fmus/<version>``) and a scenario's reference
-   to ``<project>/fmus/...`` is read as that cache (``Project.fmu_file``).
+3. the default project bundled in the installed package (``cyclo_cosim/default_project``,
+   found through ``importlib.resources``). It is read-only in principle, so its FMUs are
+   built into a per-user cache (``$XDG_CACHE_HOME/cyclo-cosim/fmus/<version>``) and a
+   scenario's reference to ``<project>/fmus/...`` is read as that cache (``Project.fmu_file``).
 
 Nothing here depends on the current directory. The module-level names (``ROOT``,
 ``MODELS_DIR``, ``FMU_DIR``, ``SCENARIO_DIR``, ``GOLDEN_DIR``) follow ``use()``; read them at
@@ -83,7 +83,7 @@ class Project:
 
 
 def bundled_root() -> Path:
-    return Path(str(resources.files("cyclo_cosim") / "project"))
+    return Path(str(resources.files("cyclo_cosim") / "default_project"))
 
 
 def _is_checkout(root: Path) -> bool:

@@ -163,8 +163,8 @@ def load(path, sets=(), swaps=(), algorithm=None, start=None, stop=None, step=No
     for key in ("stop", "step"):
         if run_v[key] is None:  # an SSP/OSP file without it: no silent default
             raise ScenarioError(f"{where}: run.{key}: the file does not give the "
-                           f"{'stop time' if key == 'stop' else 'communication step'}; "
-                           f"give --{key}")
+                                f"{'stop time' if key == 'stop' else 'communication step'}; "
+                                f"give --{key}")
     for key in ("start", "stop", "step"):
         if isinstance(run_v[key], bool) or not isinstance(run_v[key], (int, float)):
             raise ScenarioError(f"{where}: run.{key}: expected a number, got {run_v[key]!r}")

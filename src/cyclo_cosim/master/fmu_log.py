@@ -53,26 +53,38 @@ def emit(instance, status, category, message):
             extra={"fmu_instance": instance, "fmu_status": name, "fmu_category": cat})
 
 
-def fmi2_callbacks(instance):
-    """fmi2CallbackFunctions whose logger forwards to ``emit`` (the varargs message is
-    formatted by fmpy's native logger proxy, as fmpy does for its own callbacks)."""
-    from fmpy import calloc, free
+_FMI2 = None  # (callbacks struct, Python logger): created once, never freed
+
+
+def fmi2_callbacks(instance=None):
+    """The fmi2CallbackFunctions whose logger forwards to ``emit`` (the instance name comes
+    with every FMI 2 message). One struct for the whole process, never freed: fmpy's native
+    logger proxy (which formats the varargs message) keeps the last registered Python logger in
+    a C global, so a per-instance callback, once garbage collected, would be called through a
+    dangling pointer by the next FMU that logs. The proxy is re-registered on every call, so
+    the global points at this immortal logger even after other code registered its own."""
+    global _FMI2
     from fmpy.fmi2 import (fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE,
                            fmi2CallbackFunctions, fmi2CallbackLoggerTYPE)
 
-    def logger(env, name, status, category, message):
-        emit(_text(name) or instance, status, category, message)
+    if _FMI2 is None:
+        from fmpy import calloc, free
 
-    cb = fmi2CallbackFunctions()
-    cb.logger = fmi2CallbackLoggerTYPE(logger)
-    cb.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
-    cb.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
+        def logger(env, name, status, category, message):
+            emit(_text(name) or "?", status, category, message)
+
+        cb = fmi2CallbackFunctions()
+        cb.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
+        cb.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
+        _FMI2 = (cb, fmi2CallbackLoggerTYPE(logger))
+    cb, py_logger = _FMI2
+    cb.logger = py_logger
     try:
         from fmpy.logging import addLoggerProxy
-        addLoggerProxy(byref(cb))
+        addLoggerProxy(byref(cb))  # C global <- py_logger; cb.logger <- the formatting proxy
     except Exception as err:  # no proxy library for this platform: messages stay unformatted
         logging.getLogger("cyclo_cosim.master").warning(
-            "%s: FMU messages are not formatted (fmpy logger proxy: %s)", instance, err)
+            "FMU messages are not formatted (fmpy logger proxy: %s)", err)
     return cb
 
 
