@@ -158,16 +158,21 @@ def define():
 '''
 
 
-def test_time_symbol_in_derivatives_updates_and_outputs_matches_closed_form(tmp_path):
+@pytest.mark.parametrize("fmi", [2, 3])
+def test_time_symbol_in_derivatives_updates_and_outputs_matches_closed_form(tmp_path, fmi):
     models(tmp_path, clocked=CLOCKED, plain=PLAIN)
-    build(tmp_path, ["clocked", "plain"])
-    assert validate_fmu(str(fmu(tmp_path, "clocked"))) == []
-    res = simulate_fmu(str(fmu(tmp_path, "clocked")), start_time=0.5, stop_time=2.5,
+    B.build(["clocked", "plain"], (fmi,), models_dir=tmp_path / "models_src",
+            fmu_dir=tmp_path / "fmus")
+    path = tmp_path / "fmus" / f"fmi{fmi}" / "clocked.fmu"
+    assert validate_fmu(str(path)) == []
+    res = simulate_fmu(str(path), start_time=0.5, stop_time=2.5,
                        output_interval=0.1, output=["x", "sin_t", "t_last"])
     t = res["time"]
     np.testing.assert_allclose(res["x"], np.sin(t) - np.sin(0.5), atol=1e-12)
     np.testing.assert_allclose(res["sin_t"], np.sin(t), atol=1e-15)
     np.testing.assert_allclose(res["t_last"][1:], t[:-1], atol=1e-12)
+    if fmi == 3:
+        return
     # a model that does not read time keeps the old function signatures
     src = (tmp_path / "models_src").parent / "fmus" / "fmi2" / "plain.fmu"
     import zipfile
@@ -225,3 +230,16 @@ def test_architecture_model_snippets_run_when_pasted_and_build(tmp_path, index):
         assert res["z"][res["time"] < t_hit - 0.02].min() > 0 and res["z"][-1] == 0.0
         np.testing.assert_allclose(res["clock"], res["time"], atol=1e-12)
         assert res["steps"][-1] == 100
+
+
+def test_scenario_name_typos_get_the_closest_names():
+    from cyclo_cosim.master.fmu_instance import Var
+    from cyclo_cosim.master.graph import check_connections, parse_connection
+    interfaces = {"plant": {"w": Var("w", 1, "Real", "output", "continuous", "rad/s", None),
+                            "v": Var("v", 2, "Real", "input", "continuous", "V", 0.0)},
+                  "ctrl": {"u": Var("u", 1, "Real", "output", "discrete", "V", None),
+                           "y": Var("y", 2, "Real", "input", "continuous", "rad/s", 0.0)}}
+    errors, _ = check_connections(interfaces, [parse_connection("plant.ww -> ctrl.y"),
+                                               parse_connection("ctrl.u -> plantt.v")])
+    assert "instance 'plant' has no variable 'ww' (closest: w)" in errors[0]
+    assert "unknown instance 'plantt' (closest: plant)" in errors[1]

@@ -28,6 +28,13 @@ from ..errors import MasterError
 ALGORITHMS = ("gauss-seidel", "jacobi")
 
 
+def closest(name, names) -> str:
+    """' (closest: a, b)' for a misspelt name, from ``difflib``; '' when nothing is close."""
+    import difflib
+    near = difflib.get_close_matches(name, list(names), n=3, cutoff=0.6)
+    return f" (closest: {', '.join(near)})" if near else ""
+
+
 @dataclass(frozen=True)
 class Connection:
     src: str  # instance
@@ -105,12 +112,12 @@ def check_connections(interfaces, connections, where="connections", models=None)
         ok = True
         for inst, var, role in ((c.src, c.src_var, "source"), (c.dst, c.dst_var, "target")):
             if inst not in interfaces:
-                errors.append(f"{key}: unknown instance '{inst}' "
+                errors.append(f"{key}: unknown instance '{inst}'{closest(inst, interfaces)} "
                               f"(instances: {', '.join(interfaces)})")
                 ok = False
             elif var not in interfaces[inst]:
                 why = (models[inst].describe_missing(var) if models and inst in models
-                       else f"has no variable '{var}'")
+                       else f"has no variable '{var}'" + closest(var, interfaces[inst]))
                 errors.append(f"{key}: instance '{inst}' {why}")
                 ok = False
         if not ok:
