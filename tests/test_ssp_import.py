@@ -123,7 +123,7 @@ def test_connector_kind(demo, tmp_path, attr, msg):
 
 @pytest.mark.parametrize("typ,msg", [
     ("Integer", "type Integer but the FMU's variable is Real"),
-    ("String", "String connectors are not supported"),
+    ("String", "type String but the FMU's variable is Real"),
     ("Binary", "Binary connectors are not supported"),
 ])
 def test_connector_type(demo, tmp_path, typ, msg):
@@ -283,7 +283,7 @@ def test_integer_mapping_transformation(demo, tmp_path):
           '</ssc:IntegerMappingTransformation>')
     p = ssd(tmp_path, demo, _thresh(xf))
     with pytest.raises(CliError, match=r"<ssd:Connection>: IntegerMappingTransformation on a "
-                       r"Boolean connector \(IntegerMappingTransformation needs Integer\)"):
+                       r"Boolean connector"):
         scenario.load(p)
 
 
@@ -313,11 +313,12 @@ def test_integer_mapping_transformation_runs(demo, tmp_path):
     assert list(r.column("sw.omega1")) == [3.0, 2.0, 1.0]
 
 
-def test_enumeration_mapping_transformation_is_refused(demo, tmp_path):
+def test_enumeration_mapping_transformation_on_booleans_is_refused(demo, tmp_path):
+    # (on enumerations it runs: tests/test_ssp_types.py)
     xf = ('<ssc:EnumerationMappingTransformation><ssc:MapEntry source="a" target="b"/>'
           '</ssc:EnumerationMappingTransformation>')
     with pytest.raises(CliError, match=r":\d+: <ssd:Connection>: EnumerationMapping"
-                       "Transformation: the master does not carry Enumeration"):
+                       "Transformation needs Enumeration variables"):
         scenario.load(ssd(tmp_path, demo, _thresh(xf)))
 
 
@@ -487,7 +488,9 @@ def test_system_level_hierarchical_names(demo, tmp_path):
     ('<ssv:Parameter name="k"><ssv:Integer value="1"/></ssv:Parameter>',
      "Integer value for gain.k, which is Real"),
     ('<ssv:Parameter name="k"><ssv:String value="x"/></ssv:Parameter>',
-     "String values are not supported"),
+     "String value for gain.k, which is Real"),
+    ('<ssv:Parameter name="k"><ssv:Binary value="00"/></ssv:Parameter>',
+     "Binary values are not supported"),
 ])
 def test_bad_parameters_are_errors_with_lines(demo, tmp_path, body, msg):
     gain = component("gain", "demo_gain", [("u", "input", "Real", None)],

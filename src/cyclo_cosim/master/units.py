@@ -97,7 +97,7 @@ def resolve(models, connections, where="connections"):
             out.append(c)  # reported by check_connections
             continue
         unit_xf, why = None, []
-        if c.unit_check and src.unit and dst.unit and src.type == dst.type == "Real":
+        if c.unit_check and src.unit and dst.unit and _floats(src.type, dst.type):
             try:
                 unit_xf = conversion(lookup(src.unit, units_of(models[c.src].md)),
                                      lookup(dst.unit, units_of(models[c.dst].md)))
@@ -123,12 +123,19 @@ def resolve(models, connections, where="connections"):
     return out, conversions, errors
 
 
+def _floats(*types):
+    from .fmu_instance import FLOAT_TYPES  # Real (FMI 2 Real, FMI 3 Float64), Float32
+    return all(t in FLOAT_TYPES for t in types)
+
+
 def _type_problem(xf, src_type, dst_type):
+    from .fmu_instance import INTEGER_TYPES
     from .transform import Mapping
-    if isinstance(xf, Linear) and not (src_type == dst_type == "Real"):
+    if isinstance(xf, Linear) and not _floats(src_type, dst_type):
         return f"factor/offset needs Real on both ends ({src_type} -> {dst_type})"
-    if isinstance(xf, Mapping) and not (src_type == dst_type and
-                                        src_type in ("Integer", "Boolean")):
+    ints = src_type in INTEGER_TYPES and dst_type in INTEGER_TYPES
+    same = src_type == dst_type and src_type in ("Boolean", "Enumeration")
+    if isinstance(xf, Mapping) and not (ints or same):
         return f"a value map needs Integer or Boolean on both ends ({src_type} -> {dst_type})"
     return None
 

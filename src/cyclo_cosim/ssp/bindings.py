@@ -10,6 +10,7 @@ from __future__ import annotations
 
 from ..master.transform import Mapping, UnmappedValue
 from ..master.units import UnitError, conversion
+from . import common
 from .schema import SspError, at, q
 
 PARAMETER_SET = "application/x-ssp-parameter-set"
@@ -106,7 +107,7 @@ class Bindings:
     def _set_parameter(self, comp, var, p, entry, where):
         w = f"{where}:{p.line}: parameter {p.name!r}"
         value = p.value
-        if p.type != var.type:
+        if not common.compatible(p.type, var.type):
             raise SspError(f"{w}: {p.type} value for {comp.name}.{var.name}, which is "
                            f"{var.type}")
         suppress = entry is not None and entry.suppress

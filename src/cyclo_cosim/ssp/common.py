@@ -5,12 +5,22 @@ from ..master.transform import Linear, Mapping
 from ..master.units import BASE_UNITS, Unit
 from .schema import SspError, at, q, tag
 
-# SSP type element -> the master's type (None: the master cannot carry it)
-TYPES = {"Real": "Real", "Float64": "Real", "Float32": "Real",
-         "Integer": "Integer", "Int32": "Integer", "Int8": "Integer", "UInt8": "Integer",
-         "Int16": "Integer", "UInt16": "Integer", "UInt32": "Integer", "Int64": "Integer",
-         "UInt64": "Integer", "Boolean": "Boolean",
-         "String": None, "Enumeration": None, "Binary": None, "Clock": None}
+# SSP type element -> the master's type name (None: the master cannot carry it). SSP 1.0 has
+# only Real/Integer, which stand for every float/integer type of an FMI 3 variable.
+TYPES = {"Real": "Real", "Float64": "Real", "Float32": "Float32",
+         "Integer": "Integer", "Int32": "Integer", "Int8": "Int8", "UInt8": "UInt8",
+         "Int16": "Int16", "UInt16": "UInt16", "UInt32": "UInt32", "Int64": "Int64",
+         "UInt64": "UInt64", "Boolean": "Boolean", "String": "String",
+         "Enumeration": "Enumeration", "Binary": None, "Clock": None}
+
+
+def compatible(ssp_type, var_type):
+    """Whether an SSP-declared type fits the FMU variable's type."""
+    from ..master.fmu_instance import FLOAT_TYPES, INTEGER_TYPES
+    return (ssp_type == var_type or (ssp_type == "Integer" and var_type in INTEGER_TYPES)
+            or (ssp_type == "Real" and var_type in FLOAT_TYPES))
+
+
 TRANSFORMS = ("LinearTransformation", "BooleanMappingTransformation",
               "IntegerMappingTransformation", "EnumerationMappingTransformation")
 
@@ -73,14 +83,19 @@ def transformation(parent, seen, where, enumerations=None, enum_of=None):
 
 def typed_value(el, where):
     """(master type, Python value) of an ``ssv:Real``/``ssv:Integer``/... element."""
+    from ..master.fmu_instance import FLOAT_TYPES, INTEGER_TYPES
     kind = tag(el).split(":")[-1]
     master = TYPES.get(kind)
     if master is None:
-        raise SspError(f"{at(el, where)}: {kind} values are not supported (the master carries "
-                       "Real, Integer and Boolean)")
+        raise SspError(f"{at(el, where)}: {kind} values are not supported")
     text = el.get("value")
-    if master == "Real":
+    if text is None:
+        raise SspError(f"{at(el, where)}: {kind} values as ssv:Value lists (arrays) are not "
+                       "supported")
+    if master in FLOAT_TYPES:
         return master, float(text)
-    if master == "Integer":
+    if master in INTEGER_TYPES:
         return master, int(text)
-    return master, text.strip() in ("true", "1")
+    if master == "Boolean":
+        return master, text.strip() in ("true", "1")
+    return master, text  # String; Enumeration: the item name

@@ -231,7 +231,7 @@ class Reader(Bindings):
                 typ = common.TYPES[t[4:]]
                 if typ is None:
                     raise SspError(f"{at(child, self.where)}: {t[4:]} connectors are not "
-                                   "supported (the master carries Real, Integer, Boolean)")
+                                   "supported")
                 unit = child.get("unit")
         self._annotations(el.find(q("ssd:Annotations")), el)
         node = Node(el, kind, unit, typ, comp)
@@ -243,7 +243,7 @@ class Reader(Bindings):
                            f"{el.get('name')!r}")
         if var.causality != KINDS[kind]:
             raise SspError(f"{w}: kind={kind!r} but the FMU's variable is {var.causality}")
-        if typ is not None and typ != var.type:
+        if typ is not None and not common.compatible(typ, var.type):
             raise SspError(f"{w}: type {typ} but the FMU's variable is {var.type}")
         if unit and var.unit and unit != var.unit:
             raise SspError(f"{w}: unit {unit!r} but the FMU's variable is in {var.unit!r} "
@@ -279,18 +279,24 @@ class Reader(Bindings):
         suppress = el.get("suppressUnitConversion", "false") in ("true", "1")
         xf, kind = common.transformation(el, self.seen, self.where,
                                          enum_of=lambda s: self._enum_items(el, start, end, s))
-        wants = {"LinearTransformation": "Real", "BooleanMappingTransformation": "Boolean",
-                 "IntegerMappingTransformation": "Integer"}.get(kind)
+        from ..master.fmu_instance import FLOAT_TYPES, INTEGER_TYPES
+        wants = {"LinearTransformation": FLOAT_TYPES,
+                 "BooleanMappingTransformation": ("Boolean",),
+                 "IntegerMappingTransformation": INTEGER_TYPES + ("Enumeration",),
+                 "EnumerationMappingTransformation": ("Enumeration",)}.get(kind)
         for n in (sn, en):
-            if wants and n.type and n.type != wants:
-                raise SspError(f"{w}: {kind} on a {n.type} connector ({kind} needs {wants})")
+            if wants and n.type and n.type not in wants:
+                raise SspError(f"{w}: {kind} on a {n.type} connector")
         self.edges.setdefault(start, []).append((end, Hop(el, xf, suppress)))
         self._annotations(el.find(q("ssd:Annotations")), el)
 
     def _enum_items(self, el, start, end, side):
-        raise SspError(f"{at(el, self.where)}: EnumerationMappingTransformation: the master "
-                       f"does not carry Enumeration variables ({start[0]}.{start[1]} -> "
-                       f"{end[0]}.{end[1]})")
+        """{item name: value} of the enumeration at the source or target of a connection."""
+        node = self.nodes[start if side == "source" else end]
+        if node.var is None or node.var.type != "Enumeration":
+            raise SspError(f"{at(el, self.where)}: EnumerationMappingTransformation needs "
+                           "Enumeration variables of components on both ends")
+        return dict(node.var.items)
 
     # -- connections through system connectors ------------------------------------------------
     def _flatten(self):

@@ -73,7 +73,7 @@ def ssd_xml(sc, parameters="inline") -> tuple[bytes, dict, dict]:
     root = ET.Element(_q("ssd:SystemStructureDescription"), version="1.0", name=sc.name)
     sysel = ET.SubElement(root, _q("ssd:System"), name=sc.name)
     elements = ET.SubElement(sysel, _q("ssd:Elements"))
-    resources, ssv_files, used_units = {}, {}, {}
+    resources, ssv_files, used_units, enumerations = {}, {}, {}, {}
     exposed = {}
     for key in [k for c in system.connections for k in (c.source, c.target)] + list(r.record):
         inst, var = key.split(".", 1)
@@ -94,14 +94,16 @@ def ssd_xml(sc, parameters="inline") -> tuple[bytes, dict, dict]:
             for var in names:
                 v = model.variables[var]
                 cn = ET.SubElement(conns, _q("ssd:Connector"), name=var, kind=v.causality)
-                t = ET.SubElement(cn, _q(f"ssc:{v.type}"))
-                if v.unit and v.type == "Real":
+                t = ET.SubElement(cn, _q(f"ssc:{ssp_type(v, sc)}"))
+                if v.type == "Enumeration":
+                    t.set("name", _use_enumeration(enumerations, v, sc))
+                if v.unit and ssp_type(v, sc) == "Real":
                     t.set("unit", v.unit)
                     _use_unit(used_units, v.unit, model, sc)
         if spec.values:
             pb = ET.SubElement(ET.SubElement(comp, _q("ssd:ParameterBindings")),
                                _q("ssd:ParameterBinding"))
-            pset = _parameter_set(spec, model)
+            pset = _parameter_set(spec, model, sc)
             if parameters == "ssv":
                 name = f"resources/{spec.name}.ssv"
                 pb.set("source", name)
@@ -116,6 +118,12 @@ def ssd_xml(sc, parameters="inline") -> tuple[bytes, dict, dict]:
             if not c.unit_check:
                 el.set("suppressUnitConversion", "true")
             _transform(el, c, r.models[c.dst].variables[c.dst_var].type)
+    if enumerations:
+        enums = ET.SubElement(root, _q("ssd:Enumerations"))
+        for name, items in sorted(enumerations.items()):
+            e = ET.SubElement(enums, _q("ssc:Enumeration"), name=name)
+            for item, value in items:
+                ET.SubElement(e, _q("ssc:Item"), name=item, value=str(value))
     if used_units:
         units = ET.SubElement(root, _q("ssd:Units"))
         for name, u in sorted(used_units.items()):
@@ -154,16 +162,42 @@ def _use_unit(used, name, model, sc):
     used[name] = u
 
 
-def _parameter_set(spec, model):
+def ssp_type(v, sc):
+    """The SSP 1.0 type element for a variable: FMI 3's float and integer types are Real and
+    Integer there; Binary and Clock have no connector the master could run."""
+    from ..master.fmu_instance import FLOAT_TYPES, INTEGER_TYPES
+    if v.type in FLOAT_TYPES:
+        return "Real"
+    if v.type in INTEGER_TYPES:
+        return "Integer"
+    if v.type in ("Boolean", "String", "Enumeration"):
+        return v.type
+    raise CliError(f"{sc.path}: {v.name}: type {v.type} cannot be exported to SSP 1.0")
+
+
+def _use_enumeration(used, v, sc):
+    name = v.declared or v.name
+    if name in used and used[name] != tuple(v.items):
+        raise CliError(f"{sc.path}: enumeration '{name}' is defined differently by two FMUs")
+    used[name] = tuple(v.items)
+    return name
+
+
+def _parameter_set(spec, model, sc):
     pset = ET.Element(_q("ssv:ParameterSet"), version="1.0", name=spec.name)
     params = ET.SubElement(pset, _q("ssv:Parameters"))
     for var, value in spec.values.items():
         v = model.variables[var]
+        kind = ssp_type(v, sc)
         p = ET.SubElement(params, _q("ssv:Parameter"), name=var)
-        el = ET.SubElement(p, _q(f"ssv:{v.type}"), value=_fmt(
-            float(value) if v.type == "Real" else
-            bool(value) if v.type == "Boolean" else int(value)))
-        if v.type == "Real" and v.unit:
+        if kind == "Enumeration":  # by item name, as SSP writes enumeration values
+            names = {val: item for item, val in v.items}
+            text = value if isinstance(value, str) else names.get(int(value), str(value))
+        else:
+            text = _fmt(float(value) if kind == "Real" else bool(value) if kind == "Boolean"
+                        else value if kind == "String" else int(value))
+        el = ET.SubElement(p, _q(f"ssv:{kind}"), value=text)
+        if kind == "Real" and v.unit:
             el.set("unit", v.unit)
     return pset
 
