@@ -120,3 +120,21 @@ def test_bad_reference_declaration_names_file_and_key(tmp_path, text, message):
     (tmp_path / "r.toml").write_text(text)
     with pytest.raises(CliError, match=f"r.toml: {message}"):
         golden.load_references(tmp_path)
+
+
+def test_references_follow_the_active_project(tmp_path, monkeypatch):
+    """--project after import: the references are the new project's tests/golden/*.toml."""
+    from cyclo_cosim import paths
+    (tmp_path / "models_src").mkdir()
+    (tmp_path / "tests" / "golden").mkdir(parents=True)
+    (tmp_path / "tests" / "golden" / "mine.toml").write_text(
+        'scenario = "scenarios/s.toml"\nsignals = ["a.y"]\n')
+    try:
+        with monkeypatch.context() as mp:
+            mp.setenv("CYCLO_COSIM_ROOT", str(tmp_path))  # undone on exit (use() sets it)
+            paths.use(tmp_path)
+            assert list(golden.references()) == ["mine"]
+            assert golden.names() == ["mine"]
+    finally:
+        paths.use()
+    assert "mission" in golden.references()

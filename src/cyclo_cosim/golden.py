@@ -107,16 +107,31 @@ def reference_toml(ref: Reference, name: str) -> str:
     return "\n".join(lines) + "\n"
 
 
-REFERENCES = load_references()
+REFERENCES: dict = {}  # name -> Reference of the active project (see references())
+_LOADED_FROM = None
+
+
+def references() -> dict:
+    """The active project's references (``REFERENCES``), re-read when the project changes
+    (``--project`` after this module was imported)."""
+    global _LOADED_FROM
+    if _LOADED_FROM != paths.GOLDEN_DIR:
+        REFERENCES.clear()
+        REFERENCES.update(load_references(paths.GOLDEN_DIR))
+        _LOADED_FROM = paths.GOLDEN_DIR
+    return REFERENCES
+
+
+references()
 
 
 def names(selected=None) -> list[str]:
     if not selected:
-        return list(REFERENCES)
-    unknown = [n for n in selected if n not in REFERENCES]
+        return list(references())
+    unknown = [n for n in selected if n not in references()]
     if unknown:
         raise CliError(f"golden: unknown reference '{unknown[0]}' (known: "
-                       f"{', '.join(REFERENCES)})")
+                       f"{', '.join(references())})")
     return list(selected)
 
 
@@ -129,7 +144,7 @@ def run_reference(name, out_csv, sets=(), swaps=(), quiet=True):
     (full resolution) in this process; returns the master's ``SimResult``."""
     from .master import run_scenario
 
-    ref = REFERENCES[name]
+    ref = references()[name]
     if not ref.scenario_path.is_file():
         raise CliError(f"golden {name}: scenario {ref.scenario} does not exist")
     swaps_abs = [_abs_swap(s) for s in list(ref.swaps) + list(swaps)]
@@ -205,7 +220,7 @@ def update(selected=None, golden_dir=None, log=print) -> dict:
             + ": the references are made from the working tree")
     done = {}
     for name in names(selected):
-        ref = REFERENCES[name]
+        ref = references()[name]
         if not ref.scenario_path.is_file():
             done[name] = f"skipped: scenario {ref.scenario} does not exist"
             log(f"{name}: {done[name]}")
@@ -263,15 +278,16 @@ def add(name, scenario, signals, decimate=1, rtol=1e-6, atol=1e-6, sets=(), swap
                        f"{paths.ROOT} (references are stored relative to it)") from None
     ref = Reference(rel.as_posix(), list(signals), int(decimate), float(rtol), float(atol),
                     list(sets), list(swaps), description)
-    old = REFERENCES.get(name)
-    REFERENCES[name] = ref
+    refs = references()
+    old = refs.get(name)
+    refs[name] = ref
     try:
         update([name], golden_dir=out_dir, log=log)
     except BaseException:
         if old is None:
-            REFERENCES.pop(name)
+            refs.pop(name)
         else:
-            REFERENCES[name] = old
+            refs[name] = old
         raise
     write_atomic(target, reference_toml(ref, name).encode())
     log(f"{name}: declared in {target}")
@@ -284,7 +300,7 @@ def tolerances(name, golden_dir=None):
     if meta.is_file():
         d = json.loads(meta.read_text())
         return d["rtol"], d["atol"]
-    return REFERENCES[name].rtol, REFERENCES[name].atol
+    return references()[name].rtol, references()[name].atol
 
 
 def check(name, work_dir, sets=(), swaps=(), rtol=None, atol=None, golden_dir=None,

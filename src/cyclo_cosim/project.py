@@ -197,7 +197,7 @@ def test_step_response(tmp_path):
 
 
 def test_step_matches_golden(tmp_path):
-    if "step" not in golden.REFERENCES:
+    if "step" not in golden.references():
         pytest.skip("no golden 'step' yet: cyclo-cosim golden add step scenarios/step.toml "
                     "--signals plant.{out},ctrl.u")
     cmp = golden.check("step", tmp_path, plot=False)

@@ -46,8 +46,12 @@ def run(args):
         return 0
     names = golden.names(args.names)
     if args.action == "list":
+        if not names:
+            from .. import paths
+            print(f"no references in {paths.GOLDEN_DIR} (declare one with `cyclo-cosim golden "
+                  "add NAME SCENARIO --signals ...`)")
         for n in names:
-            r = golden.REFERENCES[n]
+            r = golden.references()[n]
             have = "stored" if golden.golden_csv(n).is_file() else "missing"
             print(f"{n:12s} {have:8s} {r.scenario}  rtol={r.rtol:g} atol={r.atol:g}  "
                   f"{' '.join(r.sets + ['--swap ' + s for s in r.swaps])}\n"
