@@ -14,8 +14,8 @@ as FMI 2/3 prescribe (the sequence follows fmpy's ``simulateME``):
 each followed by Event Mode and the ``newDiscreteStates``/``updateDiscreteStates`` iteration,
 then Continuous-Time Mode and a solver restart. Inputs are held over the communication step
 (as for co-simulation FMUs); when a Real input changed, the solver restarts at t, since its
-history does not hold across the jump. Integer/Boolean inputs of an ME instance would need
-Event Mode to be set and are refused (``check_inputs``).
+history does not hold across the jump. Discrete inputs (Integer, Boolean, discrete Real) of an
+ME instance would need Event Mode to be set and are refused (``check_inputs``).
 
 Solvers: ``cvode`` is fmpy's ``CVodeSolver`` (SUNDIALS CVODE, BDF, bundled with fmpy) with the
 scenario's ``rtol`` / ``atol`` / ``max_step``; ``rk4`` is explicit fixed-step RK4 with
@@ -83,14 +83,15 @@ def settings_from_table(table: dict, where: str):
 
 
 def check_inputs(name, model, targets, where):
-    """ME inputs the master sets each step must be Real (continuous); returns error lines."""
+    """ME inputs the master sets each step must be continuous Reals; returns error lines."""
     errors = []
     for var in targets:
         v = model.variables[var]
-        if v.type != "Real":
-            errors.append(f"{where}: {name}.{var} is {v.type}: a Model Exchange instance "
-                          "takes only Real inputs from connections or input tables here "
-                          "(discrete inputs need Event Mode); use interface = \"cs\"")
+        if v.type != "Real" or v.variability != "continuous":
+            kind = v.type if v.type != "Real" else f"a {v.variability} Real"
+            errors.append(f"{where}: {name}.{var} is {kind}: a Model Exchange instance "
+                          "takes only continuous Real inputs from connections or input tables "
+                          "here (discrete inputs need Event Mode); use interface = \"cs\"")
     return errors
 
 
