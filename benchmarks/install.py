@@ -36,7 +36,7 @@ print(json.dumps({"package": os.path.dirname(cyclo_cosim.__file__),
 
 
 def run(venv, n):
-    proc = subprocess.run([str(Path(venv) / "bin" / "python"), "-c", CHILD, str(n)],
+    proc = subprocess.run([str(Path(venv).resolve() / "bin" / "python"), "-c", CHILD, str(n)],
                           capture_output=True, text=True, timeout=1800, cwd="/")
     if proc.returncode:
         raise SystemExit(f"{venv}: {proc.stderr}")

@@ -96,6 +96,8 @@ def test_installed_tool_runs_a_copied_scenario_from_an_empty_directory(installed
         assert hashlib.sha256(built.read_bytes()).hexdigest() == \
             hashlib.sha256(demo(name).read_bytes()).hexdigest(), name
     assert sorted(os.listdir(cwd)) == ["chain.toml", "out"]  # nothing else written here
+    golden = run("golden", "list", cwd=cwd)  # the bundled references are found
+    assert golden.returncode == 0 and "mission" in golden.stdout and "stored" in golden.stdout
 
 
 def test_installed_tool_with_a_project_directory(installed, tmp_path):
