@@ -59,7 +59,8 @@ def test_explicit_opt_in_lets_nan_through(demo):
     with pytest.raises(CliError, match="not a finite number"):
         simulate(System([spec], [], stop=0.02, step=0.01))
     r = simulate(System([spec], [], stop=0.02, step=0.01, allow_nonfinite=True))
-    assert r.status == "failed" and "output y is" in r.failure["reason"]
+    # the NaN reaches the FMU, whose own handling (core.c.j2) is to refuse it: Error at set
+    assert r.status == "failed" and "setReal failed" in r.failure["reason"]
 
 
 # -- external input tables ---------------------------------------------------------------------
@@ -159,8 +160,10 @@ def test_int32_limits_pass_exactly_in_both_executors(switch, tmp_path):
 
 # -- a non-finite recorded input is named as an input -----------------------------------------
 @pytest.mark.parametrize("kernel", ["c", "python"])
-def test_non_finite_recorded_input_is_named_as_input(demo, kernel):
-    spec = InstanceSpec("g", paths.fmu_path("demo_gain", 2))
+def test_non_finite_recorded_input_is_named_as_input(tmp_path_factory, kernel):
+    # an FMU that accepts a NaN input (the FMUs built here refuse it at set): a hand-written one
+    from cfmus.build import build
+    spec = InstanceSpec("g", build("lowpass", 2, tmp_path_factory.mktemp("cfmus")))
     ext = ExternalInputs(np.array([0.0, 0.05]), {"g.u": np.array([1.0, np.nan])})
     system = System([spec], [], stop=0.1, step=0.01, record=["g.u"], external=ext,
                     allow_nonfinite=True)

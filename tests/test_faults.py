@@ -67,7 +67,7 @@ def test_sweep_isolates_every_fault(tmp_path, monkeypatch):
         assert not (out / "runs" / f"run_{i:04d}.csv").exists()
         assert (out / "runs" / f"run_{i:04d}.log").exists()
     # rerun: the healthy runs and the mode-0 run are skipped, every faulty one runs again
-    sweep.timeout = 1.0
+    sweep.timeout = 2.5  # a crashing run takes ~1 s to start on a loaded machine
     df2 = run_sweep(sweep, out, workers=1, progress=False)
     assert df2.attrs["executed"] == 5
     assert list(df2["status"]) == list(df["status"])
