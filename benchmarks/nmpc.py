@@ -56,7 +56,7 @@ def main():
     fmu = Slave(paths.fmu_path("nmpc_aerial", 2), tmp)
     x = np.r_[0, 0, 1.0, 0, 0, 0, 1, 0, 0, 0, 0, 0, 0, np.zeros(n.nx - 13)]  # + actuator lag
     xd = np.zeros(nxd)
-    t_fmu, t_py, diff = [], [], 0.0
+    t_fmu, t_py, diff, iters = [], [], 0.0, []
     timer_vr = fmu.vr["solve_time"]
     inputs = []
     for k in range(args.steps):
@@ -64,6 +64,7 @@ def main():
         names, u = _inputs(x, ref)
         inputs.append(u)
         cmd, ints = fmu.step(names, u, dt)
+        iters.append(ints[0])
         t_fmu.append(fmu.s.getReal([timer_vr])[0])
         t0 = time.perf_counter()
         _, xd = upd([], xd, u, w, dt)
@@ -121,24 +122,27 @@ def main():
 
     z = ca.MX.sym("z")
     overhead = timed(compiled(ca.Function("triv", [z], [z]), "bench_triv"), [1.0], 2000)
-    n1 = Nmpc(dataclasses.replace(n.cfg, admm_iter=1))
+    # per-iteration cost: the stopping rule off (eps 0: exactly admm_iter iterations)
+    n_fixed = Nmpc(dataclasses.replace(n.cfg, admm_eps_p=0.0, admm_eps_d=0.0))
+    n1 = Nmpc(dataclasses.replace(n_fixed.cfg, admm_iter=1))
     t_lin = timed(compiled(n.lin.map(N), "bench_lin"), [Xall, start[1], np.zeros((3, N))]) - overhead
     t_sc = timed(compiled(n.scost.map(N), "bench_scost"), sc_args) - overhead
     t_rti1 = timed(compiled(n1.rti, "bench_rti1"), rti_args) - overhead
-    t_rti = timed(compiled(n.rti, "bench_rti"), rti_args) - overhead
+    t_rti = timed(compiled(n_fixed.rti, "bench_rti"), rti_args) - overhead
     it = n.cfg.admm_iter
     t_it = (t_rti - t_rti1) / max(it - 1, 1)
     t_rti0 = t_rti1 - t_it
     rows = [("linearise RK4: A_k, B_k, c_k (map over N)", t_lin),
             ("Gauss-Newton cost: Q_k, q_k (map over N)", t_sc),
             ("tilt rows, Riccati factorisation, glue", t_rti0 - t_lin - t_sc),
-            (f"ADMM: {it} iterations x {t_it * 1e3:.4f} ms",
+            (f"ADMM: {it} iterations (the cap) x {t_it * 1e3:.4f} ms",
              t_rti - t_rti0)]
 
     tf, tp = np.array(t_fmu[1:]), np.array(t_py[1:])  # first sample: cold start
     nvar, ncon = N * 17, N * (13 + 2 + n.nD)
     print(f"NMPC N={N}, dt={dt} s, {nvar} QP variables, {ncon} constraints "
-          f"({N * 13} dynamics, {N * 2} tilt, {N * n.nD} input rows), ADMM {n.cfg.admm_iter} it, "
+          f"({N * 13} dynamics, {N * 2} tilt, {N * n.nD} input rows), ADMM <= {n.cfg.admm_iter} "
+          f"it (eps_p {n.cfg.admm_eps_p:g}, eps_d {n.cfg.admm_eps_d:g}), "
           f"{args.steps} solves (first, cold, excluded: FMU {t_fmu[0]*1e3:.2f} ms)")
     print(f"{'':34s} {'median':>8s} {'mean':>8s} {'p99':>8s} {'max':>8s}  [ms]")
     print(f"{'FMU (generated C, solve_time)':34s} {stats(tf)}")
@@ -152,6 +156,14 @@ def main():
         print(f"  {label:52s} {t * 1e3:7.4f} ms")
     print(f"  {'one RTI step (sum)':52s} {t_rti * 1e3:7.4f} ms; FMU median solve_time "
           f"{np.median(tf) * 1e3:.4f} ms (+ shift, fallback test, wrapper)")
+    its = np.array(iters[1:])
+    print(f"ADMM iterations per solve: median {np.median(its):.0f}, mean {its.mean():.1f}, p99 "
+          f"{np.percentile(its, 99):.0f}, max {its.max()}; {int((its >= n.cfg.admm_iter).sum())} "
+          f"of {its.size} at the cap")
+    goal = np.median(tf) <= 0.5e-3 and np.percentile(tf, 99) <= 1e-3
+    goal_min = np.median(t_min[1:]) <= 0.5e-3 and np.percentile(t_min[1:], 99) <= 1e-3
+    print(f"goal (median <= 0.5 ms, p99 <= 1 ms per solve): raw {'met' if goal else 'NOT met'}, "
+          f"per-sample min of 3 replays {'met' if goal_min else 'NOT met'}")
     slow = np.sort(tf)[-5:][::-1] * 1e3
     print(f"largest FMU solve times [ms]: {', '.join(f'{v:.3f}' for v in slow)}; "
           f"{int((tf > 3e-3).sum())} of {tf.size} above 3 ms")

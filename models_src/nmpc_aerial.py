@@ -3,11 +3,12 @@
 Same inputs (x y z vx vy vz roll pitch yaw qw qx qy qz wx wy wz, x_ref y_ref z_ref yaw_ref,
 active) and outputs (thrust, tau_x, tau_y, tau_z) as the PID, so ``--swap`` exchanges them.
 Extra outputs: ``solve_time`` (wall time of the last doStep's update = the solve, s),
-``iterations`` (ADMM iterations of the last solve, fixed: ``Config.admm_iter``), ``status``
+``iterations`` (ADMM iterations of the last solve: stopped on the primal and dual residuals,
+at most ``Config.admm_iter``), ``status``
 (0 solved, 1 fallback, 2 inactive, 3 holding between solves), ``fallback_count`` (rejected
 iterates so far; the shifted previous plan was applied instead), ``solved`` (1 when this
 step ran the solver, so solve-time statistics can skip the holding steps) and ``qp_residual``
-(the ADMM's primal residual on the normalised constraint rows).
+and ``dual_residual`` (the ADMM's primal and dual residuals on the normalised constraint rows).
 
 Timing: the solver runs at its own sample period ``Config.dt`` (40 ms, the shooting interval).
 With a shorter communication step the FMU holds its outputs in between (zero-order hold, like
@@ -38,8 +39,8 @@ UNITS = dict(x="m", y="m", z="m", vx="m/s", vy="m/s", vz="m/s", roll="rad", pitc
 def define(cfg: Config = Config()) -> Model:
     nmpc = Nmpc(cfg)
     m = Model("nmpc_aerial", description=f"aerial NMPC (multiple shooting, N={cfg.N}, "
-              f"dt={cfg.dt} s, RTI, {cfg.admm_iter} ADMM iterations on a Riccati "
-              "recursion, generated C)")
+              f"dt={cfg.dt} s, RTI, ADMM on a Riccati recursion stopped on its residuals, "
+              f"at most {cfg.admm_iter} iterations, generated C)")
     # cost weights: fixed parameters, passed to the update/output Functions as p (declaration
     # order = WEIGHTS); defaults = the Config's weights
     for (name, _, _, desc), value in zip(WEIGHTS, nmpc.weights_default()):
@@ -56,15 +57,19 @@ def define(cfg: Config = Config()) -> Model:
     at = lambda name, k=0: xd[L[name].start + k]
     for k, (name, unit, desc) in enumerate(Nmpc.OUTPUTS):
         m.output(name, at("u_cmd", k), unit, desc)
-    m.output("iterations", at("iterations"), description="SQP iterations of the last solve",
-             type="Integer")
+    m.output("iterations", at("iterations"), description="ADMM iterations of the last solve "
+             f"(stopped on both residuals, at most {cfg.admm_iter})", type="Integer")
     m.output("status", at("status"), description="0 solved, 1 fallback to the shifted plan, "
              "2 inactive, 3 holding between solves", type="Integer")
     m.output("fallback_count", at("fallback_count"),
              description="number of rejected solver iterates so far", type="Integer")
     m.output("solved", at("solved"), description="1 if this step ran the solver", type="Integer")
     m.output("qp_residual", at("qp_residual"), "1", description="ADMM primal residual of the last "
-             "solve (normalised constraint rows; -1 after a fallback)")
+             f"solve (normalised constraint rows; stop at <= {cfg.admm_eps_p:g}; -1 after a "
+             "fallback)")
+    m.output("dual_residual", at("dual_residual"), "1", description="ADMM dual residual rho "
+             f"max|z_k - z_(k-1)| of the last solve (stop at <= {cfg.admm_eps_d:g}; -1 after a "
+             "fallback)")
     m.timer_output("solve_time", "wall time of the last update call (the NMPC solve), s")
     m.update_function = nmpc.update_function()
     m.output_function = nmpc.output_function()

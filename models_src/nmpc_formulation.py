@@ -35,14 +35,17 @@ Per sample: one Gauss-Newton SQP step. The QP in (dx, du) is
     min 1/2 sum dx'Q_k dx + q_k'dx + du'R du + r_k'du
     s.t. dx_{k+1} = A_k dx_k + B_k du_k + c_k, dx_0 = 0, lb <= G_k dx_k + g_k <= ub (tilt),
          lb <= D du_k + D u_k <= ub (rotor/yaw rows)
-and is solved by ``admm_iter`` fixed ADMM iterations (scaled form, penalty rho_x / rho_u on the
-normalised constraint rows): the dynamics are eliminated exactly by a Riccati factorisation of
+and is solved by ADMM (scaled form, penalty rho_x / rho_u on the normalised constraint rows),
+stopped when the primal residual max|G dx + g - z| <= ``admm_eps_p`` and the dual residual
+rho max|z_k - z_{k-1}| <= ``admm_eps_d`` (after at least one iteration), at the latest after
+``admm_iter`` iterations (outputs ``iterations``, ``qp_residual``, ``dual_residual``); the
+iterations after convergence are skipped in the generated C (``Function.conditional``): the dynamics are eliminated exactly by a Riccati factorisation of
 the augmented cost (computed once per sample), each iteration is one backward pass for the linear
-terms, one forward rollout, a box projection and a dual update. The number of operations is
-fixed: the solve time is bounded by construction. Warm start: the previous trajectory, slacks and
+terms, one forward rollout, a box projection and a dual update. The number of iterations is
+capped: the solve time is bounded by construction. Warm start: the previous trajectory, slacks and
 scaled duals shifted by one interval.
 
-Hard vs soft: after the fixed iterations the linearised constraints hold only to the ADMM's
+Hard vs soft: after the iterations the linearised constraints hold only to the ADMM's
 residual (output ``qp_residual``). The applied command is then made feasible exactly by scaling
 its deviation from hover (an interior point) until every rotor / yaw / thrust row holds: the
 actuator and thrust limits are hard. The tilt limit is enforced on the prediction through the
@@ -109,7 +112,9 @@ class Config:
                                 # added to the acceleration estimate per sample (0: off)
     dist_max: float = 3.0       # m/s2, clamp of the disturbance estimate
     dist_z_min: float = 0.05    # m, the estimate is frozen below (ground contact at z = 0)
-    admm_iter: int = 25
+    admm_iter: int = 25         # iteration cap (the solve time stays bounded)
+    admm_eps_p: float = 1e-3    # stop: primal residual max|G dx + g - z| on the normalised rows
+    admm_eps_d: float = 1e-2    # ... and dual residual rho max|z_k - z_{k-1}| (both; 0: never)
     rho_x: float = 20.0         # ADMM penalty on the normalised tilt rows
     rho_u: float = 20.0         # ADMM penalty on the normalised input rows
     P: dict = field(default_factory=lambda: params("aerial"))
@@ -409,19 +414,33 @@ class Nmpc:
         res = ca.fmax(ca.mmax(ca.fabs(sx_ - zx1)), ca.mmax(ca.fabs(su - zu1)))
         self.admm_step = ca.Function("nmpc_admm", sx + data, [zx1, lx1, zu1, lu1, dX, dU, res])
 
+        # one iteration with its dual residual and counter, or (converged) the iterate as it is:
+        # a Function.conditional, so the generated C skips the iterations after convergence
+        dXs, dUs = ca.MX.sym("dX", self.nx, N), ca.MX.sym("dU", NU, N)
+        rps, rds, its = ca.MX.sym("rp"), ca.MX.sym("rd"), ca.MX.sym("it")
+        zx1, lx1, zu1, lu1, dX1, dU1, rp1 = self.admm_step(*sx, *data)
+        rd1 = ca.fmax(rx * ca.mmax(ca.fabs(zx1 - zx)), ru_ * ca.mmax(ca.fabs(zu1 - zu)))
+        carry = sx + [dXs, dUs, rps, rds, its]
+        iterate = ca.Function("nmpc_admm_it", carry + data,
+                              [zx1, lx1, zu1, lu1, dX1, dU1, rp1, rd1, its + 1])
+        keep = ca.Function("nmpc_admm_keep", carry + data, carry)
+        self.admm_or_keep = ca.Function.conditional("nmpc_admm_cond", [keep], iterate)
+
         vals = [q, r, G, g, gu, A_r, B_r, C_r, Pn_r, K_r, Ri_r, A, B, Cdef, K_f]
-        z = [Zx, Lx, Zu, Lu]
-        dX = dU = res = None
+        state = [Zx, Lx, Zu, Lu, ca.MX.zeros(self.nx, N), ca.MX.zeros(NU, N), ca.MX(1e30),
+                 ca.MX(1e30), ca.MX(0)]
         for _ in range(c.admm_iter):
-            zx_, lx_, zu_, lu_, dX, dU, res = self.admm_step(*z, *vals)
-            z = [zx_, lx_, zu_, lu_]
+            rp, rd = state[6], state[7]
+            done = ca.logic_and(rp <= c.admm_eps_p, rd <= c.admm_eps_d)
+            state = self.admm_or_keep(ca.if_else(done, 0, 1), *state, *vals)
+        z, dX, dU, res, res_d, n_it = state[:4], state[4], state[5], state[6], state[7], state[8]
         Xn, Un = Xb + dX, Ub + dU
         u_cmd = self.make_feasible(Un[:, 0])
         self.rti = ca.Function(
             "nmpc_rti", [x0, ref, vref, u_last, Xb, Ub, Zx, Lx, Zu, Lu, dist, wp],
-            [Xn, Un, *z, u_cmd, res],
+            [Xn, Un, *z, u_cmd, res, res_d, n_it],
             ["x0", "ref", "vref", "u_last", "xbar", "ubar", "zx", "lx", "zu", "lu", "dist", "w"],
-            ["xbar1", "ubar1", "zx1", "lx1", "zu1", "lu1", "u", "res"])
+            ["xbar1", "ubar1", "zx1", "lx1", "zu1", "lu1", "u", "res", "res_dual", "iterations"])
 
     def _gdx(self, N):
         G, dx = ca.SX.sym("G", NC, self.nx), ca.SX.sym("dx", self.nx)
@@ -464,7 +483,9 @@ class Nmpc:
         return ca.vertcat(x0[0:3] + s * e, ref_in[3])
 
     def solve(self, x0, ref, vref, u_last, start, dist=None, w=None):
-        """One RTI step (numeric or MX): returns (xbar, ubar, zx, lx, zu, lu, u, res).
+        """One RTI step (numeric or MX): returns (xbar, ubar, zx, lx, zu, lu, u, res, res_dual,
+        iterations): the ADMM stops when both residuals are within ``admm_eps_p`` /
+        ``admm_eps_d`` or after ``admm_iter`` iterations.
         ``w``: cost-weight parameters (``WEIGHTS``; None: the Config's)."""
         return self.rti(x0, ref, vref, u_last, *start, ca.DM.zeros(3) if dist is None else dist,
                         self.weights_default() if w is None else w)
@@ -478,7 +499,7 @@ class Nmpc:
                  ("iterations", 1), ("fallback_count", 1), ("initialized", 1), ("t_since", 1),
                  ("solved", 1), ("solve_count", 1), ("ref_prev", 3), ("v_ref", 3),
                  ("ref_valid", 1), ("qp_residual", 1), ("w_act", NU), ("dist", 3),
-                 ("v_pred", 3), ("pred_valid", 1)]
+                 ("v_pred", 3), ("pred_valid", 1), ("dual_residual", 1)]
         off, out = 0, {}
         for name, n in parts:
             out[name] = slice(off, off + n)
@@ -540,8 +561,8 @@ class Nmpc:
         upd_d = ca.logic_and(g_("pred_valid")[0] > 0.5, x0_s[2] > c.dist_z_min)
         d_new = g_("dist") + c.dist_gain * (x0_s[3:6] - g_("v_pred")) / c.dt
         d_new = ca.if_else(upd_d, ca.fmin(ca.fmax(d_new, -c.dist_max), c.dist_max), g_("dist"))
-        Xn, Un, zx, lx, zu, lu, u_new, res = self.solve(x0_s, ref_s, vr_s, u_last, start, d_new,
-                                                        p_s)
+        Xn, Un, zx, lx, zu, lu, u_new, res, res_d, n_it = self.solve(x0_s, ref_s, vr_s, u_last,
+                                                                     start, d_new, p_s)
         sol = ca.vertcat(*[ca.vec(m_) for m_ in (Xn, Un, zx, lx, zu, lu)])
         # a NaN anywhere makes the sum NaN and the comparison false (fmax would drop it)
         ok = ca.sum1(ca.fabs(ca.vertcat(sol, u_new))) <= 1e30
@@ -549,12 +570,12 @@ class Nmpc:
         u_fb = self.make_feasible(start[1][:, 0])      # shifted previous plan
         fallback = g_("fallback_count")[0] + ca.if_else(ok, 0, 1)
         xd_solved = ca.vertcat(ca.if_else(ok, sol, wstart), ca.if_else(ok, u_new, u_fb),
-                               ca.if_else(ok, 0, 1), c.admm_iter, fallback, 1, 0, 1,
+                               ca.if_else(ok, 0, 1), n_it, fallback, 1, 0, 1,
                                g_("solve_count")[0] + 1, g_("ref_prev"), g_("v_ref"),
                                g_("ref_valid"), ca.if_else(ok, res, -1), g_("w_act"))
         u_app = ca.if_else(ok, u_new, u_fb)
         v_pred = self.Fd(x0_s, u_app, d_new)[3:6]
-        xd_solved = ca.vertcat(xd_solved, d_new, v_pred, 1)
+        xd_solved = ca.vertcat(xd_solved, d_new, v_pred, 1, ca.if_else(ok, res_d, -1))
         solve_fn = ca.Function("nmpc_solve_step", [xd_s, x0_s, ref_s, vr_s, p_s], [xd_solved])
 
         held = ca.vertcat(xd[:L["status"].start], 3, get("iterations"), get("fallback_count"),
@@ -564,7 +585,7 @@ class Nmpc:
         # inactive: outputs zero, warm start dropped (the next activation starts cold)
         idle = ca.vertcat(xd[:L["u_cmd"].start], ca.DM.zeros(NU), 2, 0, get("fallback_count"),
                           0, 0, 0, get("solve_count"), ca.DM.zeros(3), ca.DM.zeros(3), 0, 0,
-                          ca.DM.zeros(NU), ca.DM.zeros(3), ca.DM.zeros(3), 0)
+                          ca.DM.zeros(NU), ca.DM.zeros(3), ca.DM.zeros(3), 0, 0)
         xd_active = ca.if_else(due, solve_fn(xd, x0, ref, v_ref, p), held, True)
         # the reference-velocity estimate runs every step while active
         # the wrench estimate follows the command applied over [t, t + h] (exact first order)
@@ -578,12 +599,13 @@ class Nmpc:
 
     def output_function(self):
         """``nmpc_output(xc, xd, u, p) -> y`` = (thrust, tau_x, tau_y, tau_z, iterations,
-        status, fallback_count, solved, qp_residual)."""
+        status, fallback_count, solved, qp_residual, dual_residual)."""
         L, nxd = self.layout()
         xc, xd = ca.MX.sym("xc", 0, 1), ca.MX.sym("xd", nxd)
         u, p = ca.MX.sym("u", len(INPUTS)), ca.MX.sym("p", len(WEIGHTS))
         y = ca.vertcat(xd[L["u_cmd"]], xd[L["iterations"]], xd[L["status"]],
-                       xd[L["fallback_count"]], xd[L["solved"]], xd[L["qp_residual"]])
+                       xd[L["fallback_count"]], xd[L["solved"]], xd[L["qp_residual"]],
+                       xd[L["dual_residual"]])
         return ca.Function("nmpc_output", [xc, xd, u, p], [y], ["xc", "xd", "u", "p"], ["y"])
 
     OUTPUTS = (("thrust", "N", "commanded collective thrust"),

@@ -114,7 +114,7 @@ def test_first_move_equals_casadi_python(nmpc_fmu, nmpc, tmp_path, weights):
 
 
 def test_admm_converges_to_the_exact_qp_solution():
-    """The ADMM (fixed iterations) solves the RTI's QP: with many iterations its step equals
+    """The ADMM (fixed iterations: stopping rule off) solves the RTI's QP: with many iterations its step equals
     qpOASES on the same QP to the precision docs/nmpc.md quotes (measured 1.04e-9 and
     4.9e-4 relative); with the FMU's iteration count (cold start, tilt and rotor rows active:
     the hardest case) the first move is within 20 % / 8 % of it (measured 19.9 % and 8.2 %)."""
@@ -123,7 +123,7 @@ def test_admm_converges_to_the_exact_qp_solution():
     for ref, tols in ((np.r_[2.0, 1.0, 2.0, 0.6], (1.5e-9, 0.205)),
                       (np.r_[10.0, 0.0, 1.0, 0.0], (5e-4, 0.085))):
         for it, tol in zip((400, Config().admm_iter), tols):
-            n = Nmpc(Config(admm_iter=it))
+            n = Nmpc(Config(admm_iter=it, admm_eps_p=0.0, admm_eps_d=0.0))
             r = np.array(n.reference(x0, ref)).ravel()
             start = n.cold_start(x0)
             sol = n.solve(x0, r, np.zeros(3), n.u_hover, start)
@@ -131,6 +131,33 @@ def test_admm_converges_to_the_exact_qp_solution():
             dX, dU = n.qp_exact(x0, r, np.zeros(3), n.u_hover, start)
             scale = np.abs(dU[:, 0]).max()
             assert np.abs(du - dU[:, 0]).max() <= tol * scale, (ref, it, du, dU[:, 0])
+
+
+def test_admm_stops_on_primal_and_dual_residuals():
+    """Stopping rule: the ADMM ends once the primal residual <= admm_eps_p and the dual
+    residual <= admm_eps_d, at the latest at admm_iter. With a high cap it stops well before it
+    with both residuals within their tolerances, and the first move is within 1 % of the
+    converged QP step (400 fixed iterations, which equal qpOASES to 1e-9 / 5e-4: the test
+    above; measured 118 / 166 / 148 iterations, 0.43 / 0.39 / 0.011 %); one iteration fewer
+    and the cap ends it with a residual above its tolerance."""
+    x0 = np.r_[0.3, -0.2, 1.0, 0.5, 0.0, -0.2, math.cos(0.1), 0.0, 0.0, math.sin(0.1),
+               0.1, -0.2, 0.05, Nmpc().u_hover]
+    cfg = Config(admm_iter=400)
+    n = Nmpc(cfg)
+    exact = Nmpc(Config(admm_iter=400, admm_eps_p=0.0, admm_eps_d=0.0))
+    for ref in (np.r_[2.0, 1.0, 2.0, 0.6], np.r_[10.0, 0.0, 1.0, 0.0], np.r_[0.3, -0.2, 1.0, 0.1]):
+        r = np.array(n.reference(x0, ref)).ravel()
+        start = n.cold_start(x0)
+        sol = n.solve(x0, r, np.zeros(3), n.u_hover, start)
+        rp, rd, it = float(sol[7]), float(sol[8]), int(sol[9])
+        assert 1 <= it < 400 and rp <= cfg.admm_eps_p and rd <= cfg.admm_eps_d, (ref, it, rp, rd)
+        du = np.array(sol[1])[:, 0] - n.u_hover
+        ref_du = np.array(exact.solve(x0, r, np.zeros(3), n.u_hover, start)[1])[:, 0] - n.u_hover
+        assert int(exact.solve(x0, r, np.zeros(3), n.u_hover, start)[9]) == 400
+        assert np.abs(du - ref_du).max() <= 0.01 * np.abs(ref_du).max()
+        capped = Nmpc(Config(admm_iter=it - 1)).solve(x0, r, np.zeros(3), n.u_hover, start)
+        assert int(capped[9]) == it - 1
+        assert float(capped[7]) > cfg.admm_eps_p or float(capped[8]) > cfg.admm_eps_d
 
 
 def test_reference_feed_forward_removes_ramp_lag(nmpc_fmu, tmp_path):

@@ -100,3 +100,31 @@ def test_parameter_table_is_complete_and_realistic():
 def test_parameter_docs_are_current():
     doc = (paths.ROOT / "docs" / "parameters.md").read_text()
     assert doc == parameters.markdown(), "regenerate: python -m models_src.parameters"
+
+
+def test_paper_eq1_sign_typo():
+    """docs/paper.md: the paper's eq. 1 as printed is not a rotation; with the (1, 3) sign
+    corrected it is scipy's Z-Y-X rotation, which is what vehicle.quat_to_rot gives."""
+    import math
+
+    import numpy as np
+    from scipy.spatial.transform import Rotation
+
+    from models_src import vehicle as V
+
+    def eq1(phi, th, psi, sign):
+        C, S = math.cos, math.sin
+        return np.array([
+            [C(psi) * C(th), C(psi) * S(th) * S(phi) - S(psi) * C(phi),
+             C(psi) * S(th) * C(phi) + sign * S(psi) * S(phi)],
+            [S(psi) * C(th), S(psi) * S(th) * S(phi) + C(psi) * C(phi),
+             S(psi) * S(th) * C(phi) - C(psi) * S(phi)],
+            [-S(th), C(th) * S(phi), C(th) * C(phi)]])
+    printed = eq1(math.pi / 4, 0.0, math.pi / 4, -1)
+    assert abs(printed[0] @ printed[2] + math.sqrt(0.5)) < 1e-12      # not orthogonal
+    for rpy in ((0.3, -0.2, 1.1), (-0.7, 0.4, -2.0)):
+        fixed = eq1(*rpy, +1)
+        ref = Rotation.from_euler("ZYX", rpy[::-1]).as_matrix()
+        np.testing.assert_allclose(fixed, ref, atol=1e-12)
+        q = np.array(V.euler_to_quat(*rpy)).ravel()
+        np.testing.assert_allclose(np.array(V.quat_to_rot(q)), ref, atol=1e-12)

@@ -45,7 +45,8 @@ from .atomic import atomic_path, write_atomic
 from .analysis import metrics as M
 
 CTRL = "ctrl_aerial"
-NMPC_EXTRA = ("solve_time", "iterations", "status", "fallback_count", "solved", "qp_residual")
+NMPC_EXTRA = ("solve_time", "iterations", "status", "fallback_count", "solved", "qp_residual",
+              "dual_residual")
 STATE = ("x", "y", "z", "vx", "vy", "vz", "roll", "pitch", "yaw", "qw", "qx", "qy", "qz",
          "wx", "wy", "wz")
 ACT = ("omega1", "omega2", "omega3", "omega4", "servo")
@@ -156,6 +157,13 @@ def metrics(df, mass, min_hold=2.5, band_min=0.1) -> dict:
         out["fallbacks"] = int(d[f"{CTRL}.fallback_count"].max()) if len(d) else 0
         if f"{CTRL}.qp_residual" in d:
             out["ADMM residual max"] = float(d[f"{CTRL}.qp_residual"].to_numpy()[solved].max())
+        if f"{CTRL}.dual_residual" in d:
+            out["ADMM dual residual max"] = float(
+                d[f"{CTRL}.dual_residual"].to_numpy()[solved].max())
+        if f"{CTRL}.iterations" in d:
+            it = d[f"{CTRL}.iterations"].to_numpy()[solved]
+            out["ADMM iterations median"] = float(np.median(it)) if it.size else math.nan
+            out["ADMM iterations max"] = int(it.max()) if it.size else 0
     return out
 
 
