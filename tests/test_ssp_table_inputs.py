@@ -30,17 +30,20 @@ def project(tmp_path_factory):
     return root
 
 
-@pytest.mark.parametrize("algorithm", ["gauss-seidel", "jacobi"])
-@pytest.mark.parametrize("interpolation", ["hold", "linear"])
+@pytest.mark.parametrize("algorithm, interpolation, record", [
+    ("gauss-seidel", "hold", True), ("gauss-seidel", "linear", True),
+    ("jacobi", "hold", True), ("jacobi", "linear", True), ("gauss-seidel", "linear", False)])
 def test_exported_ssp_run_equals_toml_run_with_csv_inputs(project, tmp_path, algorithm,
-                                                          interpolation):
+                                                          interpolation, record):
     text = (project / "scenarios/step.toml").read_text()
     text = text.replace('csv = "step.ref.csv"', 'csv = "table.csv"') \
         .replace('interpolation = "hold"', f'interpolation = "{interpolation}"') \
         .replace('algorithm = "gauss-seidel"', f'algorithm = "{algorithm}"') \
         .replace("start = 0.0", "start = 0.05").replace("stop = 3.0", "stop = 1.5") \
         .replace('"ctrl.u", "ctrl.ref"]', '"ctrl.u", "ctrl.ref", "plant.load", "plant.v"]')
-    toml = project / "scenarios" / f"t_{algorithm}_{interpolation}.toml"
+    if not record:  # every output: the table's outputs must not join the recording
+        text = text.split("[record]")[0]
+    toml = project / "scenarios" / f"t_{algorithm}_{interpolation}_{record}.toml"
     toml.write_text(text)
     a = run_scenario(toml, output=tmp_path / "toml.csv")
     archive = ssp.export(S.load(toml), tmp_path / "t.ssp")
@@ -51,7 +54,10 @@ def test_exported_ssp_run_equals_toml_run_with_csv_inputs(project, tmp_path, alg
         import difflib
         pytest.fail("".join(list(difflib.unified_diff(ta.splitlines(True), tb.splitlines(True)))[:12]))
     # the inputs did vary (the test would be empty with a constant table)
-    assert len(set(a.column("ctrl.ref"))) > 5 and len(set(a.column("plant.load"))) > 5
+    varied = "ctrl.u" if not record else "ctrl.ref"
+    assert len(set(a.column(varied))) > 5
+    if record:
+        assert len(set(a.column("plant.load"))) > 5
     with zipfile.ZipFile(archive) as z:
         assert "resources/csv_inputs.fmu" in z.namelist()
         (tmp_path / "csv_inputs.fmu").write_bytes(z.read("resources/csv_inputs.fmu"))

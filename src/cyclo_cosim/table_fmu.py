@@ -122,9 +122,12 @@ def with_table_fmu(sc, work_dir: Path, fmi: int = 2):
     model, names = table_model(ext, consumers, system.algorithm, system.start)
     fmu = build_model(model, fmi, Path(work_dir) / f"{INSTANCE}.fmu")
     conns = [parse_connection(f"{INSTANCE}.{names[c]} -> {c}") for c in ext.columns]
+    # "record every output" must not start recording the table's outputs
+    record = system.record if system.record is not None else \
+        [f"{i.name}.*" for i in system.instances]
     new_system = dataclasses.replace(
         system, instances=list(system.instances) + [InstanceSpec(INSTANCE, fmu, {})],
-        connections=list(system.connections) + conns, external=None)
+        connections=list(system.connections) + conns, external=None, record=record)
     models = dict(sc.resolved.models)
     models[INSTANCE] = FmuModel(fmu)
     return dataclasses.replace(sc, system=new_system, resolved=Resolved(new_system, models))
