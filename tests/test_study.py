@@ -51,3 +51,27 @@ def test_ideal_variant_runs_the_plant_without_lags(steps):
     assert np.ptp(cmd) > 1.0 and np.abs(act - cmd).max() == 0   # GS: same row, no lag
     lag = np.abs(real.column("aerial.omega_act1") - real.column("mixer.omega1")).max()
     assert lag > 1.0
+
+
+def test_pid_gets_the_nmpc_tilt_back_off():
+    """Same limit, same back-off (paper eq. 10): the study's PID tilt set-point limit equals
+    the NMPC's bound on its predicted tilt."""
+    import math
+
+    from models_src.nmpc_formulation import Config
+    c = Config()
+    assert study.TILT_BACKOFF == c.tilt_margin and c.tilt_max == math.pi / 6
+    assert study.PID_SETS == (f"ctrl_aerial.tilt_max={math.pi / 6 - c.tilt_margin!r}",)
+
+
+def test_plots_of_the_comparison(tmp_path):
+    """Per-axis error panels and the 3-D path overlay are written from result frames."""
+    import pandas as pd
+    t = np.linspace(0, 10, 101)
+    df = pd.DataFrame({"time": t, "fsm.engage_aerial": (t > 2).astype(float),
+                       **{f"fsm.{a}_ref": np.sin(t + k) for k, a in enumerate("xyz")},
+                       **{f"bus.{a}": np.sin(t + k) + 0.01 for k, a in enumerate("xyz")}})
+    study.plot_errors({"A": df, "B": df}, tmp_path / "e.png")
+    study.plot_path3d({"A": df}, tmp_path / "p.png")
+    for n in ("e.png", "p.png"):
+        assert (tmp_path / n).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"

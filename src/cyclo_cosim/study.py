@@ -23,6 +23,8 @@ those of x); plotted in ``steps.png``, results in ``steps/``. Mission metrics us
 - control effort: integral of thrust^2, of (thrust - m g)^2 (what the controller adds to the
   hover thrust; thrust^2 is dominated by the weight) and of |tau|^2 dt
   (``analysis.metrics.control_effort``); steps also the rotor energy (aerial.power, k_P Omega^3);
+- same tilt limit and back-off for both: the PID runs with its roll/pitch set-point limit
+  ``tilt_max`` = pi/6 - 0.03 rad, the NMPC's bound on the predicted tilt (``TILT_BACKOFF``);
 - ``ideal=True`` (``cyclo-cosim study --ideal``): both controllers again on the paper's ideal
   plants (the plants' parameter ``ideal`` = 1, printed eqs. 3-5), columns "PID ideal",
   "NMPC ideal";
@@ -62,6 +64,12 @@ ACC = (-5.0, 15.0)
 
 
 IDEAL_SETS = ("aerial.ideal=1", "terrestrial.ideal=1", "aquatic.ideal=1")
+# Same tilt limit, same back-off for both controllers (paper eq. 10, |roll|, |pitch| <= pi/6):
+# the NMPC bounds its predicted tilt by pi/6 - tilt_margin (nmpc_formulation.Config, 0.03 rad);
+# the study runs the PID with its tilt set-point limit at the same value (the mission's own PID
+# keeps 0.45 rad). tests/test_study.py checks the number against the NMPC's Config.
+TILT_BACKOFF = 0.03
+PID_SETS = (f"{CTRL}.tilt_max={math.pi / 6 - TILT_BACKOFF!r}",)
 
 
 def _run(scenario, swaps, extra, out_csv, sets=()):
@@ -175,7 +183,7 @@ def hover_speed() -> float:
     return math.sqrt(v["mass"] * v["g"] / (4 * v["k_T"]))
 
 
-def run_steps(scenario, swaps, out_dir, ideal=False) -> dict:
+def run_steps(scenario, swaps, out_dir, ideal=False, ctrl_params=None) -> dict:
     """The step segment (module docstring) with the scenario's aerial FMUs: {name: SimResult}.
 
     Starts trimmed: the rotors already turn at the hover speed (``omega_init``), so the vehicle
@@ -198,7 +206,8 @@ def run_steps(scenario, swaps, out_dir, ideal=False) -> dict:
         if ideal:
             start["ideal"] = 1.0
         insts = [InstanceSpec("aerial", by["aerial"].fmu, start),
-                 InstanceSpec(CTRL, by[CTRL].fmu, {}), InstanceSpec("mixer", by["mixer"].fmu, {})]
+                 InstanceSpec(CTRL, by[CTRL].fmu, dict(ctrl_params or {})),
+                 InstanceSpec("mixer", by["mixer"].fmu, {})]
         system = System(insts, [parse_connection(c) for c in conns], start=0.0, stop=STEP_STOP,
                         step=STEP_H, external=ExternalInputs(t, cols))
         res = simulate(system)
@@ -288,6 +297,48 @@ def plot(frames: dict, path: Path):
     _save(fig, path)
 
 
+def plot_errors(frames: dict, path: Path):
+    """Per-axis tracking error (vehicle - reference) where the aerial controller is engaged,
+    one panel per axis, each at its own scale: the curves of x, y, z coincide at mission scale."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    fig, axes = plt.subplots(3, 1, figsize=(10, 8), sharex=True)
+    for ax, a in zip(axes, "xyz"):
+        for name, df in frames.items():
+            on = df["fsm.engage_aerial"].to_numpy() > 0.5
+            e = (df[f"bus.{a}"] - df[f"fsm.{a}_ref"]).to_numpy()
+            ax.plot(df["time"], np.where(on, e, np.nan), lw=1.0, label=name)
+        ax.set_ylabel(f"{a} - {a}_ref [m]")
+        ax.grid(True, alpha=0.3)
+    axes[0].legend(loc="best")
+    axes[-1].set_xlabel("time [s]")
+    fig.suptitle("aerial mission: per-axis tracking error (engaged)")
+    fig.tight_layout()
+    _save(fig, path)
+
+
+def plot_path3d(frames: dict, path: Path):
+    """3-D overlay of the flown paths (whole run: drive, flight, water) and the reference."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    fig = plt.figure(figsize=(9, 7))
+    ax = fig.add_subplot(projection="3d")
+    any_df = next(iter(frames.values()))
+    ax.plot(any_df["fsm.x_ref"], any_df["fsm.y_ref"], any_df["fsm.z_ref"], "k--", lw=0.8,
+            label="reference")
+    for name, df in frames.items():
+        ax.plot(df["bus.x"], df["bus.y"], df["bus.z"], lw=1.2, label=name)
+    ax.set_xlabel("x [m]")
+    ax.set_ylabel("y [m]")
+    ax.set_zlabel("z [m]")
+    ax.legend(loc="best")
+    fig.suptitle("paths: " + ", ".join(frames))
+    fig.tight_layout()
+    _save(fig, path)
+
+
 NEEDS = ("fsm", "bus", "aerial", "mixer", CTRL)  # instances the metrics and step segment use
 COLUMNS = ("fsm.engage_aerial", "fsm.x_ref", "fsm.y_ref", "fsm.z_ref", "bus.x", "bus.y", "bus.z",
            "bus.roll", "bus.pitch", f"{CTRL}.thrust", f"{CTRL}.tau_x", f"{CTRL}.tau_y",
@@ -338,8 +389,11 @@ def run_study(scenario, out_dir, nmpc_fmu=None, ideal=False) -> pd.DataFrame:
     frames, steps = {}, {}
     for name, ctrl, ide in variants:
         csv = out_dir / (name.lower().replace(" ", "_") + ".csv")
-        frames[name] = _run(scenario, swaps[ctrl], extra[ctrl], csv, IDEAL_SETS if ide else ())
-        steps[name] = run_steps(scenario, swaps[ctrl], out_dir, ide)
+        pid = ctrl == "PID"
+        sets = (IDEAL_SETS if ide else ()) + (PID_SETS if pid else ())
+        frames[name] = _run(scenario, swaps[ctrl], extra[ctrl], csv, sets)
+        steps[name] = run_steps(scenario, swaps[ctrl], out_dir, ide,
+                                {"tilt_max": math.pi / 6 - TILT_BACKOFF} if pid else None)
     (out_dir / "steps").mkdir(exist_ok=True)
     for k, st in steps.items():
         for name, res in st.items():
@@ -352,6 +406,8 @@ def run_study(scenario, out_dir, nmpc_fmu=None, ideal=False) -> pd.DataFrame:
     write_atomic(out_dir / "comparison.md",
                  f"# PID vs NMPC: {Path(scenario).name}\n\n" + _markdown(table) + "\n")
     plot(frames, out_dir / "tracking_xyz.png")
+    plot_errors(frames, out_dir / "errors_xyz.png")
+    plot_path3d(frames, out_dir / "path3d.png")
     plot_steps(steps, out_dir / "steps.png")
     return table
 

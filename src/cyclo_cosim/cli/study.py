@@ -5,7 +5,8 @@ Runs SCENARIO as written (instance ``ctrl_aerial`` = the PID) and with
 plus a step segment (2 m steps in x and z from hover at 5 m, the scenario's aerial, mixer and
 ctrl_aerial FMUs without the FSM) with each controller, then writes DIR/pid.csv, DIR/nmpc.csv
 (+ sidecars), DIR/comparison.md, DIR/comparison.csv, DIR/tracking_xyz.png (x, y, z and the
-tracking error against time, both controllers and the reference), DIR/steps.png and
+tracking error against time, both controllers and the reference), DIR/errors_xyz.png (per-axis
+error panels), DIR/path3d.png (3-D overlay of the paths), DIR/steps.png and
 DIR/steps/*.csv. Metric definitions: ``cyclo_cosim.study``; results: docs/nmpc.md. Example:
 
     cyclo-cosim study scenarios/aerial_pid_vs_nmpc.toml -o results/study
@@ -42,5 +43,5 @@ def run(args):
         raise CliError(str(err)) from None
     print(_markdown(table))
     print(f"\nwritten to {args.output}/ (comparison.md, comparison.csv, tracking_xyz.png, "
-          "steps.png, pid.csv, nmpc.csv, steps/)")
+          "errors_xyz.png, path3d.png, steps.png, pid.csv, nmpc.csv, steps/)")
     return 0
