@@ -71,3 +71,15 @@ def test_plan_prints_the_schedule(demo, tmp_path, capsys):
     out = capsys.readouterr().out
     assert "multi-rate schedule (base step 0.01 s" in out
     assert "integ: every 4 base steps = 0.04 s" in out
+
+
+def test_export_ssp_refuses_what_ssp_cannot_carry(demo, tmp_path):
+    from cyclo_cosim.ssp.writer import export
+
+    sc = scenario.load(write_scenario(tmp_path, SLOW.replace("RATE", "step_multiple = 4")))
+    with pytest.raises(CliError, match="SSP cannot carry a per-instance step"):
+        export(sc, tmp_path / "x.ssp")
+    sc = scenario.load(write_scenario(tmp_path, SLOW.replace("RATE", ""), "b.toml"),
+                       maps=["integ.steps=count"])
+    with pytest.raises(CliError, match="SSP cannot carry a name mapping"):
+        export(sc, tmp_path / "y.ssp")

@@ -70,6 +70,16 @@ def ssd_xml(sc, parameters="inline") -> tuple[bytes, dict, dict]:
         if "/" in spec.name or "." in spec.name:
             raise CliError(f"{sc.path}: instance '{spec.name}': names with '/' or '.' (from a "
                            "nested SSP system) cannot be exported as one flat system")
+        # master features SSP has no element for: refused rather than dropped
+        if getattr(spec, "map", None):
+            raise CliError(f"{sc.path}: instances.{spec.name}.map: SSP cannot carry a name "
+                           "mapping (its connectors must use the FMU's own names)")
+        if getattr(spec, "step_multiple", 1) != 1:
+            raise CliError(f"{sc.path}: instances.{spec.name}: SSP cannot carry a per-instance "
+                           f"step (step_multiple = {spec.step_multiple})")
+    if getattr(system, "loops", None) is not None:
+        raise CliError(f"{sc.path}: run.loops: SSP cannot carry the master's loop iteration "
+                       "settings")
     root = ET.Element(_q("ssd:SystemStructureDescription"), version="1.0", name=sc.name)
     sysel = ET.SubElement(root, _q("ssd:System"), name=sc.name)
     elements = ET.SubElement(sysel, _q("ssd:Elements"))
