@@ -80,6 +80,6 @@ def test_export_ssp_refuses_what_ssp_cannot_carry(demo, tmp_path):
     with pytest.raises(CliError, match="SSP cannot carry a per-instance step"):
         export(sc, tmp_path / "x.ssp")
     sc = scenario.load(write_scenario(tmp_path, SLOW.replace("RATE", ""), "b.toml"),
-                       maps=["integ.steps=count"])
+                       maps=["integ.y0=y_start"])
     with pytest.raises(CliError, match="SSP cannot carry a name mapping"):
         export(sc, tmp_path / "y.ssp")
