@@ -198,6 +198,11 @@ def test_every_reader_refuses_a_mismatched_pair(demo, tmp_path, capsys, damage):
     assert code == 2 and "does not match its sidecar" in err
     code, _, err = run_cli(capsys, "report", a)
     assert code == 2 and "does not match its sidecar" in err
+    code, _, err = run_cli(capsys, "report", a, "--step", "lag.y:gain.y", "-o", tmp_path / "r")
+    assert code == 2 and "does not match its sidecar" in err
+    code, _, err = run_cli(capsys, "compare-runs", b, a, "--step", "lag.y:gain.y", "-o",
+                           tmp_path / "cr")
+    assert code == 2 and "does not match its sidecar" in err
     # sweep resume never counts it as done
     from cyclo_cosim import sweep
     a.with_suffix(".task.json").write_text(json.dumps({"status": "ok", "hash": "h"}))

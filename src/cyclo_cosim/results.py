@@ -266,7 +266,11 @@ def _commit_lock(directory: Path):
     main = threading.current_thread() is threading.main_thread()
     held = {signal.SIGINT, signal.SIGTERM, signal.SIGHUP}
     try:
-        fcntl.flock(fd, fcntl.LOCK_EX)
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX)
+        except OSError as err:  # a file system without flock (some network mounts)
+            if err.errno not in (errno.ENOLCK, errno.EINVAL, errno.EOPNOTSUPP, errno.EBADF):
+                raise
         old = signal.pthread_sigmask(signal.SIG_BLOCK, held) if main else None
         try:
             yield

@@ -36,9 +36,11 @@ def read_csv(path):
     import pandas as pd
 
     from ..errors import CliError
+    from ..results import verify
     path = Path(path)
     if not path.is_file():
         raise CliError(f"{path}: result file not found")
+    verify(path)  # refuse a CSV that does not match its sidecar (truncated, another run)
     try:
         df = pd.read_csv(path)
     except (pd.errors.ParserError, pd.errors.EmptyDataError, UnicodeDecodeError) as err:
@@ -58,7 +60,6 @@ def load_result(path):
 
     from ..analysis.columns import mission_columns
     from ..errors import CliError
-
     from ..results import verify
 
     path = Path(path)
