@@ -334,3 +334,45 @@ def test_stream_chunks_give_the_bytes_of_one_string(tmp_path, monkeypatch):
     results.write(tmp_path / "r.csv", r)
     assert (tmp_path / "r.csv").read_text() == whole
     assert whole.splitlines()[1] == "0.0,0.1,-500,0"
+
+
+def _csv_text_before_streaming(result):
+    """The writer as it was before streaming (one string per cell), kept as the reference
+    the streamed bytes must equal for names that need no quoting."""
+    cols = [list(map(repr, np.asarray(result.times, dtype=float).tolist()))]
+    types = result.types or ["Real"] * len(result.columns)
+    for j, t in enumerate(types):
+        col = result.data[:, j]
+        if t == "Real":
+            cols.append(list(map(repr, col.tolist())))
+        else:
+            cols.append(list(map(str, col.astype(np.int64).tolist())))
+    lines = [",".join(["time"] + list(result.columns))]
+    lines += map(",".join, zip(*cols)) if result.data.shape[0] else []
+    return "\n".join(lines) + "\n"
+
+
+@pytest.mark.parametrize("kernel", ["c", "python"])
+def test_streamed_bytes_equal_the_previous_writer(demo, tmp_path, kernel):
+    p = write_scenario(tmp_path, """
+        connections = ["osc.x -> cmp.u", "osc.x -> cnt.u"]
+        [run]
+        stop = 3.0
+        step = 0.01
+        [instances.osc]
+        fmu = "{fmus}/fmi2/demo_oscillator.fmu"
+        [instances.cmp]
+        fmu = "{fmus}/fmi2/demo_threshold.fmu"
+        parameters = { level = 0.5 }
+        [instances.cnt]
+        fmu = "{fmus}/fmi2/demo_integrator.fmu"
+        """)
+    sc = scenario.load(p)
+    r = simulate(sc.system, models=sc.resolved.models, kernel=kernel)
+    assert {"Real", "Integer", "Boolean"} <= set(r.types)
+    results.write(tmp_path / "r.csv", r)
+    assert (tmp_path / "r.csv").read_text() == _csv_text_before_streaming(r)
+    empty = SimResult("failed", ["a.x"], np.zeros(0), np.zeros((0, 1)), "jacobi", 0.01, 0.0,
+                      1.0, 0.0, 0, types=["Real"])
+    results.write(tmp_path / "e.csv", empty)
+    assert (tmp_path / "e.csv").read_text() == _csv_text_before_streaming(empty) == "time,a.x\n"
