@@ -164,6 +164,19 @@ def test_file_too_large_keeps_the_old_pair(demo, tmp_path):
     assert not list(tmp_path.glob(".*.tmp"))
 
 
+def test_read_only_file_system_while_writing_is_exit_3(tmp_path, mount):
+    """The file system turned read-only after the up-front check (remount): the write fails
+    with one error naming the file, exit code 3, and the old pair stays."""
+    d = mount("1m")
+    results.write(d / "r.csv", _result(1.0, rows=10))
+    old = {p.name: p.read_bytes() for p in d.iterdir()}
+    remount_ro(d)
+    with pytest.raises(results.ResultWriteError, match="read-only file system") as exc:
+        results.write(d / "r.csv", _result(2.0, rows=10))
+    assert exc.value.exit_code == 3 and str(d / "r.csv") in str(exc.value)
+    assert {p.name: p.read_bytes() for p in d.iterdir()} == old
+
+
 # -- CSV + sidecar: one unit, verified by every reader ----------------------------------------
 def _two_runs(tmp_path):
     p = chain(tmp_path)
