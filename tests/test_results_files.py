@@ -58,6 +58,13 @@ def mount(tmp_path):
         subprocess.run(["umount", "-l", str(d)], capture_output=True)
 
 
+def pair_files(d):
+    """The result files in d (CSV, sidecar) and any temporary file, by name -> bytes (a run's
+    log file beside them is not part of the pair)."""
+    return {p.name: p.read_bytes() for p in d.iterdir()
+            if p.suffix in (".csv", ".json") or p.name.endswith(".tmp")}
+
+
 def remount_ro(d):
     subprocess.run(["mount", "-o", "remount,ro", str(d)], check=True)
 
@@ -117,13 +124,13 @@ def test_missing_parent_is_created_up_front(demo, tmp_path, capsys):
 def test_read_only_directory_is_refused_before_simulating(demo, tmp_path, capsys, mount):
     d = mount("1m")
     assert main(["run", str(chain(tmp_path)), "-o", str(d / "r.csv"), "-q"]) == 0
-    old = {p.name: p.read_bytes() for p in d.iterdir()}
+    old = pair_files(d)
     remount_ro(d)
     code, out, err = run_cli(capsys, "run", chain(tmp_path), "-o", d / "r.csv")
     assert code == 2
     one_line_error(err, "read-only file system")
     assert "order" not in err  # refused before the run started
-    assert {p.name: p.read_bytes() for p in d.iterdir()} == old
+    assert pair_files(d) == old
 
 
 # -- I/O failures while writing: one line, exit 3, old files intact, no temp file -------------
@@ -131,12 +138,13 @@ def test_disk_full_keeps_the_old_pair(demo, tmp_path, capsys, mount):
     d = mount("64k")
     small = chain(tmp_path)
     assert main(["run", str(small), "-o", str(d / "r.csv"), "-q"]) == 0
-    old = {p.name: p.read_bytes() for p in d.iterdir()}
+    old = pair_files(d)
     code, _, err = run_cli(capsys, "run", small, "-o", d / "r.csv", "-q",
                            "--set", "run.stop=20")  # ~230 kB of CSV for a 64 kB disk
     assert code == 3
     one_line_error(err, "no space left on device", "unchanged")
-    assert {p.name: p.read_bytes() for p in d.iterdir()} == old  # no .tmp, old pair kept
+    assert pair_files(d) == old  # no .tmp, old pair kept
+    assert not [p for p in d.iterdir() if p.name.startswith(".")]
     assert results.verify(d / "r.csv")["status"] == "ok"
 
 
@@ -169,12 +177,12 @@ def test_read_only_file_system_while_writing_is_exit_3(tmp_path, mount):
     with one error naming the file, exit code 3, and the old pair stays."""
     d = mount("1m")
     results.write(d / "r.csv", _result(1.0, rows=10))
-    old = {p.name: p.read_bytes() for p in d.iterdir()}
+    old = pair_files(d)
     remount_ro(d)
     with pytest.raises(results.ResultWriteError, match="read-only file system") as exc:
         results.write(d / "r.csv", _result(2.0, rows=10))
     assert exc.value.exit_code == 3 and str(d / "r.csv") in str(exc.value)
-    assert {p.name: p.read_bytes() for p in d.iterdir()} == old
+    assert pair_files(d) == old
 
 
 # -- CSV + sidecar: one unit, verified by every reader ----------------------------------------
