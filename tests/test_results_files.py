@@ -98,8 +98,8 @@ def test_fifo_and_device_targets_are_refused_and_kept(demo, tmp_path, capsys):
                                   "sidecar_is_directory"])
 def test_bad_output_path_is_refused_before_simulating(demo, tmp_path, capsys, monkeypatch,
                                                       case):
-    from cyclo_cosim.master import algorithm
-    monkeypatch.setattr(algorithm, "simulate", lambda *a, **k: pytest.fail("simulated"))
+    import cyclo_cosim.master as master
+    monkeypatch.setattr(master, "simulate", lambda *a, **k: pytest.fail("simulated"))
     (tmp_path / "file").write_text("x")
     (tmp_path / "dir.csv").mkdir()
     (tmp_path / "sd.json").mkdir()
@@ -397,3 +397,12 @@ def test_streamed_bytes_equal_the_previous_writer(demo, tmp_path, kernel):
                       1.0, 0.0, 0, types=["Real"])
     results.write(tmp_path / "e.csv", empty)
     assert (tmp_path / "e.csv").read_text() == _csv_text_before_streaming(empty) == "time,a.x\n"
+
+
+def test_mission_output_dir_is_checked_before_the_run(tmp_path, capsys, monkeypatch):
+    import cyclo_cosim.master as master
+    monkeypatch.setattr(master, "simulate", lambda *a, **k: pytest.fail("simulated"))
+    (tmp_path / "file").write_text("x")
+    code, _, err = run_cli(capsys, "mission", "-o", tmp_path / "file" / "m")
+    assert code == 2
+    one_line_error(err, "not a directory")

@@ -45,9 +45,11 @@ def run(args):
     from .report import make_report
 
     t0 = time.perf_counter()
+    out = Path(args.output)
+    results.check_output(out / "mission.csv")  # a bad -o DIR is refused before the run
     sc = scenario.load(args.scenario or SCENARIO_DIR / "mission.toml", sets=args.sets,
                        swaps=args.swaps, step=args.step)
-    out = Path(args.output)
+    results.check_capacity(sc.resolved, out / "mission.csv")
     with log.log_file(out / "mission.log"):
         result = simulate(sc.system, progress=progress_mode(args), kernel=args.kernel,
                           models=sc.resolved.models,
