@@ -94,7 +94,7 @@ def test_run_reads_the_osp_file(demo, tmp_path):
     ({"lag_step": 'stepSize="0.02"'}, r"<Simulator name='lag'>: stepSize=0.02: a step of its "
                                      "own"),
     ({"extra_iv": '<InitialValue variable="k"><String value="x"/></InitialValue>'},
-     r"<InitialValue variable='k'>: String values are not supported"),
+     r"<InitialValue variable='k'>: String value for a Real variable"),
     ({"extra_iv": '<InitialValue variable="nope"><Real value="1"/></InitialValue>'},
      r"has no such variable"),
     ({"functions": '\n  <Functions><LinearTransformation name="f" factor="2"/></Functions>'},

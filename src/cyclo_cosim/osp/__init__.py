@@ -5,7 +5,7 @@ variable connections, start/end time, base step. The file is checked against lib
 schema (``OspSystemStructure.xsd``, MPL-2.0, copied unchanged from libcosim) and every element
 this tool cannot honour is an error naming it and its line: functions (LinearTransformation,
 Sum, VectorSum) and the signal/group connections that use them or OspModelDescription groups,
-per-simulator step sizes, the ECCO algorithm, String initial values.
+per-simulator step sizes, the ECCO algorithm.
 
 ``fixedStep`` is libcosim's Jacobi algorithm, so the scenario runs Jacobi (``--algorithm``
 overrides it): the same configuration gives the same numbers here and in libcosim.
@@ -18,7 +18,8 @@ from pathlib import Path
 from lxml import etree
 
 from ..errors import CliError
-from ..master.fmu_instance import FmuModel
+from ..master.fmu_instance import FLOAT_TYPES, FmuModel
+from ..ssp.common import compatible
 
 NS = "http://opensimulationplatform.com/MSMI/OSPSystemStructure"
 ROOT = f"{{{NS}}}OspSystemStructure"
@@ -113,12 +114,10 @@ def read(path) -> dict:
                 raise OspError(f"{wv}: {fmu.name} (simulator {name}) has no such variable")
             vt = model.variables[var].type
             text = typed.get("value")
-            if kind == "String":
-                raise OspError(f"{wv}: String values are not supported")
-            if kind != vt and not (kind == "Integer" and vt == "Real"):
+            if not (compatible(kind, vt) or (kind == "Integer" and vt in FLOAT_TYPES)):
                 raise OspError(f"{wv}: {kind} value for a {vt} variable")
-            params[var] = (float(text) if vt == "Real" else int(text) if kind == "Integer"
-                           else text.strip() in ("true", "1"))
+            params[var] = (float(text) if vt in FLOAT_TYPES else int(text) if kind == "Integer"
+                           else text if kind == "String" else text.strip() in ("true", "1"))
         instances[name] = {"fmu": str(fmu), "parameters": params}
     connections = []
     conns = root.find("o:Connections", ns)
