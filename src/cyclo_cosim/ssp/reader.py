@@ -22,7 +22,6 @@ from __future__ import annotations
 
 import atexit
 import shutil
-import tempfile
 import zipfile
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -91,7 +90,8 @@ class Reader(Bindings):
         if path.suffix.lower() == ".ssp":
             if not zipfile.is_zipfile(path):
                 raise SspError(f"{path}: not an SSP archive (not a zip file)")
-            tmp = tempfile.mkdtemp(prefix="cosim-ssp-")
+            from ..master import scratch  # this process's directory, reaped if it dies
+            tmp = str(scratch.make_dir("ssp-"))
             _TMP_DIRS.append(tmp)
             with zipfile.ZipFile(path) as zf:
                 zf.extractall(tmp)
