@@ -111,22 +111,41 @@ def test_loop_that_does_not_converge_stops_the_run_naming_the_cycle(affine, tmp_
     assert r.data.shape[0] == 1  # the start row only
 
 
-def test_loop_iteration_needs_fmu_state_and_checks_its_settings(affine, tmp_path):
-    c = build_c_fmu("alltypes3", tmp_path)  # canGetAndSetFMUState="false"
+def test_loop_without_fmu_state_iterates_at_the_communication_point(tmp_path, capsys):
+    # alltypes3 (hand-written C, canGetAndSetFMUState="false"): f64_out = gain * f64_in + k
+    # after k doSteps. In the loop a.f64_out -> b.f64_in, b.f64_out -> a.f64_in the values
+    # at t_k solve u_a = g_b u_b + k, u_b = g_a u_a + k: u_a = k (1 + g_b) / (1 - g_a g_b).
+    c = build_c_fmu("alltypes3", tmp_path)
     p = tmp_path / "c.toml"
     p.write_text(f"""
 connections = ["a.f64_out -> b.f64_in", "b.f64_out -> a.f64_in"]
 [run]
-stop = 0.1
+stop = 0.5
 step = 0.05
-loops = {{ method = "newton" }}
+loops = {{ method = "fixed-point", tolerance = 1e-13, max_iterations = 100 }}
 [instances.a]
 fmu = "{c}"
+parameters = {{ gain = 0.5 }}
 [instances.b]
 fmu = "{c}"
+parameters = {{ gain = -0.5 }}
+[record]
+signals = ["a.f64_out", "b.f64_out", "a.i8_out"]
 """)
-    with pytest.raises(CliError, match="roll back, but a .* canGetAndSetFMUstate=false"):
-        run(p)
+    _, r = run(p)
+    assert r.status == "ok", r.failure
+    k = np.arange(len(r.times))[1:]
+    ua = k * (1 - 0.5) / (1 + 0.25)
+    assert np.allclose(r.column("b.f64_out")[1:], ua, rtol=1e-12)  # y_b = u_a
+    assert np.allclose(r.column("a.f64_out")[1:], 0.5 * ua + k, rtol=1e-12)
+    # one doStep per communication step (no rollback, no re-step): i8_out = -3 + k
+    assert np.array_equal(r.column("a.i8_out")[1:], -3 + k)
+    assert r.loops["rollback"] == [False] and r.loops["iterations_per_step_max"] >= 1
+    assert main(["plan", str(p)]) == 0
+    assert "no rollback (a, b: no FMU state)" in capsys.readouterr().out
+
+
+def test_loop_settings_are_checked(affine, tmp_path):
     for bad, msg in [('{ method = "bisection" }', "run.loops.method: 'bisection'"),
                      ('{ relaxation = 0 }', "run.loops.relaxation: expected a positive"),
                      ('{ tol = 1 }', "run.loops: unknown key tol")]:

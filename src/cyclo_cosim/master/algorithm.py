@@ -275,8 +275,8 @@ class Resolved:
         self.plan = make_plan(self.interfaces, system.connections, system.algorithm,
                               iterate=self.loop_settings is not None)
         if self.plan.blocks:
-            from .loops import check
-            check(self.models, self.plan.blocks, f"{w}: run.loops")
+            from .loops import mark_rollback
+            mark_rollback(self.models, self.plan.blocks)
         self.plan.periods = dict(self.periods)
         self.plan.step = system.step
         self.record = select_signals(system.record, self.models, f"{w}: record.signals")

@@ -179,6 +179,9 @@ class Plan:
         for b in self.blocks:
             lines.append(f"  iterated block: {', '.join(b['instances'])}; iterated "
                          f"connections: {'; '.join(map(str, b['torn']))}")
+            if not b.get("rollback", True):
+                lines.append(f"  no rollback ({', '.join(b['no_state'])}: no FMU state): "
+                             "steps once, then iterates at the communication point")
         torn = {c for b in self.blocks for c in b["torn"]}
         delayed = [c for c in self.delayed if c not in torn]
         lines.append(f"connections read from the previous communication point "

@@ -13,8 +13,13 @@ back to t with fmi2SetFMUstate/fmi3SetFMUState and the block steps again with a 
   rollback and block step per iterated input).
 
 The first guess at each step is the last step's solution. A loop that does not converge in
-``max_iterations`` stops the run (a failure at that step, naming the loop and its residual);
-instances that cannot get and set their state are refused before the run (``check``).
+``max_iterations`` stops the run (a failure at that step, naming the loop and its residual).
+
+Where an instance of the block cannot get and set its state (canGetAndSetFMUstate false), the
+block cannot be rolled back: it steps once with the first guess, and the iteration then runs
+at the communication point t+h only (set the guessed inputs, read the outputs; no doStep), so
+the direct-feedthrough values at t+h agree while the states were integrated with the first
+guess. The plan and the sidecar's ``loops`` say which blocks do this (``rollback``).
 """
 from __future__ import annotations
 
@@ -59,17 +64,19 @@ class LoopSettings:
         return s
 
 
-def check(models, blocks, where):
-    """Every instance of an iterated block must be able to roll back (FMU state)."""
+def mark_rollback(models, blocks):
+    """Per block: can every instance roll back (canGetAndSetFMUstate)? Blocks that cannot
+    iterate at the communication point instead (module docstring)."""
     for b in blocks:
-        for name in b["instances"]:
-            m = models[name]
-            cs = m.md.coSimulation
-            if not (getattr(cs, "canGetAndSetFMUstate", False)
-                    or getattr(cs, "canGetAndSetFMUState", False)):
-                raise MasterError(f"{where}: loop iteration needs every instance of the loop to "
-                               f"roll back, but {name} ({m.path.name}) declares "
-                               "canGetAndSetFMUstate=false (use Jacobi for this loop)")
+        b["rollback"] = all(
+            getattr(models[n].md.coSimulation, "canGetAndSetFMUstate", False)
+            or getattr(models[n].md.coSimulation, "canGetAndSetFMUState", False)
+            for n in b["instances"])
+        b["no_state"] = [n for n in b["instances"]
+                         if not (getattr(models[n].md.coSimulation, "canGetAndSetFMUstate",
+                                         False)
+                                 or getattr(models[n].md.coSimulation, "canGetAndSetFMUState",
+                                            False))]
 
 
 class LoopSolver:
@@ -90,6 +97,7 @@ class LoopSolver:
                 "relaxation": self.s.relaxation, "max_iterations": self.s.max_iterations,
                 "loops": [" -> ".join(c) for c in self.cycles],
                 "iterated_connections": [t for b in self.blocks for t in b["torn"]],
+                "rollback": [b.get("rollback", True) for b in self.blocks],
                 "steps": self.steps, "iterations_per_step_max": self.worst_iterations,
                 "iterations_mean": round(self.iterations / max(self.steps, 1), 6),
                 "residual_max": self.worst_residual}
@@ -115,14 +123,18 @@ class LoopSolver:
         xfs = b.get("transforms") or [None] * len(b["guess"])
         a, z = b["ops"]
         insts = [self.instances[i] for i in b["instances"]]
-        states = [i.get_state() for i in insts]
+        rollback = b.get("rollback", True)
+        states = [i.get_state() for i in insts] if rollback else []
+        first = [True]
         try:
             def evaluate(u):
-                """Roll back, step the block with guess u, return r = y - u (or a Failure)."""
+                """Roll back, step the block with guess u, return r = y - u (or a Failure);
+                without rollback: after the first step, set u and read y at t+h only."""
                 for inst, st in zip(insts, states):
                     inst.set_state(st)
                 vals[guess] = u
-                fail = ex.run_ops(k, t, refs, term, a, z)
+                fail = ex.run_ops(k, t, refs, term, a, z, steps=rollback or first[0])
+                first[0] = False
                 if fail is not None:
                     return fail
                 y = vals[source]

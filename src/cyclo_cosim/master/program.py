@@ -233,7 +233,8 @@ def build_program(plan, models, connections, record, external, periods=None):
                     # a torn connection's transform applies to the source value
                     "transforms": [c.transform for c in block["torn"]],
                     "source": [prog.slot(c.source) for c in block["torn"]],
-                    "torn": [str(c) for c in block["torn"]]})
+                    "torn": [str(c) for c in block["torn"]],
+                    "rollback": block.get("rollback", True)})
                 block = None
     prog.gets = gets
     prog.sets = sets
@@ -471,9 +472,10 @@ class Executor:
                 return Failure(k, self.stop[1], int(recorded), self.stop[0])
         return None
 
-    def run_ops(self, k, t, refs, term, o0=0, o1=None):
-        """Ops ``o0`` to ``o1`` (default: all) of step k; a Failure or None. An instance
-        asking to stop is noted in ``self.stop`` (the step goes on, as in kernel.c)."""
+    def run_ops(self, k, t, refs, term, o0=0, o1=None, steps=True):
+        """Ops ``o0`` to ``o1`` (default: all) of step k (``steps=False``: without the
+        doSteps); a Failure or None. An instance asking to stop is noted in ``self.stop``
+        (the step goes on, as in kernel.c)."""
         vals, ext = self.vals, self.ext
         o1 = len(self._calls) if o1 is None else o1
         for o in range(o0, o1):
@@ -482,6 +484,8 @@ class Executor:
                 continue
             if code == OP_EXT:
                 vals[idx] = ext[k, extra:extra + len(idx)]
+                continue
+            if code == OP_STEP and not steps:
                 continue
             if code == OP_LIN:
                 for j in range(0, len(idx), 4):
