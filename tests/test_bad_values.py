@@ -170,3 +170,16 @@ def test_non_finite_recorded_input_is_named_as_input(tmp_path_factory, kernel):
     r = simulate(system, kernel=kernel)
     assert r.status == "failed" and r.failure["instance"] == "g"
     assert r.failure["reason"].startswith("input u is not finite"), r.failure["reason"]
+
+
+@pytest.mark.parametrize("kind", ["Real", "Float32"])
+@pytest.mark.parametrize("value", [float("nan"), float("inf"), -float("inf")])
+def test_check_value_refuses_non_finite_floats(kind, value):
+    from types import SimpleNamespace
+
+    from cyclo_cosim.master.values import check_value
+    var = SimpleNamespace(type=kind, name="x")
+    with pytest.raises(CliError, match="not a finite number"):
+        check_value(var, value, "here")
+    check_value(var, value, "here", allow_nonfinite=True)  # the explicit opt-in
+    check_value(var, 1e308, "here")

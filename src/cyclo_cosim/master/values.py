@@ -22,7 +22,7 @@ INT32_MIN, INT32_MAX = -2**31, 2**31 - 1
 
 def check_value(var, value, where, allow_nonfinite=False):
     """``value`` (already converted for ``var``'s type) fits; MasterError naming ``where``."""
-    if var.type == "Real" and not allow_nonfinite and not math.isfinite(value):
+    if var.type in ("Real", "Float32") and not allow_nonfinite and not math.isfinite(value):
         raise MasterError(f"{where}: {value!r} is not a finite number (NaN, inf, or a literal "
                        "like 1e400 that overflows a double)")
     if var.type == "Integer" and not INT32_MIN <= value <= INT32_MAX:
