@@ -5,7 +5,7 @@ messages; ``cyclo_cosim.fmu`` for what the FMUs report through their logger call
 record carrying the instance name, the FMI status and the category (see
 ``master/fmu_log.py``). The CLI sets the level (``--log-level``, ``-v``/``-q``) once with
 ``setup``; ``run`` and ``mission`` also write a log file beside their results
-(``log_file``), at INFO or finer, without time stamps (the same run gives the same file).
+(``log_file``, written atomically with them), at INFO or finer, without time stamps.
 Library users configure ``logging`` as they like; nothing is printed unless they do.
 """
 from __future__ import annotations
@@ -61,15 +61,21 @@ def setup(level=logging.WARNING) -> logging.Logger:
 
 @contextmanager
 def log_file(path, level=logging.INFO):
-    """Also write the tool's and the FMUs' messages (``level`` and above) to ``path`` while the
-    block runs (a run that fails or is interrupted keeps the log of what happened).
-    ``path`` None: no file."""
+    """Collect the tool's and the FMUs' messages (``level`` and above) while the block runs and
+    write them to ``path`` when it ends normally (also for a run whose FMU failed: its results
+    are written too). Written atomically like the results; when the block raises (results that
+    could not be written, Ctrl-C) no log is written and an old one stays, so the log never
+    describes another run than the CSV beside it. ``path`` None: no file."""
     if path is None:
         yield None
         return
+    import io
+
+    from .atomic import write_atomic
+
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    handler = logging.FileHandler(path, mode="w", encoding="utf-8")
+    buf = io.StringIO()
+    handler = logging.StreamHandler(buf)
     handler.setFormatter(logging.Formatter(FORMAT))
     handler.setLevel(level)
     logger = logging.getLogger(ROOT)
@@ -82,4 +88,7 @@ def log_file(path, level=logging.INFO):
     finally:
         logger.removeHandler(handler)
         logger.setLevel(old_level)
-        handler.close()
+    try:  # reached only when the block ended normally
+        write_atomic(path, buf.getvalue())
+    except OSError as err:  # the results are written; a missing log is not worth exit 3
+        logger.warning("%s: log not written (%s)", path, err)
