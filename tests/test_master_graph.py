@@ -163,3 +163,22 @@ def test_tick_times_equal_exact_integer_division(start, step):
     k = np.arange(5000)
     expected = [(start + int(i) * step) / 10**9 for i in k]
     assert tick_times(start, step, k).tolist() == expected
+
+
+def test_long_chains_need_no_recursion():
+    # 3000 feedthrough instances: deeper than Python's recursion limit (1000) in every walk
+    n = 3000
+    interfaces = {"src": iface([], {"y": ()})}
+    interfaces.update({f"g{i}": iface(["u"], {"y": None}) for i in range(n, 0, -1)})
+    chain = conns("src.y -> g1.u", *[f"g{i}.y -> g{i + 1}.u" for i in range(1, n)])
+    plan = make_plan(interfaces, chain)
+    assert plan.order == ["src"] + [f"g{i}" for i in range(1, n + 1)] and plan.delayed == []
+    assert plan.init_order[-1] == f"g{n}.y"
+    # closing the ring makes one algebraic loop through all of them: named, not a crash
+    ring = chain[1:] + conns(f"g{n}.y -> g1.u")
+    del interfaces["src"]
+    with pytest.raises(AlgebraicLoopError) as err:
+        make_plan(interfaces, ring)
+    assert len(err.value.cycle) == 2 * n + 1 and err.value.cycle[0] == err.value.cycle[-1]
+    plan = make_plan(interfaces, ring, iterate=True)
+    assert len(plan.loops) == 1 and len(plan.blocks[0]["instances"]) == n

@@ -225,29 +225,32 @@ def feedthrough_map(interfaces, connections):
 
 
 def find_algebraic_loop(interfaces, connections):
-    """One cycle of the variable graph as ``["a.u", "a.y", "b.u", "b.y", "a.u"]``, or None."""
+    """One cycle of the variable graph as ``["a.u", "a.y", "b.u", "b.y", "a.u"]``, or None.
+
+    An iterative depth-first search (an explicit stack of successor iterators), so a chain of
+    thousands of instances does not hit Python's recursion limit."""
     succ = _variable_graph(interfaces, connections)
-    color, stack = {}, []
-
-    def dfs(n):
-        color[n] = 1
-        stack.append(n)
-        for m in succ.get(n, ()):
-            if color.get(m) == 1:
-                return stack[stack.index(m):] + [m]
-            if m not in color:
-                found = dfs(m)
-                if found:
-                    return found
-        stack.pop()
-        color[n] = 2
-        return None
-
-    for n in succ:
-        if n not in color:
-            found = dfs(n)
-            if found:
-                return found
+    color = {}  # 1: on the current path, 2: done
+    for root in succ:
+        if root in color:
+            continue
+        path, iters = [root], [iter(succ.get(root, ()))]
+        color[root] = 1
+        on_path = {root: 0}
+        while iters:
+            m = next(iters[-1], None)
+            if m is None:
+                n = path.pop()
+                iters.pop()
+                color[n] = 2
+                del on_path[n]
+            elif color.get(m) == 1:
+                return path[on_path[m]:] + [m]
+            elif m not in color:
+                color[m] = 1
+                on_path[m] = len(path)
+                path.append(m)
+                iters.append(iter(succ.get(m, ())))
     return None
 
 
@@ -262,20 +265,24 @@ def _variable_graph(interfaces, connections):
 
 
 def _toposort_variables(interfaces, connections):
+    """Kahn's algorithm over the variable graph; nodes in first-seen order (deterministic),
+    linear in the graph's size. Nodes in or after a cycle are left out."""
+    from collections import deque
+
     succ = _variable_graph(interfaces, connections)
-    nodes = []
-    for targets in [[k] + v for k, v in succ.items()]:
-        for n in targets:
-            if n not in nodes:
-                nodes.append(n)
-    indeg = {n: 0 for n in nodes}
+    nodes = {}  # insertion-ordered set
+    for k, v in succ.items():
+        nodes.setdefault(k, None)
+        for n in v:
+            nodes.setdefault(n, None)
+    indeg = dict.fromkeys(nodes, 0)
     for n in nodes:
         for m in succ.get(n, ()):
             indeg[m] += 1
-    ready = [n for n in nodes if indeg[n] == 0]
+    ready = deque(n for n in nodes if indeg[n] == 0)
     out = []
     while ready:
-        n = ready.pop(0)
+        n = ready.popleft()
         out.append(n)
         for m in succ.get(n, ()):
             indeg[m] -= 1
@@ -288,31 +295,39 @@ def algebraic_loops(interfaces, connections):
     """One cycle per strongly connected component of the variable graph (Tarjan)."""
     succ = _variable_graph(interfaces, connections)
     index, low, stack, on, comps = {}, {}, [], set(), []
-
-    def strong(v):
-        index[v] = low[v] = len(index)
-        stack.append(v)
-        on.add(v)
-        for w in succ.get(v, ()):
-            if w not in index:
-                strong(w)
-                low[v] = min(low[v], low[w])
-            elif w in on:
-                low[v] = min(low[v], index[w])
-        if low[v] == index[v]:
-            comp = []
-            while True:
-                w = stack.pop()
-                on.discard(w)
-                comp.append(w)
-                if w == v:
-                    break
-            if len(comp) > 1:
-                comps.append(set(comp))
-
-    for n in list(succ):
-        if n not in index:
-            strong(n)
+    for root in list(succ):  # Tarjan without recursion: (node, successor iterator) frames
+        if root in index:
+            continue
+        index[root] = low[root] = len(index)
+        stack.append(root)
+        on.add(root)
+        frames = [(root, iter(succ.get(root, ())))]
+        while frames:
+            v, it = frames[-1]
+            w = next(it, None)
+            if w is not None:
+                if w not in index:
+                    index[w] = low[w] = len(index)
+                    stack.append(w)
+                    on.add(w)
+                    frames.append((w, iter(succ.get(w, ()))))
+                elif w in on:
+                    low[v] = min(low[v], index[w])
+                continue
+            frames.pop()
+            if frames:  # back in the caller: propagate the low-link
+                u = frames[-1][0]
+                low[u] = min(low[u], low[v])
+            if low[v] == index[v]:
+                comp = []
+                while True:
+                    w = stack.pop()
+                    on.discard(w)
+                    comp.append(w)
+                    if w == v:
+                        break
+                if len(comp) > 1:
+                    comps.append(set(comp))
     cycles = []
     for comp in comps:
         sub = {n: [m for m in succ.get(n, ()) if m in comp] for n in comp}
@@ -349,7 +364,8 @@ def make_plan(interfaces, connections, algorithm="gauss-seidel", iterate=False) 
         pos = {n: i for i, n in enumerate(order)}
         delayed = [c for c in connections if pos[c.src] >= pos[c.dst]]
     init = _toposort_variables(interfaces, connections)
-    rest = [n for n in _variable_graph(interfaces, connections) if n not in init]
+    done = set(init)
+    rest = [n for n in _variable_graph(interfaces, connections) if n not in done]
     # variables inside (or after) a loop: one pass in graph order; a loop is not solved at
     # the start time
     plan = Plan(algorithm, order, delayed, init + rest, fmap)
@@ -384,26 +400,46 @@ def _blocks(loops, order, connections):
 
 
 def _gauss_seidel_order(names, connections, fmap):
+    """Repeatedly take the first instance (declaration order) with no connection from an
+    instance not yet placed; in feedback, the one with no strong input left and fewest inputs
+    left (then the fewest strong ones). Incoming counts are kept per instance and a heap holds
+    the ready ones, so a chain of thousands of instances is ordered in linear time."""
+    import heapq
+
+    pos = {n: i for i, n in enumerate(names)}
     edges = {}  # (src, dst) -> strong?
     for c in connections:
         if c.src == c.dst:
             continue
         strong = c.dst_var in fmap[c.dst]
         edges[(c.src, c.dst)] = edges.get((c.src, c.dst), False) or strong
-    remaining = list(names)
+    n_in = dict.fromkeys(names, 0)  # connections from instances not yet placed
+    n_strong = dict.fromkeys(names, 0)
+    out = {n: [] for n in names}
+    for (s, d), st in edges.items():
+        n_in[d] += 1
+        n_strong[d] += st
+        out[s].append((d, st))
+    remaining = set(names)
+    ready = [pos[n] for n in names if n_in[n] == 0]
+    heapq.heapify(ready)
     order = []
     while remaining:
-        def incoming(n, strong_only):
-            return [s for (s, d), st in edges.items()
-                    if d == n and s in remaining and s != n and (st or not strong_only)]
-
-        pick = next((n for n in remaining if not incoming(n, False)), None)
-        if pick is None:  # feedback: break weak edges first, fewest of them
-            cands = [n for n in remaining if not incoming(n, True)]
+        while ready and names[ready[0]] not in remaining:
+            heapq.heappop(ready)
+        if ready:
+            pick = names[heapq.heappop(ready)]
+        else:  # feedback: break weak edges first, fewest of them
+            cands = [n for n in remaining if n_strong[n] == 0]
             if cands:
-                pick = min(cands, key=lambda n: (len(incoming(n, False)), names.index(n)))
+                pick = min(cands, key=lambda n: (n_in[n], pos[n]))
             else:  # strong instance cycle without a variable-level loop
-                pick = min(remaining, key=lambda n: (len(incoming(n, True)), names.index(n)))
+                pick = min(remaining, key=lambda n: (n_strong[n], pos[n]))
         order.append(pick)
-        remaining.remove(pick)
+        remaining.discard(pick)
+        for d, st in out[pick]:
+            n_in[d] -= 1
+            n_strong[d] -= st
+            if n_in[d] == 0 and d in remaining:
+                heapq.heappush(ready, pos[d])
     return order
