@@ -136,7 +136,14 @@ def load(path, sets=(), swaps=(), algorithm=None, start=None, stop=None, step=No
         fmu_paths[name] = _fmu_path(base / inst["fmu"], f"{where}: instances.{name}.fmu", build)
     me = {n: settings_from_table(inst, f"{where}: instances.{n}")
           for n, inst in instances.items()}
-    models = {n: FmuModel(p, me[n][0]) for n, p in fmu_paths.items()}
+    # one model per FMU file and interface, shared by its instances (one read, one
+    # extraction; master.algorithm.Resolved splits it for canBeInstantiatedOnlyOncePerProcess)
+    loaded, models = {}, {}
+    for n, p in fmu_paths.items():
+        key = (str(Path(p).resolve()), me[n][0])
+        if key not in loaded:
+            loaded[key] = FmuModel(p, me[n][0])
+        models[n] = loaded[key]
     for item in swaps:
         name, new_path = _parse_swap(item, instances, where)
         new_path = _fmu_path(Path(new_path), f"--swap {item}", build)

@@ -185,17 +185,13 @@ class Resolved:
         names = [i.name for i in system.instances]
         if len(set(names)) != len(names):
             raise MasterError(f"{w}: duplicate instance names")
-        for spec in system.instances:
-            m = (models or {}).get(spec.name)
-            if m is None or getattr(m, "interface", "cs") != spec.interface:
-                m = FmuModel(spec.fmu, spec.interface)
-            if spec.map:
-                m = m.renamed(spec.map, f"{w}: instances.{spec.name}.map")
-            self.models[spec.name] = m
+        self._share_models(system, models or {})
         problems = []  # what loading would refuse, found before anything is instantiated
+        checked = {}  # one check per model object (instances share them)
         for name, m in self.models.items():
-            problems += [f"{w}: instances.{name}.fmu ({m.path}): {p}"
-                         for p in fmu_check.problems(m)]
+            if id(m) not in checked:
+                checked[id(m)] = fmu_check.problems(m)
+            problems += [f"{w}: instances.{name}.fmu ({m.path}): {p}" for p in checked[id(m)]]
         if problems:
             raise FmuError("FMU check failed:\n  " + "\n  ".join(problems))
         self.me = {s.name: s.me or MeSettings() for s in system.instances
@@ -286,6 +282,47 @@ class Resolved:
                 self.warnings.append(f"{w}: record: the default record leaves out {left}")
         self.memory_bytes = 8 * (self.rows * len(self.record) + self.nsteps * len(self.ext_keys))
         _check_memory(self, w)
+
+
+    def _share_models(self, system, given):
+        """One ``FmuModel`` (one read of the modelDescription, one extraction, one loaded
+        shared library) per FMU file and interface, shared by all its instances: a system of
+        a thousand instances of one FMU costs one library, not a thousand copies of it.
+
+        FMI allows several instances per loaded library only when the FMU does not declare
+        ``canBeInstantiatedOnlyOncePerProcess``; such an FMU gets a model (an extraction,
+        hence a separate copy of the library with its own globals) per instance, also when
+        the caller passed one model object for several instances."""
+        w = system.where
+        shared, views, used = {}, {}, set()
+        for spec in system.instances:
+            m = given.get(spec.name)
+            if m is None or getattr(m, "interface", "cs") != spec.interface:
+                key = (str(Path(spec.fmu).resolve()), spec.interface)
+                m = shared.get(key)
+                if m is None or once_per_process(m):
+                    m = FmuModel(spec.fmu, spec.interface)
+                    shared.setdefault(key, m)
+            elif id(m) in used and once_per_process(m):
+                m = FmuModel(m.path, m.interface)
+            used.add(id(m))
+            if spec.map:
+                vkey = (id(m), repr(sorted(spec.map.items(), key=repr)))
+                if vkey not in views or once_per_process(m):
+                    views[vkey] = m.renamed(spec.map, f"{w}: instances.{spec.name}.map")
+                m = views[vkey]
+            self.models[spec.name] = m
+
+
+def once_per_process(model) -> bool:
+    """The FMU declares canBeInstantiatedOnlyOncePerProcess (FMI 2 and 3): its library
+    may hold one instance only."""
+    md = getattr(model, "md", None)
+    iface = None
+    if md is not None:
+        iface = md.modelExchange if getattr(model, "interface", "cs") == "me" else \
+            md.coSimulation
+    return bool(getattr(iface, "canBeInstantiatedOnlyOncePerProcess", False))
 
 
 def available_memory() -> int | None:
@@ -387,7 +424,7 @@ def _cleanup(models):
     should end at once."""
     from concurrent.futures import ThreadPoolExecutor
 
-    models = [m for m in models if m._unzipdir is not None]
+    models = list({id(m): m for m in models if m._unzipdir is not None}.values())
     if len(models) > 1:
         with ThreadPoolExecutor(min(len(models), 8)) as pool:
             list(pool.map(lambda m: m.cleanup(), models))

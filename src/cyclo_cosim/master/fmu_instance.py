@@ -154,6 +154,7 @@ class FmuModel:
                            md.coSimulation).modelIdentifier
         self.sha256 = sha256_file(self.path)
         self._unzipdir = None
+        self._library = {}  # fmpy slave class -> [loaded template slave, instances using it]
         self.variables: dict[str, Var] = {}  # scalars and array elements, by name
         self.arrays: dict[str, Var] = {}  # array variables (shape set), by name
         self.declared: list[Var] = []  # every variable as declared, for inspect
@@ -267,6 +268,7 @@ class FmuModel:
                                f"has a variable '{ours}' (map it to another name too)")
         new = copy.copy(self)
         new._unzipdir = None
+        new._library = {}
         name = lambda n: full.get(n, n)  # noqa: E731
 
         def ren(v):
@@ -328,6 +330,39 @@ class FmuModel:
                 shutil.rmtree(target, ignore_errors=True)  # nothing half-extracted stays
                 raise FmuError(f"{self.path}: cannot extract ({err})") from None
         return self._unzipdir
+
+    def new_slave(self, cls, instance_name, call_logger=None):
+        """An fmpy slave object for one instance, on this model's one loaded library.
+
+        fmpy's constructor loads the library (dlopen) and binds every FMI function of it
+        (``inspect.signature`` for each: milliseconds); the first instance pays that once, in
+        a template that is never instantiated itself, and every instance gets a shallow copy
+        of it (the same library handle and bound functions, its own component, name and
+        logger). ``release_slave`` unloads the library when the last instance is freed: one
+        dlclose for the one dlopen, however many instances."""
+        entry = self._library.get(cls)
+        if entry is None:
+            template = cls(guid=self.md.guid if self.fmi == 2 else self.md.instantiationToken,
+                           unzipDirectory=self.unzipdir, modelIdentifier=self.identifier,
+                           instanceName=instance_name)
+            entry = self._library[cls] = [template, 0]
+        slave = copy.copy(entry[0])
+        slave.instanceName = instance_name
+        slave.fmiCallLogger = call_logger
+        slave.component = None
+        slave.callbacks = None
+        entry[1] += 1
+        return slave
+
+    def release_slave(self, slave):
+        """One instance of ``new_slave`` is freed (or never was instantiated)."""
+        entry = self._library.get(type(slave))
+        if entry is None:
+            return
+        entry[1] -= 1
+        if entry[1] <= 0:
+            del self._library[type(slave)]
+            entry[0].freeLibrary()
 
     def cleanup(self):
         if self._unzipdir is not None:
@@ -415,10 +450,10 @@ class FmuInstance:
         cls = FMU2Slave if m.fmi == 2 else FMU3Slave
         on = self.fmi_logging is not None
         try:
-            self.slave = cls(guid=m.md.guid if m.fmi == 2 else m.md.instantiationToken,
-                             unzipDirectory=m.unzipdir, modelIdentifier=m.identifier,
-                             instanceName=self.name,
-                             fmiCallLogger=fmu_log.call_logger(self.name) if on else None)
+            self.slave = m.new_slave(cls, self.name,
+                                     fmu_log.call_logger(self.name) if on else None)
+        except FmuError:
+            raise
         except Exception as err:
             raise FmuError(f"{m.path}: cannot load the shared library ({err})") from None
         # FMU messages go to logging (instance, status, category), not to stdout
@@ -448,9 +483,11 @@ class FmuInstance:
     def close(self):
         """Terminate (if legal in the current state) and free; safe to call on every path.
 
-        fmpy's ``freeInstance()`` calls fmiXFreeInstance and then unloads the library itself
-        (one ``dlclose`` for the one ``dlopen`` of this slave): unloading it again here would
-        drop a reference held by another instance of the same FMU, or close a freed handle."""
+        The library is the model's, shared by its instances (``FmuModel.new_slave``): this
+        frees the instance (fmiXFreeInstance, not fmpy's ``freeInstance()``, which would also
+        dlclose the shared handle) and hands the slave back; the model unloads the library
+        once, after its last instance. A fatal instance is not freed (FMI: no further calls),
+        and its library stays loaded."""
         if self.slave is None:
             return
         s, self.slave = self.slave, None
@@ -465,11 +502,11 @@ class FmuInstance:
             pass
         try:
             if getattr(s, "component", None):
-                s.freeInstance()
-            else:  # instantiate returned NULL: nothing to free but the library
-                s.freeLibrary()
+                getattr(s, f"fmi{self.model.fmi}FreeInstance")(s.component)
         except Exception:
             pass
+        # instantiate returned NULL, or the instance is freed: release the library reference
+        self.model.release_slave(s)
 
     def discard_status(self):
         """After an FMI 2 doStep Discard: (fmi2Terminated, fmi2LastSuccessfulTime or None)."""
