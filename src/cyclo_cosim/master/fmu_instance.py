@@ -365,6 +365,10 @@ class FmuModel:
             entry[0].freeLibrary()
 
     def cleanup(self):
+        """Remove the extraction. A library still held (by an instance left unfreed after a
+        fatal error) stays loaded but is forgotten: the next run extracts and loads afresh
+        rather than copy a template whose directory is gone."""
+        self._library.clear()
         if self._unzipdir is not None:
             shutil.rmtree(self._unzipdir, ignore_errors=True)
             self._unzipdir = None
