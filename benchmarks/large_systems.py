@@ -14,7 +14,8 @@ Columns:
   * us/step: stepping time per communication step (C kernel)
   * ns/FMU-step: the same per instance (N + 1 instances)
   * KiB/inst: the peak resident memory (VmHWM) over that of a 1-gain chain run for the
-    same number of steps (same recording), per added instance
+    same number of steps (same recording), per added instance; at small N the difference
+    is within the peak's run-to-run noise (a few hundred KiB), so only large N says much
   * ratio: ns/FMU-step over the first row's (the goal: <= 1.5 at N = 1000 vs N = 10)
 """
 import argparse
