@@ -53,31 +53,18 @@ def read_csv(path):
 
 
 def load_result(path):
-    """The result CSV as a DataFrame; CliError naming the file when unreadable or incomplete."""
-    from pathlib import Path
-
-    import pandas as pd
-
+    """A mission result CSV as (DataFrame, Columns); CliError naming the file when unreadable,
+    incomplete or lacking the mission columns."""
     from ..analysis.columns import mission_columns
     from ..errors import CliError
-    from ..results import verify
 
-    path = Path(path)
-    if not path.is_file():
-        raise CliError(f"{path}: result file not found")
-    verify(path)  # refuse a CSV that does not match its sidecar (truncated, another run)
-    try:
-        df = pd.read_csv(path)
-    except (pd.errors.ParserError, pd.errors.EmptyDataError, UnicodeDecodeError) as err:
-        raise CliError(f"{path}: not a readable CSV ({err})") from None
+    df = read_csv(path)
     cols = mission_columns()
     missing = cols.missing(df)
     if missing:
         raise CliError(f"{path}: missing column(s) {', '.join(missing)} (a mission result "
                        "needs them; see docs/mission.md). For any other result use "
                        "--step SIGNAL:REF (e.g. --step plant.y:ctrl.ref)")
-    if len(df) < 2:
-        raise CliError(f"{path}: needs at least two rows, has {len(df)}")
     return df, cols
 
 
