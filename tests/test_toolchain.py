@@ -241,6 +241,7 @@ def test_a_change_that_alters_no_generated_text_keeps_the_fmu_bytes(tmp_path):
     ('m.input("w", 0.0, "furlong")', "variable 'w' has unknown unit 'furlong'"),
     ('m.variables.append(__import__("cyclo_cosim.fmu_build.model", fromlist=["V"]).Variable('
      '"bad", "local", "Real", "m"))', "variable 'bad' has bad causality 'local'"),
+    ('m.hold_while(m.h > 0)', "hold condition uses 'h'"),
 ])
 def test_bad_model_definition_fails_naming_model_and_variable(tmp_path, fault, message):
     lag = LAG.replace("    return m\n", f"    {fault}\n    return m\n")
@@ -286,3 +287,55 @@ def test_same_sources_in_another_folder_give_the_same_fmu_bytes(tmp_path):
     for fmi in (2, 3):
         rel = Path(f"fmi{fmi}") / "lag.fmu"
         assert (a / "fmus" / rel).read_bytes() == (b / "fmus" / rel).read_bytes()
+
+
+HELD = '''
+from cyclo_cosim.fmu_build.model import Model
+
+def define():
+    m = Model("held", description="a unit ramp whose RK4 sub-steps are skipped while held",
+              solver_step=1e-3)
+    hold = m.input("hold", 0.0, "1", "1: skip the continuous stage of doStep")
+    x = m.state("x", 0.0, "m")
+    m.derivative("x", 1 + 0 * x)  # never zero: a skipped RK4 stage shows as x not moving
+    m.hold_while(hold > 0.5)
+    m.output("x", x, "m", "the ramp")
+    return m
+'''
+
+
+@pytest.mark.parametrize("fmi", [2, 3])
+def test_hold_condition_skips_the_rk4_substeps_of_that_step(tmp_path, fmi):
+    """Model.hold_while: while the condition is true doStep does no RK4 work at all. The
+    ramp's derivative is 1 even while held (a model would declare hold only where its
+    derivatives are zero; here breaking that makes the skip visible): held steps leave x
+    bit for bit, free steps advance it by h (to rounding over the 250 sub-steps), and the FMU
+    still validates. A model without hold_while generates no hold function."""
+    models = make_models(tmp_path, extra={"held": HELD})
+    fmus = tmp_path / "fmus"
+    B.build(["held", "lag"], (fmi,), models_dir=models, fmu_dir=fmus)
+    path = fmus / f"fmi{fmi}" / "held.fmu"
+    assert validate_fmu(str(path)) == []
+    with zipfile.ZipFile(path) as z:
+        assert "held_hold" in z.read("sources/held_casadi.c").decode()
+    with zipfile.ZipFile(fmus / f"fmi{fmi}" / "lag.fmu") as z:
+        assert "_hold" not in z.read("sources/lag_casadi.c").decode()
+    fmu, vr = slave(path, fmi)
+    fmu.instantiate()
+    if fmi == 2:
+        fmu.setupExperiment(startTime=0.0)
+    fmu.enterInitializationMode()
+    fmu.exitInitializationMode()
+    get = fmu.getReal if fmi == 2 else fmu.getFloat64
+    set_ = fmu.setReal if fmi == 2 else fmu.setFloat64
+    h, t, xs = 0.25, 0.0, []
+    for hold in [0] * 4 + [1] * 100 + [0] * 4:
+        set_([vr["hold"]], [float(hold)])
+        fmu.doStep(t, h)
+        t += h
+        xs.append(get([vr["x"]])[0])
+    fmu.terminate()
+    fmu.freeInstance()
+    assert xs[:4] == pytest.approx([0.25, 0.5, 0.75, 1.0], rel=1e-12)
+    assert all(x == xs[3] for x in xs[4:104])  # held: not one sub-step taken
+    assert xs[104:] == pytest.approx([1.25, 1.5, 1.75, 2.0], rel=1e-12)

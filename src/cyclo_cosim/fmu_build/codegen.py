@@ -6,6 +6,8 @@ The FMI wrapper calls exactly these generated functions (all take and return den
     NAME_update(xc, xd, u, p, h)  -> (xc1, xd1)     jump at the start of doStep
     NAME_step(xc, xd, u, p, hs)   -> xc1            one RK4 sub-step plus projection
     NAME_output(xc, xd, u, p)     -> y              outputs (timer outputs excluded)
+    NAME_hold(xc, xd, u, p)       -> held           only with Model.hold_while: nonzero skips
+                                                    the RK4 sub-steps of this doStep
 
 A model that reads ``Model.time`` gets one more trailing argument ``t`` on update, step and
 output (the step's start, the sub-step's start, the current time); RK4 evaluates the
@@ -114,6 +116,9 @@ def make_functions(model: Model) -> dict[str, ca.Function]:
         ys = [v.expr for v in model.of("output") if not v.timer]
         output = ca.Function(f"{name}_output", args + targ, [_vec(ys)], names + tname, ["y"])
     fns = {"init": init, "update": update, "step": step, "output": output}
+    if model.hold is not None:
+        fns["hold"] = ca.Function(f"{name}_hold", args + targ, [model.hold], names + tname,
+                                  ["held"])
     if model.model_exchange:
         blockers = model.model_exchange_blockers
         if blockers:
@@ -175,7 +180,7 @@ def structure(model: Model, fns: dict[str, ca.Function]) -> Generated:
 def generate_c(model: Model, fns: dict[str, ca.Function], out_dir: Path) -> Path:
     """Write ``NAME_casadi.c`` and ``.h`` into ``out_dir``; returns the C file."""
     cg = ca.CodeGenerator(f"{model.name}_casadi.c", {"with_header": True})
-    for key in FUNCTIONS + (("deriv",) if "deriv" in fns else ()):
+    for key in FUNCTIONS + tuple(k for k in ("deriv", "hold") if k in fns):
         cg.add(fns[key])
     out_dir.mkdir(parents=True, exist_ok=True)
     cg.generate(str(out_dir) + "/")

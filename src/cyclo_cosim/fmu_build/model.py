@@ -13,6 +13,10 @@ Execution contract of every FMU built from a ``Model`` (FMI ``doStep(t, h)``):
 2. ``continuous``: ``xc`` is integrated from t to t+h with the inputs held, by fixed-step RK4 with
    ``n = ceil(h / solver_step)`` equal sub-steps. After every sub-step the optional
    ``projection`` ``xc <- f_proj(xc, xd, u, p)`` runs (hard constraints such as ground contact).
+   If the model declares a ``hold`` condition (``Model.hold_while``) and it is true after the
+   update, this whole stage is skipped: ``xc`` keeps its value and no RK4 work is done. It is
+   for states that provably do not move then (an inactive plant whose derivatives are all
+   multiplied by ``active``), so skipping changes the cost and not the result.
 3. outputs ``y = f_out(xc, xd, u, p)`` are evaluated whenever they are read. An output whose
    expression depends on an input is direct feedthrough; the ModelStructure says so.
 
@@ -107,6 +111,9 @@ class Model:
     # importer integrates). Only for models whose whole behaviour is that ODE: see
     # ``model_exchange_blockers``; the build refuses the others with the reasons.
     model_exchange: bool = False
+    # Optional condition (SX over parameters, inputs, post-update states, time) under which
+    # doStep skips the RK4 sub-steps and projections; see ``hold_while``.
+    hold: ca.SX | None = None
 
     # -- declaring the interface -------------------------------------------------------------
     def parameter(self, name, value, unit=None, description="", type="Real", tunable=False):
@@ -199,6 +206,19 @@ class Model:
     def projection(self, name, expr):
         self._state(name, "continuous").projection = ca.SX(expr)
 
+    def hold_while(self, expr):
+        """Skip the continuous stage of doStep (RK4 sub-steps and projections) while ``expr``
+        is true, evaluated after the update. Declare it only where the derivatives are exactly
+        zero and the projections the identity (e.g. ``ca.logic_not(on)`` in a plant whose
+        derivatives are ``on * ...``): the states are then held bit for bit either way, and the
+        step costs the update alone. The generated ``NAME_hold`` is evaluated once per doStep."""
+        if self.hold is not None:
+            raise ModelError(f"model '{self.name}': hold_while declared twice")
+        self.hold = ca.SX(expr)
+        if self.hold.numel() != 1:
+            raise ModelError(f"model '{self.name}': hold_while needs a scalar condition, got "
+                             f"{self.hold.size1()}x{self.hold.size2()}")
+
     # -- views used by the code generator ----------------------------------------------------
     def of(self, causality):
         return [v for v in self.variables if v.causality == causality]
@@ -262,6 +282,8 @@ class Model:
                 e = getattr(s, kind)
                 if e is not None:
                     yield f"{kind} of state '{s.name}'", e
+        if self.hold is not None:
+            yield "hold condition", self.hold
 
     def _check_free_symbols(self, where):
         params = [v.sym for v in self.of("parameter")]

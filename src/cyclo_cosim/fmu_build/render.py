@@ -157,6 +157,7 @@ def context(model: Model, gen: Generated, guid: str, sources: list[str]) -> dict
         "continuous": model.continuous,
         "c_after_step": model.c_after_step,
         "uses_time": model.uses_time,
+        "hold": model.hold is not None,
         "sources": sources,
         "fmi3_stubs": fmi3_stubs(model.model_exchange),
         # Model Exchange (model.model_exchange): state/derivative rows, C state index per vr
