@@ -115,6 +115,10 @@ def define() -> Model:
     m.projection("wx", ca.if_else(touch, 0, X[10]))
     m.projection("wy", ca.if_else(touch, 0, X[11]))
 
+    # inactive: every derivative is on * (...) = 0 and the ground projection is the identity,
+    # so the state holds bit for bit; skip the RK4 work (the step costs the latch update alone)
+    m.hold_while(ca.logic_not(on))
+
     # hand-over latch
     qh = V.level_quat(u["yaw0"])
     latch = dict(x=u["x0"], y=u["y0"], z=ca.fmax(u["z0"], 0), vx=u["vx0"], vy=u["vy0"],

@@ -106,6 +106,10 @@ def define() -> Model:
         m.derivative(f"omega_act{n}", on * V.motor_rate(w, rdir * u[f"omega{n}"],
                                                         P["omega_max_water"], P["tau_motor"]))
 
+    # inactive: every derivative is on * (...) = 0, so the state
+    # holds bit for bit; skip the RK4 work (the step costs the latch update alone)
+    m.hold_while(ca.logic_not(on))
+
     m.update("x", ca.if_else(rising, u["x0"], x))
     m.update("y", ca.if_else(rising, u["y0"], y))
     m.update("theta", ca.if_else(rising, u["yaw0"], th))

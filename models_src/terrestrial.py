@@ -82,6 +82,10 @@ def define() -> Model:
                      on * V.motor_rate(W[i], -rdir * u[f"omega{i + 1}"], P["omega_max"],
                                        P["tau_motor"]))
 
+    # inactive: every derivative is on * (...) = 0, so the state
+    # holds bit for bit; skip the RK4 work (the step costs the latch update alone)
+    m.hold_while(ca.logic_not(on))
+
     m.update("x", ca.if_else(rising, u["x0"], x))
     m.update("y", ca.if_else(rising, u["y0"], y))
     m.update("theta", ca.if_else(rising, u["yaw0"], th))

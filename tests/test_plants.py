@@ -492,6 +492,60 @@ def test_handover_latch(plant, name):
     assert abs(got["x"] - 1.0) < 0.1 and abs(got["y"] - 2.0) < 0.1
 
 
+@pytest.mark.parametrize("name", PLANTS)
+def test_inactive_plant_holds_every_output_bit_for_bit_over_many_steps(plant, name):
+    """An inactive plant skips its RK4 work (Model.hold_while) and only runs the latch
+    update: over 500 steps of varying commands and hand-over inputs every output stays
+    exactly as it was (no drift, no -0.0/+0.0 flip), and a rising edge still latches."""
+    start, profile = PLANTS[name]
+    p = plant(name, **start)
+    run(p, profile, 0.3, 0.01)  # moving, active from t = 0
+    p.step(0.01, active=0.0)
+    before = p.get()
+    rng = np.random.default_rng(14)
+    for k in range(500):
+        cmd = {f"omega{i}": float(rng.uniform(-900, 900)) for i in range(1, 5)}
+        got = p.step(0.02, active=0.0, servo=float(rng.uniform(-0.5, 0.5)),
+                     x0=float(rng.normal()), yaw0=float(rng.normal()), **cmd)
+        for n, v in before.items():
+            assert np.float64(got[n]).tobytes() == np.float64(v).tobytes(), (k, n)
+    p.step(0.01, active=1.0, x0=3.0, y0=-4.0, z0=0.0, vx0=0.0, vy0=0.0, vz0=0.0, yaw0=0.5)
+    got = p.get()
+    assert abs(got["x"] - 3.0) < 0.05 and abs(got["y"] + 4.0) < 0.05
+
+
+@pytest.mark.parametrize("name", PLANTS)
+def test_skipped_rk4_step_of_an_inactive_plant_would_not_have_moved_it(name):
+    """hold_while is only right where the skipped sub-step is the identity. Check that on
+    the plant's own generated functions: at random states and inputs (above and below
+    ground) with active = 0 the hold condition is true and one RK4 sub-step plus projection
+    returns the state bit for bit; with active = 1 the same step moves it."""
+    import importlib
+
+    from cyclo_cosim.fmu_build import codegen
+    model = importlib.import_module(f"models_src.{name}").define()
+    fns = codegen.make_functions(model)
+    inputs = [v.name for v in model.of("input")]
+    p = np.array([v.start for v in model.of("parameter")])
+    rng = np.random.default_rng(7)
+    for trial in range(20):
+        xc = rng.normal(scale=[50 if s.name.startswith("omega") else 1.0
+                               for s in model.continuous])
+        names = [s.name for s in model.continuous]
+        if "qw" in names:
+            i = names.index("qw")
+            xc[i:i + 4] /= np.linalg.norm(xc[i:i + 4])
+        xd = rng.integers(0, 2, len(model.discrete)).astype(float)
+        u = rng.normal(size=len(inputs)) * 100
+        u[inputs.index("active")] = 0.0
+        assert float(fns["hold"](xc, xd, u, p)) == 1.0
+        x1 = np.array(fns["step"](xc, xd, u, p, 1e-3)).ravel()
+        assert x1.tobytes() == xc.tobytes(), trial
+        u[inputs.index("active")] = 1.0
+        assert float(fns["hold"](xc, xd, u, p)) == 0.0
+        assert np.any(np.array(fns["step"](xc, xd, u, p, 1e-3)).ravel() != xc), trial
+
+
 # -- the paper's ideal model (parameter ideal = 1: printed eqs. 3-5) ----------------------------
 
 def test_ideal_aerial_is_eq3_without_lags_or_drag(plant):
