@@ -6,8 +6,10 @@ Pinned to one core. Rows:
   * the whole mission at the default step with the C kernel (and the Python executor):
     stepping-loop wall time, simulated s per wall s (goal >= 500x);
   * FMU time: for every instance, a C loop of bare doStep calls over the same number of steps
-    (its inputs held at their start values; each FMU's doStep costs the same whatever the
-    inputs, since controllers and plants evaluate their full update/RK4 every step);
+    (its inputs held at their start values; a controller's doStep costs the same whatever the
+    inputs, since it evaluates its full update every step). A plant skips its RK4 work while
+    inactive (Model.hold_while), so each plant is timed active and held, and its FMU time is
+    the two weighted by the share of mission steps it is active (fsm.mode);
   * master time = stepping loop - FMU time: get/set exchange, recording, kernel bookkeeping.
 """
 import argparse
@@ -21,14 +23,20 @@ from cyclo_cosim.master.observer import Recorder
 from cyclo_cosim.master.program import OP_STEP, Executor, Program
 
 
-def bare_dostep(spec, n, step, stop):
-    """Seconds for n bare doStep calls of one instance (parameters as in the scenario)."""
+# Plant instance -> the fsm.mode in which it is active (models_src/fsm.py MODES).
+PLANT_MODES = {"terrestrial": 1, "aerial": 2, "aquatic": 3}
+
+
+def bare_dostep(spec, n, step, stop, extra=None):
+    """Seconds for n bare doStep calls of one instance (parameters as in the scenario, plus
+    ``extra`` values such as a plant's ``active``)."""
     m = FmuModel(spec.fmu)
     inst = FmuInstance(spec.name, m)
     inst.instantiate()
     inst.enter_initialization(0.0, stop)
-    if spec.values:
-        inst.set_values([(m.variables[k], v) for k, v in spec.values.items()])
+    values = dict(spec.values or {}, **(extra or {}))
+    if values:
+        inst.set_values([(m.variables[k], v) for k, v in values.items()])
     inst.exit_initialization()
     prog = Program()
     prog.add(OP_STEP, 0, 0, [], [], [spec.name])
@@ -60,8 +68,18 @@ def main():
 
     c, py = best("c"), best("python")
     n = c.steps
-    fmu = {s.name: min(bare_dostep(s, n, sysm.step, sysm.stop) for _ in range(args.repeat))
-           for s in sysm.instances}
+    mode = c.column("fsm.mode")
+    fmu, held = {}, {}
+    for s in sysm.instances:
+        def bare(extra=None):
+            return min(bare_dostep(s, n, sysm.step, sysm.stop, extra) for _ in range(args.repeat))
+        if s.name in PLANT_MODES:
+            share = float((mode == PLANT_MODES[s.name]).mean())
+            on, off = bare({"active": 1.0}), bare({"active": 0.0})
+            held[s.name] = (share, on, off)
+            fmu[s.name] = share * on + (1 - share) * off
+        else:
+            fmu[s.name] = bare()
     fmu_total = sum(fmu.values())
     print(f"mission: {len(sysm.instances)} FMUs, {len(sysm.connections)} connections, "
           f"{n} steps of {sysm.step:g} s = {sim_t:g} s simulated, "
@@ -78,6 +96,10 @@ def main():
     for name, secs in sorted(fmu.items(), key=lambda kv: -kv[1]):
         print(f"| {'FMU ' + name:28s} | {secs:7.3f} | {secs / n * 1e6:8.2f} | "
               f"{100 * secs / c.step_time:5.1f}% |")
+    for name, (share, on, off) in sorted(held.items()):
+        print(f"| {'  ' + name + f' active {share:.0%}':28s} |         | {on / n * 1e6:8.2f} |"
+              f"        |\n| {'  ' + name + ' held':28s} |         | {off / n * 1e6:8.2f} |"
+              f"        |")
     master = c.step_time - fmu_total
     for label, secs in (("FMUs (sum of bare doStep)", fmu_total),
                         ("master (exchange, recording)", master)):
