@@ -105,9 +105,10 @@ def main():
                         ("master (exchange, recording)", master)):
         print(f"| {label:28s} | {secs:7.3f} | {secs / n * 1e6:8.2f} | "
               f"{100 * secs / c.step_time:5.1f}% |")
-    goal = sim_t / c.step_time >= 500
-    print(f"\ngoal >= 500x real time: {'met' if goal else 'NOT met'} "
-          f"({sim_t / c.step_time:.0f}x stepping loop, {sim_t / c.wall_time:.0f}x whole run)")
+    for goal in (500, 2500):  # issue 14 raised it to 2500x
+        met = sim_t / c.step_time >= goal
+        print(f"\ngoal >= {goal}x real time: {'met' if met else 'NOT met'} "
+              f"({sim_t / c.step_time:.0f}x stepping loop, {sim_t / c.wall_time:.0f}x whole run)")
 
 
 if __name__ == "__main__":
