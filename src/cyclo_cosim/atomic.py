@@ -61,3 +61,17 @@ def write_atomic(target, data) -> Path:
     with atomic_path(target) as tmp:
         tmp.write_bytes(data.encode() if isinstance(data, str) else data)
     return Path(target)
+
+
+def save_figure(fig, target, **savefig_kw) -> Path:
+    """Write a matplotlib figure as PNG through ``atomic_path`` and close it on every path
+    (a figure left open keeps its memory for the rest of the process). ``savefig_kw`` go to
+    ``fig.savefig`` (dpi, metadata)."""
+    import matplotlib.pyplot as plt
+
+    try:
+        with atomic_path(target) as tmp:
+            fig.savefig(tmp, format="png", **savefig_kw)
+    finally:
+        plt.close(fig)
+    return Path(target)

@@ -29,7 +29,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .atomic import atomic_path, write_atomic
+from .atomic import save_figure, write_atomic
 from .errors import CliError
 
 DEFAULT_RTOL = 1e-3
@@ -344,13 +344,7 @@ def plot_signal(cmp: Comparison, signal: str, path, result=None, reference=None)
     ax2.set_ylabel("deviation")
     ax2.legend(loc="best", fontsize=8)
     fig.tight_layout()
-    path = Path(path)
-    try:
-        with atomic_path(path) as tmp:
-            fig.savefig(tmp, dpi=90, format="png")
-    finally:
-        plt.close(fig)
-    return path
+    return save_figure(fig, path, dpi=90)
 
 
 def write_report(cmp: Comparison, out_dir, plot=True) -> dict:

@@ -43,7 +43,7 @@ import numpy as np
 import pandas as pd
 
 from . import paths, results
-from .atomic import atomic_path, write_atomic
+from .atomic import save_figure, write_atomic
 from .analysis import metrics as M
 
 CTRL = "ctrl_aerial"
@@ -413,13 +413,7 @@ def run_study(scenario, out_dir, nmpc_fmu=None, ideal=False) -> pd.DataFrame:
 
 
 def _save(fig, path):
-    import matplotlib.pyplot as plt
-
-    try:
-        with atomic_path(path) as tmp:
-            fig.savefig(tmp, dpi=110, format="png")
-    finally:
-        plt.close(fig)
+    save_figure(fig, path, dpi=110)
 
 
 def _markdown(table: pd.DataFrame) -> str:

@@ -16,7 +16,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from ..atomic import atomic_path
+from ..atomic import save_figure
 from .columns import MODE_NAMES, Columns  # noqa: E402
 from .metrics import segments  # noqa: E402
 
@@ -31,11 +31,7 @@ def _shade_modes(ax, df, cols):
 
 def _save(fig, path):
     fig.tight_layout()
-    try:
-        with atomic_path(path) as tmp:
-            fig.savefig(tmp, dpi=110, format="png", metadata={"Software": None})
-    finally:
-        plt.close(fig)
+    save_figure(fig, path, dpi=110, metadata={"Software": None})
     return path
 
 

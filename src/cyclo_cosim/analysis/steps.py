@@ -130,14 +130,8 @@ def md_table(table: pd.DataFrame, index=False) -> str:
 
 
 def _save(fig, path):
-    import matplotlib.pyplot as plt
-
-    from ..atomic import atomic_path
-    try:
-        with atomic_path(path) as tmp:
-            fig.savefig(tmp, dpi=100, format="png")
-    finally:
-        plt.close(fig)
+    from ..atomic import save_figure
+    save_figure(fig, path, dpi=100)
 
 
 def _safe(name):
