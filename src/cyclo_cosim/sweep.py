@@ -204,6 +204,31 @@ def points(params: list[Param], samples: int | None = None, seed: int = 0) -> li
     return out
 
 
+def explicit_points(pts, params: list[Param], samples=None) -> list[dict]:
+    """Runs given point by point: each a dict of exactly the ``params`` targets with finite
+    numbers (anything else is an error naming the point and key, never a silent default)."""
+    if samples is not None:
+        raise CliError("sweep: give either explicit points or --samples, not both")
+    if not pts:
+        raise CliError("sweep: the list of explicit points is empty")
+    if len(pts) > MAX_RUNS:
+        raise CliError(f"sweep: {len(pts)} explicit points is more than {MAX_RUNS}")
+    targets = [p.target for p in params]
+    out = []
+    for i, pt in enumerate(pts):
+        if not isinstance(pt, dict) or set(pt) != set(targets):
+            got = sorted(pt) if isinstance(pt, dict) else type(pt).__name__
+            raise CliError(f"sweep: point {i} has keys {got}, expected {sorted(targets)}")
+        row = {}
+        for k in targets:
+            v = pt[k]
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+                raise CliError(f"sweep: point {i}: {k} = {v!r} is not a finite number")
+            row[k] = float(v)
+        out.append(row)
+    return out
+
+
 # -- metrics ---------------------------------------------------------------------------------
 
 def parse_metrics(texts) -> list:
@@ -381,6 +406,9 @@ class Sweep:
     metrics: list = field(default_factory=lambda: list(DEFAULT_METRICS))
     metric_signals: list | None = None
     command: list | None = None  # replaces ``cyclo-cosim run`` (benchmarks, tests)
+    # explicit runs (list of {target: value}, e.g. Saltelli samples made by
+    # cyclo_cosim.sensitivity) instead of the grid / Monte Carlo of ``params``
+    points: list | None = None
 
     def extra_args(self):
         out = []
@@ -390,8 +418,12 @@ class Sweep:
                 out.append(f"--{name}={_fmt(v)}")
         return out
 
-    def points(self):
-        return points(self.params, self.samples, self.seed)
+    def run_points(self):
+        """The runs' parameter values: ``points`` when given (checked against ``params``),
+        else the grid / Monte Carlo of ``params``."""
+        if self.points is None:
+            return points(self.params, self.samples, self.seed)
+        return explicit_points(self.points, self.params, self.samples)
 
     def check(self):
         """Validate the scenario with every parameter at its lowest and at its highest value
@@ -403,7 +435,7 @@ class Sweep:
             raise CliError(f"{self.scenario}: scenario file not found")
         if self.timeout is not None and not self.timeout > 0:
             raise CliError(f"--timeout must be > 0, got {self.timeout}")
-        pts = self.points()
+        pts = self.run_points()
         lo = {k: min(p[k] for p in pts) for k in pts[0]}
         hi = {k: max(p[k] for p in pts) for k in pts[0]}
         hashes = {}
@@ -423,7 +455,8 @@ class Sweep:
     def spec(self, fmu_hashes):
         return {
             "scenario": str(self.scenario), "scenario_sha256": _sha256(self.scenario),
-            "fmus": fmu_hashes, "mode": "monte-carlo" if self.samples else "grid",
+            "fmus": fmu_hashes, "mode": "explicit" if self.points is not None
+            else "monte-carlo" if self.samples else "grid",
             "samples": self.samples, "seed": self.seed if self.samples else None,
             "params": [p.spec() for p in self.params], "sets": list(self.sets),
             "swaps": list(self.swaps), "extra": self.extra_args(), "timeout": self.timeout,
@@ -483,7 +516,7 @@ def run_sweep(sweep: Sweep, out_dir, scheduler=None, workers=2, progress=True, c
     spec = sweep.spec(fmu_hashes)
     if sweep.command:
         spec["command"] = list(sweep.command)
-    pts = sweep.points()
+    pts = sweep.run_points()
     out = Path(out_dir).resolve()
     runs = out / "runs"
     width = max(4, len(str(len(pts) - 1)))
