@@ -10,11 +10,13 @@ set-points (paper eq. 6), those into body-rate set-points and the rate loop into
   ``v_ff_max``), because the interface carries positions only (the NMPC gets the same inputs);
   the drag the vehicle meets at that velocity is fed forward too (``drag_lin``, ``drag_quad``
   from the parameter table), so cruising needs no standing error or wound-up integrator;
-- limits (paper eq. 10-11): the vertical demand is clamped first, then the horizontal demand is
-  scaled so the tilt stays within ``tilt_max`` and the thrust vector within the rotors'
-  collective capacity ``acc_cap`` = 4 k_T omega_max^2 / mass (13.97 m/s2, below acc_max);
-  roll/pitch set-points are clamped to +-``tilt_max`` (0.45 rad, inside the paper's pi/6 so the
-  measured attitude stays within it) and thrust/mass to [acc_min, acc_max] (-5..15 m/s2);
+- limits (paper eq. 9, acceleration, read as thrust/mass like the NMPC; eq. 10, tilt): the
+  vertical demand is clamped first, then the horizontal demand is scaled so the tilt stays
+  within ``tilt_max`` and the thrust vector within the rotors' collective capacity ``acc_cap``
+  = 4 k_T omega_max^2 / mass (13.97 m/s2, below acc_max); roll/pitch set-points are clamped to
+  +-``tilt_max`` (pi/6 - ``TILT_BACKOFF`` = 0.4936 rad: the NMPC bounds its predicted tilt by
+  the same number, so the measured attitude, which overshoots a little, stays inside pi/6) and
+  thrust/mass to [acc_min, acc_max] (-5..15 m/s2, eq. 9);
 - attitude priority: the collective is then lowered, if needed, to the largest thrust for which
   the mixer's allocation keeps every rotor below omega_max with the commanded torques. Without
   these two a climbing, tilting step (e.g. (20, -20, +10) m) asked for ~15 m/s2, the mixer
@@ -44,6 +46,10 @@ STATE_INPUTS = [("x", "m"), ("y", "m"), ("z", "m"), ("vx", "m/s"), ("vy", "m/s")
                 ("vz", "m/s"), ("roll", "rad"), ("pitch", "rad"), ("yaw", "rad"), ("qw", "1"),
                 ("qx", "1"), ("qy", "1"), ("qz", "1"), ("wx", "rad/s"), ("wy", "rad/s"),
                 ("wz", "rad/s")]
+# Back-off of the tilt limit below the paper's pi/6 (eq. 10), the same number as the NMPC's
+# ``nmpc_formulation.Config.tilt_margin`` (tests/test_pid.py checks they agree): the PID clamps
+# its roll/pitch set-point to pi/6 - TILT_BACKOFF, the NMPC its predicted tilt.
+TILT_BACKOFF = 0.03
 REF_INPUTS = [("x_ref", "m"), ("y_ref", "m"), ("z_ref", "m"), ("yaw_ref", "rad")]
 OUTPUTS = [("thrust", "N"), ("tau_x", "N.m"), ("tau_y", "N.m"), ("tau_z", "N.m")]
 
@@ -65,13 +71,13 @@ GAINS = {
     "rate_max": (4.0, "rad/s", "roll/pitch body-rate set-point limit"),
     "yaw_rate_max": (1.0, "rad/s", "yaw-rate set-point limit"),
     "v_ff_max": (8.0, "m/s", "bound on the reference-velocity feed-forward"),
-    "acc_min": (-5.0, "m/s2", "thrust/mass lower limit (paper eq. 10)"),
-    "acc_max": (15.0, "m/s2", "thrust/mass upper limit (paper eq. 10)"),
+    "acc_min": (-5.0, "m/s2", "thrust/mass lower limit (paper eq. 9, read as thrust/mass)"),
+    "acc_max": (15.0, "m/s2", "thrust/mass upper limit (paper eq. 9, read as thrust/mass)"),
     "fz_min": (2.0, "m/s2", "lowest vertical thrust demand kept for attitude authority"),
     "rotor_headroom": (1.0, "1", "share of the rotors' thrust the collective may use once the "
                        "torques are allocated (<1 keeps a reserve)"),
-    "tilt_max": (0.45, "rad", "roll/pitch set-point limit, below the paper's pi/6 (eq. 11) "
-                 "so that the attitude overshoot stays inside it"),
+    "tilt_max": (math.pi / 6 - TILT_BACKOFF, "rad", "roll/pitch set-point limit: the paper's "
+                 "pi/6 (eq. 10) less the back-off the NMPC uses on its predicted tilt"),
 }
 
 

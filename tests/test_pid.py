@@ -83,7 +83,8 @@ def test_aerial_large_steps_respect_tilt_and_thrust_limits():
 
     r = aerial_loop(lambda t: (0.0, 0.0, 55.0 if t >= 5 else 5.0, 0.0), T=30.0)
     acc = r.column("pid.thrust") / MASS
-    assert acc.max() == pytest.approx(15.0 * math.cos(0.45), rel=1e-6)  # limit reached
+    tilt_max = math.pi / 6 - 0.03
+    assert acc.max() == pytest.approx(15.0 * math.cos(tilt_max), rel=1e-6)  # limit reached
     assert acc.max() <= 15.0
     assert step_of(r, "plant.z", 5.0, 55.0)["overshoot_pct"] <= 2.0  # no wound-up integrator
 
@@ -102,6 +103,21 @@ def test_aerial_climbing_tilting_yawing_step_keeps_tilt_and_attitude_authority()
     p = np.c_[r.column("plant.x"), r.column("plant.y"), r.column("plant.z")]
     assert np.linalg.norm(p[-1] - [20.0, -20.0, 15.0]) < 0.2       # and it still gets there
     assert r.column("plant.yaw")[-1] == pytest.approx(1.0, abs=0.01)
+
+
+def test_pid_limits_are_the_nmpcs():
+    """Same limits for both aerial controllers (paper eq. 9 read as thrust/mass, eq. 10 with one
+    back-off): the PID FMU's defaults, read from its modelDescription.xml by fmpy, equal the
+    NMPC formulation's Config."""
+    from fmpy import read_model_description
+
+    from models_src.nmpc_formulation import Config
+    md = read_model_description(str(paths.fmu_path("pid_aerial")))
+    start = {v.name: float(v.start) for v in md.modelVariables if v.causality == "parameter"}
+    c = Config()
+    assert c.tilt_max == math.pi / 6
+    assert start["tilt_max"] == pytest.approx(c.tilt_max - c.tilt_margin, abs=1e-12)
+    assert (start["acc_min"], start["acc_max"]) == (c.acc_min, c.acc_max)
 
 
 def pid_alone(name, ext, T=1.0, params=None):

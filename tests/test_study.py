@@ -53,17 +53,6 @@ def test_ideal_variant_runs_the_plant_without_lags(steps):
     assert lag > 1.0
 
 
-def test_pid_gets_the_nmpc_tilt_back_off():
-    """Same limit, same back-off (paper eq. 10): the study's PID tilt set-point limit equals
-    the NMPC's bound on its predicted tilt."""
-    import math
-
-    from models_src.nmpc_formulation import Config
-    c = Config()
-    assert study.TILT_BACKOFF == c.tilt_margin and c.tilt_max == math.pi / 6
-    assert study.PID_SETS == (f"ctrl_aerial.tilt_max={math.pi / 6 - c.tilt_margin!r}",)
-
-
 def test_plots_of_the_comparison(tmp_path):
     """Per-axis error panels and the 3-D path overlay are written from result frames."""
     import pandas as pd

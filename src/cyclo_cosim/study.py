@@ -23,8 +23,10 @@ those of x); plotted in ``steps.png``, results in ``steps/``. Mission metrics us
 - control effort: integral of thrust^2, of (thrust - m g)^2 (what the controller adds to the
   hover thrust; thrust^2 is dominated by the weight) and of |tau|^2 dt
   (``analysis.metrics.control_effort``); steps also the rotor energy (aerial.power, k_P Omega^3);
-- same tilt limit and back-off for both: the PID runs with its roll/pitch set-point limit
-  ``tilt_max`` = pi/6 - 0.03 rad, the NMPC's bound on the predicted tilt (``TILT_BACKOFF``);
+- same limits for both (the FMUs' defaults, tests/test_pid.py checks they agree): tilt
+  |roll|, |pitch| <= pi/6 (eq. 10) with one back-off of 0.03 rad (the PID's roll/pitch
+  set-point limit ``tilt_max`` = pi/6 - 0.03 rad, the NMPC's bound on its predicted tilt), and
+  eq. 9 read as thrust/mass in [-5, 15] m/s2 by both;
 - ``ideal=True`` (``cyclo-cosim study --ideal``): both controllers again on the paper's ideal
   plants (the plants' parameter ``ideal`` = 1, printed eqs. 3-5), columns "PID ideal",
   "NMPC ideal";
@@ -64,12 +66,6 @@ ACC = (-5.0, 15.0)
 
 
 IDEAL_SETS = ("aerial.ideal=1", "terrestrial.ideal=1", "aquatic.ideal=1")
-# Same tilt limit, same back-off for both controllers (paper eq. 10, |roll|, |pitch| <= pi/6):
-# the NMPC bounds its predicted tilt by pi/6 - tilt_margin (nmpc_formulation.Config, 0.03 rad);
-# the study runs the PID with its tilt set-point limit at the same value (the mission's own PID
-# keeps 0.45 rad). tests/test_study.py checks the number against the NMPC's Config.
-TILT_BACKOFF = 0.03
-PID_SETS = (f"{CTRL}.tilt_max={math.pi / 6 - TILT_BACKOFF!r}",)
 
 
 def _run(scenario, swaps, extra, out_csv, sets=()):
@@ -389,11 +385,9 @@ def run_study(scenario, out_dir, nmpc_fmu=None, ideal=False) -> pd.DataFrame:
     frames, steps = {}, {}
     for name, ctrl, ide in variants:
         csv = out_dir / (name.lower().replace(" ", "_") + ".csv")
-        pid = ctrl == "PID"
-        sets = (IDEAL_SETS if ide else ()) + (PID_SETS if pid else ())
+        sets = IDEAL_SETS if ide else ()
         frames[name] = _run(scenario, swaps[ctrl], extra[ctrl], csv, sets)
-        steps[name] = run_steps(scenario, swaps[ctrl], out_dir, ide,
-                                {"tilt_max": math.pi / 6 - TILT_BACKOFF} if pid else None)
+        steps[name] = run_steps(scenario, swaps[ctrl], out_dir, ide)
     (out_dir / "steps").mkdir(exist_ok=True)
     for k, st in steps.items():
         for name, res in st.items():
