@@ -48,6 +48,7 @@ import itertools
 import json
 import math
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -231,8 +232,17 @@ def explicit_points(pts, params: list[Param], samples=None) -> list[dict]:
 
 # -- metrics ---------------------------------------------------------------------------------
 
+CALL_SPEC = re.compile(r"call:([A-Za-z_]\w*(?:\.[A-Za-z_]\w*)*):([A-Za-z_]\w*)$")
+
+
+class MetricError(CliError):
+    """A ``call:`` metric that cannot be used: bad spec, import failure, not callable, or a
+    result that is not a dict of finite numbers keyed by strings. The message names the spec."""
+
+
 def parse_metrics(texts) -> list:
-    """``final``/``min``/``max``/``mean``/``rms`` or ``rmse:A:B``; comma-separated allowed."""
+    """``final``/``min``/``max``/``mean``/``rms``, ``rmse:A:B`` or ``call:package.module:function``;
+    comma-separated allowed."""
     out = []
     for t in texts or DEFAULT_METRICS:
         for item in t.split(","):
@@ -243,38 +253,104 @@ def parse_metrics(texts) -> list:
                 parts = item.split(":")
                 if len(parts) != 3 or not parts[1] or not parts[2]:
                     raise CliError(f"--metric {item}: expected rmse:SIGNAL:REFERENCE_SIGNAL")
+            elif item.startswith("call:"):
+                if not CALL_SPEC.match(item):
+                    raise MetricError(f"--metric {item}: expected call:package.module:function "
+                                      "(a dotted module path and a function name)")
             elif item not in STATS:
                 raise CliError(f"--metric {item}: unknown (known: {', '.join(STATS)}, "
-                               "rmse:A:B)")
+                               "rmse:A:B, call:package.module:function)")
             if item not in out:
                 out.append(item)
     return out
 
 
-def compute_metrics(csv_path, metrics, signals=None) -> dict:
-    """Metrics of one result CSV; missing CSV or rows -> {} ; unknown columns -> NaN."""
-    import pandas as pd
+def metric_function(spec: str):
+    """The function a ``call:package.module:function`` metric names, imported (where the run
+    is computed: the sweep checks it on the client before anything runs, the worker imports it
+    again). Import errors, a missing attribute or a non-callable are a ``MetricError``."""
+    import importlib
 
-    from .analysis.metrics import rmse
-
+    m = CALL_SPEC.match(spec)
+    if not m:
+        raise MetricError(f"--metric {spec}: expected call:package.module:function")
+    module, name = m.groups()
     try:
-        df = pd.read_csv(csv_path)
-    except (FileNotFoundError, pd.errors.EmptyDataError):
-        return {}
+        mod = importlib.import_module(module)
+    except Exception as err:  # ImportError, or whatever the module raises on import
+        raise MetricError(f"--metric {spec}: cannot import module '{module}' "
+                          f"({type(err).__name__}: {err})") from None
+    fn = getattr(mod, name, None)
+    if fn is None:
+        raise MetricError(f"--metric {spec}: module '{module}' ({getattr(mod, '__file__', '?')}) "
+                          f"has no attribute '{name}'")
+    if not callable(fn):
+        raise MetricError(f"--metric {spec}: {module}.{name} is a {type(fn).__name__}, "
+                          "not a function")
+    return fn
+
+
+def check_metric_functions(metrics):
+    """Import every ``call:`` metric now (client side), so a bad one fails the sweep before
+    any run starts."""
+    for spec in metrics:
+        if spec.startswith("call:"):
+            metric_function(spec)
+
+
+def call_metric(spec, df) -> dict:
+    """``function(df)`` of a ``call:`` metric, checked: a dict with str keys and finite real
+    values (bool refused: a flag is not a measurement; use 0.0/1.0)."""
+    fn = metric_function(spec)
+    try:
+        res = fn(df)
+    except Exception as err:
+        raise MetricError(f"--metric {spec}: raised {type(err).__name__}: {err}") from None
+    if not isinstance(res, dict):
+        raise MetricError(f"--metric {spec}: returned {type(res).__name__}, expected "
+                          "dict[str, float]")
+    out = {}
+    for k, v in res.items():
+        if not isinstance(k, str) or not k:
+            raise MetricError(f"--metric {spec}: key {k!r} is not a non-empty string")
+        if isinstance(v, (bool, np.bool_)) or not isinstance(v, (int, float, np.integer,
+                                                                  np.floating)):
+            raise MetricError(f"--metric {spec}: value of '{k}' is {type(v).__name__} "
+                              f"({v!r}), expected a float")
+        if not math.isfinite(float(v)):
+            raise MetricError(f"--metric {spec}: value of '{k}' is {float(v)!r} (not finite)")
+        out[k] = float(v)
+    return out
+
+
+def frame_metrics(df, metrics, signals=None) -> dict:
+    """Metrics of one result table (``time`` + recorded columns, as the result CSV reads
+    back); unknown columns -> NaN for the built-in statistics. A ``call:`` metric that fails
+    raises ``MetricError``; its keys may not repeat another metric's."""
     cols = [c for c in df.columns if c != "time"]
     if signals:
         cols = [c for c in cols if any(fnmatch.fnmatchcase(c, p) for p in signals)]
-    out = {}
+    out, owner = {}, {}
     for m in metrics:
+        if m.startswith("call:"):
+            for k, v in call_metric(m, df).items():
+                if k in out:
+                    raise MetricError(f"--metric {m}: key '{k}' is also a metric of "
+                                      f"{owner[k]}")
+                out[k], owner[k] = v, m
+            continue
         if m.startswith("rmse:"):
             _, a, b = m.split(":")
             if a in df.columns and b in df.columns and len(df):
-                out[f"rmse({a},{b})"] = rmse(df[a].to_numpy(float) - df[b].to_numpy(float))
+                e = df[a].to_numpy(float) - df[b].to_numpy(float)
+                out[f"rmse({a},{b})"] = float(np.sqrt(np.mean(e ** 2)))
             else:
                 out[f"rmse({a},{b})"] = float("nan")
+            owner[f"rmse({a},{b})"] = m
             continue
         for c in cols:
             x = df[c].to_numpy(float)
+            owner[f"{c}.{m}"] = m
             if not len(x):
                 out[f"{c}.{m}"] = float("nan")
                 continue
@@ -283,6 +359,17 @@ def compute_metrics(csv_path, metrics, signals=None) -> dict:
                                          "max": lambda: np.max(x), "mean": lambda: np.mean(x),
                                          "rms": lambda: np.sqrt(np.mean(x * x))}[m]())
     return out
+
+
+def compute_metrics(csv_path, metrics, signals=None) -> dict:
+    """Metrics of one result CSV; missing CSV or rows -> {} (see ``frame_metrics``)."""
+    import pandas as pd
+
+    try:
+        df = pd.read_csv(csv_path)
+    except (FileNotFoundError, pd.errors.EmptyDataError):
+        return {}
+    return frame_metrics(df, metrics, signals)
 
 
 # -- one run (executed inside a Dask worker) -------------------------------------------------
@@ -365,13 +452,19 @@ def run_task(task: dict) -> dict:
     else:
         status = "failed"
         reason = f"exit code {rc}" + (f": {_tail(out_text, 3)}" if out_text.strip() else "")
+    metrics = {}
+    if csv.exists():
+        try:
+            metrics = compute_metrics(csv, task["metrics"], task.get("metric_signals"))
+        except MetricError as err:  # the run's results stay; the run does not count as ok
+            reason = f"{reason}; {err}" if reason else str(err)
+            status = "failed"
     record = {
         "run": task["run"], "status": status, "reason": reason, "returncode": rc,
         "wall_time_s": round(wall, 6), "cpu_time_s": round(cpu, 6), "hash": task["hash"],
         "params": task["params"],
         "csv": csv.name if csv.exists() else None,
-        "metrics": compute_metrics(csv, task["metrics"], task.get("metric_signals"))
-        if csv.exists() else {},
+        "metrics": metrics,
     }
     write_atomic(rec_path, json.dumps(record, indent=1, allow_nan=True) + "\n")
     return record
@@ -435,6 +528,7 @@ class Sweep:
             raise CliError(f"{self.scenario}: scenario file not found")
         if self.timeout is not None and not self.timeout > 0:
             raise CliError(f"--timeout must be > 0, got {self.timeout}")
+        check_metric_functions(self.metrics)
         pts = self.run_points()
         lo = {k: min(p[k] for p in pts) for k in pts[0]}
         hi = {k: max(p[k] for p in pts) for k in pts[0]}

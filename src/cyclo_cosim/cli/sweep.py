@@ -44,8 +44,9 @@ def register(sub):
                         "is killed with its process group")
     p.add_argument("--metric", action="append", default=[], metavar="STAT",
                    help=f"per-run metric: {', '.join(STATS)} of every selected signal, or "
-                        "rmse:A:B (RMS of column A - column B); repeatable or comma-separated "
-                        "(default final,min,max)")
+                        "rmse:A:B (RMS of column A - column B), or call:package.module:function "
+                        "(function(df) -> dict[str, float], keys become columns); repeatable or "
+                        "comma-separated (default final,min,max)")
     p.add_argument("--metric-signals", nargs="+", metavar="PATTERN",
                    help="signals (glob patterns) the statistics cover (default: all recorded)")
     p.add_argument("-o", "--output", metavar="DIR",
