@@ -1,0 +1,227 @@
+"""Estimator FMU (models_src/estimator.py) against computations written here in numpy.
+
+1. Linear case: level attitude, zero body rates, gyro noise and attitude uncertainty zero. The
+   position / velocity / accelerometer-bias subsystem driven by the accelerometer and corrected
+   by GNSS position + velocity and the barometer is then a linear Kalman filter; the FMU's
+   estimates and covariances must equal a textbook KF (stacked update, numpy.linalg) run on the
+   same inputs.
+2. Consistency: a 3-D trajectory with rotation, simulated here from the strapdown model of
+   docs/estimation.md with the noises the filter assumes; over several seeds the mean NEES of
+   position, velocity and attitude must lie within the two-sided 95 % chi-square bounds.
+The FMU runs in the project's master (C kernel) with the sensor values as an external input
+table (value at t_k set before the step t_k -> t_k+1); the estimate built from the inputs up to
+t_k is the output row at t_k+1.
+"""
+import numpy as np
+import pytest
+from scipy.stats import chi2
+
+from cyclo_cosim import paths
+from cyclo_cosim.fmu_build.build import build
+from cyclo_cosim.master import ExternalInputs, InstanceSpec, System, simulate
+
+G = 9.80665
+SENSORS = ["acc_x", "acc_y", "acc_z", "gyro_x", "gyro_y", "gyro_z", "gnss_x", "gnss_y",
+           "gnss_z", "gnss_vx", "gnss_vy", "gnss_vz", "gnss_count", "baro_z", "mag_yaw",
+           "odom_speed"]
+
+
+@pytest.fixture(scope="module")
+def fmu():
+    build(["estimator"], (2,))
+    return paths.fmu_path("estimator", 2)
+
+
+def run_estimator(fmu, inputs: dict, h: float, params: dict, fmi_mode=2):
+    """Step the estimator with ``inputs`` (name -> array over t_k = k h); returns
+    (output name -> array, row k = estimate after the inputs of t_0..t_k)."""
+    n = len(next(iter(inputs.values())))
+    t = np.arange(n + 1) * round(h * 1e9) / 1e9  # the master's grid: integer nanoseconds
+    cols = {f"est.{k}": np.r_[np.asarray(v, float), np.asarray(v, float)[-1]]
+            for k, v in inputs.items()}
+    system = System(instances=[InstanceSpec("est", fmu, dict(params, mode=fmi_mode))],
+                    connections=[], start=0.0, stop=round(n * h, 9), step=h,
+                    record=["est.*"], external=ExternalInputs(t, cols))
+    res = simulate(system)
+    assert res.status == "ok", res.failure
+    return {c[4:]: res.data[1:, i] for i, c in enumerate(res.columns) if c.startswith("est.")}
+
+
+# -- 1. linear case vs a numpy Kalman filter ------------------------------------------------
+
+LINEAR = dict(acc_noise=0.08, gyro_noise=0.0, acc_bias_walk=0.01, gyro_bias_walk=0.0,
+              gnss_pos_noise=0.4, gnss_vel_noise=0.15, baro_noise=0.25, std_pos0=2.0,
+              std_vel0=0.5, std_tilt0=0.0, std_yaw0=0.0, std_ba0=0.2, std_bg0=0.0,
+              x_init=1.0, y_init=-2.0, z_init=0.5)
+
+
+def kalman_reference(f, gnss, fix, baro, h, p):
+    """Textbook KF on s = [p(3), v(3), b_a(3)]: s' = A s + B (f - g e_z), z = C s + noise."""
+    I3, Z3 = np.eye(3), np.zeros((3, 3))
+    A = np.block([[I3, h * I3, -h * h / 2 * I3], [Z3, I3, -h * I3], [Z3, Z3, I3]])
+    B = np.vstack([h * h / 2 * I3, h * I3, Z3])
+    Q = p["acc_noise"] ** 2 * B @ B.T
+    Q[6:, 6:] += p["acc_bias_walk"] ** 2 * h * I3
+    s = np.r_[p["x_init"], p["y_init"], p["z_init"], np.zeros(6)]
+    P = np.diag([p["std_pos0"] ** 2] * 3 + [p["std_vel0"] ** 2] * 3 + [p["std_ba0"] ** 2] * 3)
+    Cg, Rg = np.eye(9)[:6], np.diag([p["gnss_pos_noise"] ** 2] * 3 + [p["gnss_vel_noise"] ** 2] * 3)
+    Cb, Rb = np.eye(9)[2:3], np.array([[p["baro_noise"] ** 2]])
+    est, cov = [], []
+    for k in range(len(f)):
+        s = A @ s + B @ (f[k] - [0, 0, G])
+        P = A @ P @ A.T + Q
+        C, R, z = [Cb], [Rb], [baro[k:k + 1]]
+        if fix[k]:
+            C, R, z = [Cg] + C, [Rg] + R, [gnss[k]] + z
+        C, z = np.vstack(C), np.concatenate(z)
+        R = np.block([[R[0], np.zeros((R[0].shape[0], 1))], [np.zeros((1, R[0].shape[0])),
+                      R[1]]]) if len(R) == 2 else R[0]
+        S = C @ P @ C.T + R
+        K = np.linalg.solve(S, C @ P).T
+        s = s + K @ (z - C @ s)
+        P = P - K @ S @ K.T
+        est.append(s.copy())
+        cov.append(P.copy())
+    return np.array(est), np.array(cov)
+
+
+def test_linear_case_equals_a_numpy_kalman_filter(fmu):
+    rng = np.random.default_rng(11)
+    h, n = 0.01, 600
+    t = np.arange(n) * h
+    acc = np.c_[0.8 * np.sin(0.9 * t), 0.5 * np.cos(1.3 * t), 0.3 * np.sin(2.1 * t)]
+    f = acc + [0, 0, G] + 0.05 + rng.normal(0, 0.08, (n, 3))  # bias 0.05 + noise
+    count = np.floor(t / 0.1)                                  # 10 Hz fixes from t = 0.1
+    fix = np.r_[False, np.diff(count) != 0]
+    vel = np.cumsum(acc, 0) * h
+    pos = [1.0, -2.0, 0.5] + np.cumsum(vel, 0) * h
+    gnss = np.c_[pos, vel] + rng.normal(0, 1, (n, 6)) * np.r_[[0.4] * 3, [0.15] * 3]
+    baro = rng.normal(0.5, 0.25, n)                           # changes every step: fused
+    inputs = {f"acc_{a}": f[:, i] for i, a in enumerate("xyz")}
+    inputs.update({f"gyro_{a}": np.zeros(n) for a in "xyz"})
+    inputs.update({k: gnss[:, i] for i, k in enumerate(SENSORS[6:12])})
+    inputs.update(gnss_count=count, baro_z=baro, mag_yaw=np.zeros(n), odom_speed=np.zeros(n))
+    out = run_estimator(fmu, inputs, h, LINEAR)
+    est, cov = kalman_reference(f, gnss, fix, baro, h, LINEAR)
+
+    names = ["x", "y", "z", "vx", "vy", "vz", "bax", "bay", "baz"]
+    for i, nm in enumerate(names):
+        np.testing.assert_allclose(out[nm], est[:, i], rtol=1e-9, atol=1e-10, err_msg=nm)
+        np.testing.assert_allclose(out["P_" + nm], cov[:, i, i], rtol=1e-9, atol=1e-14,
+                                   err_msg="P_" + nm)
+    for nm, i, j in (("xy", 0, 1), ("xz", 0, 2), ("vxvz", 3, 5)):
+        np.testing.assert_allclose(out["P_" + nm], cov[:, i, j], rtol=1e-7, atol=1e-13,
+                                   err_msg="P_" + nm)
+    # the case is what it claims: level, no rotation, the filter moved position and bias
+    assert np.all(out["qw"] == 1.0) and np.all(out["P_thx"] == 0.0)
+    assert np.ptp(out["x"]) > 0.1 and abs(out["baz"][-1]) > 0.01
+    assert cov[-1, 0, 0] < LINEAR["gnss_pos_noise"] ** 2  # the fixes shrank the covariance
+
+
+# -- 2. consistency (NEES) on a simulated 3-D run -------------------------------------------
+
+NOMINAL = dict(acc_noise=0.05, gyro_noise=0.005, acc_bias_walk=0.002, gyro_bias_walk=0.0002,
+               gnss_pos_noise=0.3, gnss_vel_noise=0.1, baro_noise=0.2, mag_noise=0.02,
+               std_pos0=1.0, std_vel0=0.1, std_tilt0=0.05, std_yaw0=0.1, std_ba0=0.1,
+               std_bg0=0.01)
+
+
+def qmul(a, b):
+    w1, v1, w2, v2 = a[0], a[1:], b[0], b[1:]
+    return np.r_[w1 * w2 - v1 @ v2, w1 * v2 + w2 * v1 + np.cross(v1, v2)]
+
+
+def qrot(q):
+    """Rotation matrix body -> world, R v = q (x) [0, v] (x) q^* written out."""
+    w, x, y, z = q
+    return np.array([[w * w + x * x - y * y - z * z, 2 * (x * y - w * z), 2 * (x * z + w * y)],
+                     [2 * (x * y + w * z), w * w - x * x + y * y - z * z, 2 * (y * z - w * x)],
+                     [2 * (x * z - w * y), 2 * (y * z + w * x), w * w - x * x - y * y + z * z]])
+
+
+def simulate_truth(rng, h, n, p, mag_every=2):
+    """Truth and sensor samples of the strapdown model with the filter's noise model: initial
+    errors from the filter's prior, bias random walks, white IMU noise, 10 Hz GNSS (position +
+    velocity), barometer every step, magnetometer yaw every ``mag_every`` steps (held)."""
+    t = np.arange(n) * h
+    dq0 = np.r_[1, rng.normal(0, [p["std_tilt0"]] * 2 + [p["std_yaw0"]]) / 2]
+    q = dq0 / np.linalg.norm(dq0)
+    pos = rng.normal(0, p["std_pos0"], 3)
+    vel = rng.normal(0, p["std_vel0"], 3)
+    ba = rng.normal(0, p["std_ba0"], 3) + np.cumsum(
+        rng.normal(0, p["acc_bias_walk"] * np.sqrt(h), (n, 3)), 0)
+    bg = rng.normal(0, p["std_bg0"], 3) + np.cumsum(
+        rng.normal(0, p["gyro_bias_walk"] * np.sqrt(h), (n, 3)), 0)
+    n_acc, n_gyro = rng.normal(0, p["acc_noise"], (n, 3)), rng.normal(0, p["gyro_noise"], (n, 3))
+    rate = np.c_[0.3 * np.sin(0.7 * t), 0.25 * np.cos(0.5 * t), 0.4 * np.sin(0.3 * t + 1)]
+    acc_world = np.c_[1.5 * np.sin(0.4 * t), 1.2 * np.cos(0.35 * t), 0.6 * np.sin(0.8 * t)]
+    truth, f_true = np.zeros((n, 10)), np.zeros((n, 3))
+    for k in range(n):
+        R = qrot(q)
+        f_true[k] = R.T @ (acc_world[k] + [0, 0, G])
+        a = R @ f_true[k] - [0, 0, G]
+        pos, vel = pos + h * vel + h * h / 2 * a, vel + h * a
+        q = qmul(q, np.r_[1, h * rate[k] / 2])
+        q = q / np.linalg.norm(q)
+        truth[k] = np.r_[pos, vel, q]
+    f_meas, w_meas = f_true + ba + n_acc, rate + bg + n_gyro
+    rows = {f"acc_{ax}": f_meas[:, i] for i, ax in enumerate("xyz")}
+    rows.update({f"gyro_{ax}": w_meas[:, i] for i, ax in enumerate("xyz")})
+    k = np.arange(n)
+    fix_row = np.maximum((k + 1) // 10 * 10 - 1, 0)            # fixes at k = 9, 19, ...
+    fixes = truth[:, :6] + rng.normal(0, 1, (n, 6)) * np.r_[[p["gnss_pos_noise"]] * 3,
+                                                            [p["gnss_vel_noise"]] * 3]
+    for i, nm in enumerate(SENSORS[6:12]):
+        rows[nm] = np.where(k >= 9, fixes[fix_row, i], 0.0)
+    rows["gnss_count"] = ((k + 1) // 10).astype(float)
+    rows["baro_z"] = truth[:, 2] + rng.normal(0, p["baro_noise"], n)
+    qt = truth[:, 6:10]
+    yaw = np.arctan2(2 * (qt[:, 0] * qt[:, 3] + qt[:, 1] * qt[:, 2]),
+                     1 - 2 * (qt[:, 2] ** 2 + qt[:, 3] ** 2))
+    mag = yaw + rng.normal(0, p["mag_noise"], n)
+    rows["mag_yaw"] = mag[k // mag_every * mag_every]
+    rows["odom_speed"] = np.zeros(n)
+    return truth, rows
+
+
+def nees(out, truth):
+    """NEES of the position, velocity and attitude blocks at every row (3 dof each)."""
+    def block(err, names, off):
+        P = np.zeros((len(err), 3, 3))
+        for i, nm in enumerate(names):
+            P[:, i, i] = out["P_" + nm]
+        for nm, (i, j) in off.items():
+            P[:, i, j] = P[:, j, i] = out["P_" + nm]
+        return np.einsum("ki,ki->k", err, np.linalg.solve(P, err[..., None])[..., 0])
+    e_p = truth[:, :3] - np.c_[out["x"], out["y"], out["z"]]
+    e_v = truth[:, 3:6] - np.c_[out["vx"], out["vy"], out["vz"]]
+    q_est = np.c_[out["qw"], out["qx"], out["qy"], out["qz"]]
+    e_th = np.array([2 * qmul(qe * [1, -1, -1, -1], qt)[1:] * np.sign(qmul(qe * [1, -1, -1, -1],
+                     qt)[0]) for qe, qt in zip(q_est, truth[:, 6:10])])
+    return (block(e_p, ("x", "y", "z"), {"xy": (0, 1), "xz": (0, 2), "yz": (1, 2)}),
+            block(e_v, ("vx", "vy", "vz"), {"vxvy": (0, 1), "vxvz": (0, 2), "vyvz": (1, 2)}),
+            block(e_th, ("thx", "thy", "thz"), {"thxy": (0, 1), "thxz": (0, 2),
+                                                "thyz": (1, 2)}))
+
+
+def test_nees_within_chi_square_bounds_on_a_simulated_3d_run(fmu):
+    h, n, runs = 0.01, 3000, 8
+    all_nees, nis = [], []
+    for seed in range(runs):
+        truth, rows = simulate_truth(np.random.default_rng(100 + seed), h, n, NOMINAL)
+        out = run_estimator(fmu, rows, h, NOMINAL)
+        all_nees.append(nees(out, truth))
+        new = np.r_[False, np.diff(rows["gnss_count"]) != 0]
+        nis.append(out["nis_gnss"][new])
+    all_nees = np.array(all_nees)                 # runs x 3 blocks x time
+    mean_over_runs = all_nees.mean(axis=0)        # 3 x time
+    lo, hi = chi2.ppf([0.025, 0.975], 3 * runs) / runs
+    for b, name in enumerate(("position", "velocity", "attitude")):
+        inside = np.mean((mean_over_runs[b] >= lo) & (mean_over_runs[b] <= hi))
+        avg = mean_over_runs[b].mean()
+        assert inside >= 0.85, f"{name}: MC-mean NEES inside [{lo:.2f}, {hi:.2f}] only " \
+            f"{inside:.0%} of the time (mean {avg:.2f})"
+        assert lo <= avg <= hi, f"{name}: time-mean NEES {avg:.2f} outside [{lo:.2f}, {hi:.2f}]"
+    nis = np.concatenate(nis)
+    lo6, hi6 = chi2.ppf([0.005, 0.995], 6 * len(nis)) / len(nis)
+    assert lo6 <= nis.mean() <= hi6, f"GNSS NIS mean {nis.mean():.2f} vs [{lo6:.2f}, {hi6:.2f}]"
