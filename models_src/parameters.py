@@ -18,7 +18,7 @@ from functools import lru_cache
 from pathlib import Path
 
 TABLE = Path(__file__).with_name("parameters.toml")
-SECTIONS = ("vehicle", "aerial", "terrestrial", "aquatic", "hardware")
+SECTIONS = ("vehicle", "aerial", "terrestrial", "aquatic", "hardware", "sensors")
 
 
 @lru_cache(maxsize=1)
