@@ -49,7 +49,8 @@ def main():
     n = Nmpc(Config())
     dt = n.cfg.dt
     upd, out = n.update_function(), n.output_function()
-    w = n.weights_default()   # the FMU's parameters (cost weights) at their defaults
+    w = n.weights_default()   # the cost weights at their defaults
+    pv = n.params_default()   # the FMU's parameters (weights, delay_steps) at their defaults
     L, nxd = n.layout()
     refs = [(0, 0, 1.5, 0), (2, 0, 1.5, 0), (2, 2, 2.5, 0.8), (-1, 1, 1.0, -0.5), (0, 0, 1.5, 0)]
     tmp = tempfile.mkdtemp()
@@ -67,9 +68,9 @@ def main():
         iters.append(ints[0])
         t_fmu.append(fmu.s.getReal([timer_vr])[0])
         t0 = time.perf_counter()
-        _, xd = upd([], xd, u, w, dt)
+        _, xd = upd([], xd, u, pv, dt)
         t_py.append(time.perf_counter() - t0)
-        y = np.array(out([], xd, [], w)).ravel()
+        y = np.array(out([], xd, [], pv)).ravel()
         diff = max(diff, float(np.abs(y[:4] - cmd).max()))
         x = np.array(n.F(x, cmd)).ravel()
     fmu.close()

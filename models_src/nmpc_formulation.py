@@ -82,6 +82,15 @@ WEIGHTS = (
     ("w_dtorque", "r_du", (1, 2, 3), "first-move rate weight R_d on torques - last torques"),
     ("w_terminal", "terminal", None, "factor of the state cost at the last stage x_N"),
 )
+# FMU parameters after the weights (p vector = weights, then these): (name, default, unit,
+# description). delay_steps: the known transport delay of the commands (communication steps),
+# compensated by predicting the state over it from the commands in the pipe (0: off).
+DELAY_MAX = 8       # longest compensated delay, communication steps (= transport_delay.MAX_STEPS)
+EXTRA_PARAMS = (
+    ("delay_steps", 0.0, "1", f"known command delay in communication steps, 0..{DELAY_MAX} "
+     "(rounded, clipped): the state is predicted over it from the commands in the pipe "
+     "before the solve; 0: no compensation"),
+)
 STATUS = {0: "solved", 1: "fallback (non-finite iterate, shifted previous plan applied)",
           2: "inactive", 3: "holding (between solves)"}
 
@@ -216,6 +225,26 @@ class Nmpc:
         return ca.Function("nmpc_rk4d", [x, u, d], [x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)],
                            ["x", "u", "d"], ["xf"])
 
+    def _dynamics_h(self):
+        """RK4 step ``Fh(x, u, d, h)`` of the prediction model over a step h given at run time
+        (the communication step): the prediction over the command delay, one step per
+        command in the pipe."""
+        P = self.cfg.P
+        x, u, d = ca.SX.sym("x", self.nx), ca.SX.sym("u", NU), ca.SX.sym("d", 3)
+        h = ca.SX.sym("h")
+        dacc = ca.vertcat(ca.DM.zeros(3), d, ca.DM.zeros(self.nx - 6))
+        if self.cfg.motor_lag:
+            f = lambda x_: ca.vertcat(V.rigid_body_rhs(x_[:NX], x_[NX], x_[NX + 1:NX + 4], P),
+                                      (u - x_[NX:]) / self.tau_act) + dacc
+        else:
+            f = lambda x_: V.rigid_body_rhs(x_, u[0], u[1:4], P) + dacc
+        k1 = f(x)
+        k2 = f(x + h / 2 * k1)
+        k3 = f(x + h / 2 * k2)
+        k4 = f(x + h * k3)
+        return ca.Function("nmpc_rk4h", [x, u, d, h], [x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)],
+                           ["x", "u", "d", "h"], ["xf"])
+
     def rotor_rows(self, u):
         """Per-rotor thrusts T1..T4 of (thrust, tau) by the mixer's allocation at delta = 0."""
         P = self.cfg.P
@@ -268,6 +297,7 @@ class Nmpc:
         c = self.cfg
         N = c.N
         self.Fd = Fd = self._dynamics()
+        self.Fh = self._dynamics_h()
         xs_, us_ = ca.SX.sym("x", self.nx), ca.SX.sym("u", NU)
         self.F = ca.Function("nmpc_rk4", [xs_, us_], [Fd(xs_, us_, ca.DM.zeros(3))],
                              ["x", "u"], ["xf"])   # without disturbance (tests, benchmark)
@@ -499,7 +529,8 @@ class Nmpc:
                  ("iterations", 1), ("fallback_count", 1), ("initialized", 1), ("t_since", 1),
                  ("solved", 1), ("solve_count", 1), ("ref_prev", 3), ("v_ref", 3),
                  ("ref_valid", 1), ("qp_residual", 1), ("w_act", NU), ("dist", 3),
-                 ("v_pred", 3), ("pred_valid", 1), ("dual_residual", 1)]
+                 ("v_pred", 3), ("pred_valid", 1), ("dual_residual", 1),
+                 ("u_hist", NU * DELAY_MAX)]
         off, out = 0, {}
         for name, n in parts:
             out[name] = slice(off, off + n)
@@ -517,15 +548,44 @@ class Nmpc:
         a = h / (c.v_ref_tau + h)
         return ca.if_else(ref_valid > 0.5, v_prev + a * (raw - v_prev), ca.DM.zeros(3))
 
+    def params_default(self):
+        """The FMU's parameter vector p at the defaults: the weights (``WEIGHTS``), then
+        ``EXTRA_PARAMS``."""
+        return np.r_[self.weights_default(), [v for _, v, *_ in EXTRA_PARAMS]]
+
+    def pipe_rollout(self, x, hist, k, d, h, n_max):
+        """State after the commands in the pipe: ``hist`` (NU x DELAY_MAX; column i = the
+        command output i + 1 communication steps ago) applied oldest first, the k most recent
+        ones (k <= n_max), one RK4 step of h each, with the disturbance estimate d. The steps
+        beyond k are skipped in the generated C (short-circuit if_else)."""
+        for i in reversed(range(n_max)):
+            x = ca.if_else(i < k, self.Fh(x, hist[:, i], d, h), x, True)
+        return x
+
+    def delay_prediction(self, x, hist, k, u_new, d, h):
+        """State after the next solver sample period dt (n_s = round(dt / h) communication
+        steps) from the measured x: the commands in the pipe first (step j gets the command of
+        k - j steps ago), then the new command u_new. Used by the disturbance observer when
+        the delay is compensated (its innovation compares like with like)."""
+        n_s = ca.fmin(ca.fmax(ca.floor(self.cfg.dt / ca.fmax(h, 1e-9) + 0.5), 1), DELAY_MAX)
+        for j in range(DELAY_MAX):
+            # command of step j: hist column k - 1 - j while j < k, else the new command
+            cmd = u_new
+            for i in range(DELAY_MAX):
+                cmd = ca.if_else(k - 1 - j == i, hist[:, i], cmd)
+            x = ca.if_else(j < n_s, self.Fh(x, cmd, d, h), x, True)
+        return x
+
     def update_function(self):
         """``nmpc_update(xc, xd, u, p, h) -> (xc1, xd1)`` in the toolchain's signature."""
         c = self.cfg
         N = c.N
         L, nxd = self.layout()
+        nw, npar = len(WEIGHTS), len(WEIGHTS) + len(EXTRA_PARAMS)
         xc = ca.MX.sym("xc", 0, 1)
         xd = ca.MX.sym("xd", nxd)
         u = ca.MX.sym("u", len(INPUTS))
-        p = ca.MX.sym("p", len(WEIGHTS))    # the FMU's parameters = the cost weights
+        p = ca.MX.sym("p", npar)    # the FMU's parameters: the cost weights, EXTRA_PARAMS
         h = ca.MX.sym("h")
         get = lambda k: xd[L[k]]
         idx = {n: i for i, n in enumerate(INPUTS)}
@@ -542,27 +602,41 @@ class Nmpc:
         init = get("initialized")[0] > 0.5
         t_since = get("t_since")[0] + h
         due = ca.logic_or(ca.logic_not(init), t_since >= c.dt - 1e-9)
+        # known command delay (communication steps), rounded and clipped like transport_delay
+        kdel = ca.fmin(ca.fmax(ca.floor(p[nw] + 0.5), 0), DELAY_MAX)
+        hist = ca.reshape(get("u_hist"), NU, DELAY_MAX)
 
         # solve branch, as a Function so that if_else can skip it between samples
         xd_s, x0_s, ref_s, vr_s = (ca.MX.sym("xd", nxd), ca.MX.sym("x0", self.nx),
-                                   ca.MX.sym("ref", 4), ca.MX.sym("vref", 3))
-        p_s = ca.MX.sym("p", len(WEIGHTS))
+                                   ca.MX.sym("ref", 7), ca.MX.sym("vref", 3))
+        p_s, h_s = ca.MX.sym("p", npar), ca.MX.sym("h")
+        w_s = p_s[:nw]
+        k_s = ca.fmin(ca.fmax(ca.floor(p_s[nw] + 0.5), 0), DELAY_MAX)
         g_ = lambda k: xd_s[L[k]]
+        hist_s = ca.reshape(g_("u_hist"), NU, DELAY_MAX)
         init_s = g_("initialized")[0] > 0.5
         mat = lambda k, n: ca.reshape(g_(k), n, N)
         warm = [self.shift(mat("xbar", self.nx)), self.shift(mat("ubar", NU)),
                 self.shift(mat("zx", NC)), self.shift(mat("lx", NC)),
                 self.shift(mat("zu", self.nD)), self.shift(mat("lu", self.nD))]
-        cold = self.cold_start(x0_s)
-        start = [ca.if_else(init_s, w_, c_) for w_, c_ in zip(warm, cold)]
         u_last = ca.if_else(init_s, g_("u_cmd"), ca.DM(self.u_hover))
         # disturbance observer: the velocity the last solve predicted for now vs the measured one
         # integrated into a constant world-frame acceleration d of the prediction model
         upd_d = ca.logic_and(g_("pred_valid")[0] > 0.5, x0_s[2] > c.dist_z_min)
         d_new = g_("dist") + c.dist_gain * (x0_s[3:6] - g_("v_pred")) / c.dt
         d_new = ca.if_else(upd_d, ca.fmin(ca.fmax(d_new, -c.dist_max), c.dist_max), g_("dist"))
-        Xn, Un, zx, lx, zu, lu, u_new, res, res_d, n_it = self.solve(x0_s, ref_s, vr_s, u_last,
-                                                                     start, d_new, p_s)
+        # delay compensation: solve from the state the commands already in the pipe lead to
+        # (k communication steps ahead), with the reference advanced by the same time; k = 0:
+        # the measured state and reference as they are (the branch is skipped)
+        comp = k_s > 0
+        x_p = ca.if_else(comp, self.pipe_rollout(x0_s, hist_s, k_s, d_new, h_s, DELAY_MAX),
+                         x0_s, True)
+        ref_p = ca.if_else(comp, self.reference(
+            x_p, ca.vertcat(ref_s[4:7] + k_s * h_s * vr_s, ref_s[3])), ref_s[:4], True)
+        cold = self.cold_start(x_p)
+        start = [ca.if_else(init_s, w_, c_) for w_, c_ in zip(warm, cold)]
+        Xn, Un, zx, lx, zu, lu, u_new, res, res_d, n_it = self.solve(x_p, ref_p, vr_s, u_last,
+                                                                     start, d_new, w_s)
         sol = ca.vertcat(*[ca.vec(m_) for m_ in (Xn, Un, zx, lx, zu, lu)])
         # a NaN anywhere makes the sum NaN and the comparison false (fmax would drop it)
         ok = ca.sum1(ca.fabs(ca.vertcat(sol, u_new))) <= 1e30
@@ -574,26 +648,39 @@ class Nmpc:
                                g_("solve_count")[0] + 1, g_("ref_prev"), g_("v_ref"),
                                g_("ref_valid"), ca.if_else(ok, res, -1), g_("w_act"))
         u_app = ca.if_else(ok, u_new, u_fb)
-        v_pred = self.Fd(x0_s, u_app, d_new)[3:6]
+        v_pred = ca.if_else(comp, self.delay_prediction(x0_s, hist_s, k_s, u_app, d_new,
+                                                        h_s)[3:6],
+                            self.Fd(x0_s, u_app, d_new)[3:6], True)
         xd_solved = ca.vertcat(xd_solved, d_new, v_pred, 1, ca.if_else(ok, res_d, -1))
-        solve_fn = ca.Function("nmpc_solve_step", [xd_s, x0_s, ref_s, vr_s, p_s], [xd_solved])
+        solve_fn = ca.Function("nmpc_solve_step", [xd_s, x0_s, ref_s, vr_s, p_s, h_s],
+                               [xd_solved])
 
+        end = L["dual_residual"].stop           # the part before the command pipe u_hist
         held = ca.vertcat(xd[:L["status"].start], 3, get("iterations"), get("fallback_count"),
                           get("initialized"), t_since, 0, get("solve_count"),
                           xd[L["ref_prev"].start:L["w_act"].start], get("w_act"),
-                          xd[L["dist"].start:])
+                          xd[L["dist"].start:end])
         # inactive: outputs zero, warm start dropped (the next activation starts cold)
         idle = ca.vertcat(xd[:L["u_cmd"].start], ca.DM.zeros(NU), 2, 0, get("fallback_count"),
                           0, 0, 0, get("solve_count"), ca.DM.zeros(3), ca.DM.zeros(3), 0, 0,
                           ca.DM.zeros(NU), ca.DM.zeros(3), ca.DM.zeros(3), 0, 0)
-        xd_active = ca.if_else(due, solve_fn(xd, x0, ref, v_ref, p), held, True)
+        xd_active = ca.if_else(due, solve_fn(xd, x0, ca.vertcat(ref, ref_in[:3]), v_ref, p, h),
+                               held, True)
         # the reference-velocity estimate runs every step while active
-        # the wrench estimate follows the command applied over [t, t + h] (exact first order)
+        # the wrench estimate follows the command the actuators get over [t, t + h] (exact
+        # first order): this step's command, or with a delay of k steps the command of k steps
+        # ago (from the pipe)
         w_act = get("w_act")
-        w_act = w_act + (1 - ca.exp(-h / self.tau_act)) * (xd_active[L["u_cmd"]] - w_act)
+        u_plant = xd_active[L["u_cmd"]]
+        u_plant = ca.if_else(kdel > 0, sum(ca.if_else(kdel == i + 1, hist[:, i], ca.DM.zeros(NU))
+                                           for i in range(DELAY_MAX)), u_plant, True)
+        w_act = w_act + (1 - ca.exp(-h / self.tau_act)) * (u_plant - w_act)
         xd_active = ca.vertcat(xd_active[:L["ref_prev"].start], ref_in[:3], v_ref, 1,
                                xd_active[L["qp_residual"]], w_act, xd_active[L["dist"].start:])
         xd1 = ca.if_else(active, xd_active, idle, True)
+        # the command pipe: this step's output in front, the oldest dropped
+        hist1 = ca.horzcat(xd1[L["u_cmd"]], hist[:, :DELAY_MAX - 1])
+        xd1 = ca.vertcat(xd1, ca.vec(hist1))
         return ca.Function("nmpc_update", [xc, xd, u, p, h], [ca.MX(0, 1), xd1],
                            ["xc", "xd", "u", "p", "h"], ["xc1", "xd1"])
 
@@ -602,7 +689,7 @@ class Nmpc:
         status, fallback_count, solved, qp_residual, dual_residual)."""
         L, nxd = self.layout()
         xc, xd = ca.MX.sym("xc", 0, 1), ca.MX.sym("xd", nxd)
-        u, p = ca.MX.sym("u", len(INPUTS)), ca.MX.sym("p", len(WEIGHTS))
+        u, p = ca.MX.sym("u", len(INPUTS)), ca.MX.sym("p", len(WEIGHTS) + len(EXTRA_PARAMS))
         y = ca.vertcat(xd[L["u_cmd"]], xd[L["iterations"]], xd[L["status"]],
                        xd[L["fallback_count"]], xd[L["solved"]], xd[L["qp_residual"]],
                        xd[L["dual_residual"]])

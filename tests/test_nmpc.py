@@ -76,6 +76,7 @@ def test_first_move_equals_casadi_python(nmpc_fmu, nmpc, tmp_path, weights):
     parameter set on the FMU (the same values passed to the Python path)."""
     assert [w[0] for w in WEIGHTS] == list(OTHER_WEIGHTS)
     w = nmpc.weights_default() if weights is None else np.array(list(weights.values()))
+    pv = np.r_[w, nmpc.params_default()[len(WEIGHTS):]]   # the FMU's p: weights, delay_steps
     x0 = np.r_[0.3, -0.2, 1.0, 0.5, 0.0, -0.2, math.cos(0.1), 0.0, 0.0, math.sin(0.1),
                0.1, -0.2, 0.05]
     ref = np.r_[2.0, 1.0, 2.0, 0.6]  # within the carrot radius: the reference is used as is
@@ -97,14 +98,14 @@ def test_first_move_equals_casadi_python(nmpc_fmu, nmpc, tmp_path, weights):
         upd, out = nmpc.update_function(), nmpc.output_function()
         L, nxd = nmpc.layout()
         xd = np.zeros(nxd)
-        _, xd = upd([], xd, u, w, nmpc.cfg.dt)
+        _, xd = upd([], xd, u, pv, nmpc.cfg.dt)
         x = np.array(nmpc.F(xs, cmd)).ravel()
         worst = 0.0
         for _ in range(15):
             names, u = _inputs(x, ref)
             cmd, ints = fmu.step(names, u, nmpc.cfg.dt)
-            _, xd = upd([], xd, u, w, nmpc.cfg.dt)
-            y = np.array(out([], xd, [], w)).ravel()
+            _, xd = upd([], xd, u, pv, nmpc.cfg.dt)
+            y = np.array(out([], xd, [], pv)).ravel()
             worst = max(worst, float(np.abs(cmd - y[:4]).max()))
             x = np.array(nmpc.F(x, cmd)).ravel()
         assert worst <= 1e-6
@@ -187,7 +188,7 @@ def test_reference_feed_forward_removes_ramp_lag(nmpc_fmu, tmp_path):
     off = Nmpc(Config(ref_ff=False))
     upd, out = off.update_function(), off.output_function()
     xd = [np.zeros(off.layout()[1])]
-    w = off.weights_default()
+    w = off.params_default()
 
     def vm(x, ref):
         _, xd[0] = upd([], xd[0], _inputs(x, ref)[1], w, h)
