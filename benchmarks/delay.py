@@ -1,14 +1,21 @@
-"""Command delay: PID and NMPC on the mission's aerial part with 0..160 ms of transport delay.
+"""Command delay: PID, NMPC and NMPC with delay compensation on the mission's aerial part,
+0..160 ms of transport delay.
 
-    .venv/bin/python benchmarks/delay.py [--max-steps 8] [--controllers PID,NMPC]
+    .venv/bin/python benchmarks/delay.py [--max-steps 8] [--controllers PID,NMPC,NMPC+comp]
+                                         [-o results/delay]
 
 scenarios/aerial_delay.toml (the study scenario with the transport_delay FMU between the aerial
-controller and the mixer), delay.delay_steps = 0..8 steps of 20 ms. Per run: 3-D tracking RMSE
-and maximum error while the aerial controller is engaged, the largest tilt in aerial mode,
-whether the aerial part is completed (touchdown within 0.5 m of (200, 0, 0) at <= 0.5 m/s, tilt
-within pi/6, z >= 0: the mission criteria that apply to the aerial part). The delay at which
-a controller "loses the mission" is the first at which one of them fails. The NMPC has no delay
-compensation (it predicts from the delayed state as if its command acted at once).
+controller and the mixer), delay.delay_steps = 0..8 steps of 20 ms. "NMPC" predicts from the
+measured state as if its command acted at once (its ``delay_steps`` parameter 0); "NMPC+comp"
+is the same FMU told the delay (``ctrl_aerial.delay_steps`` = the transport delay): it predicts
+the state over the delay from the commands in the pipe and solves from there.
+
+Per run: 3-D tracking RMSE and maximum error while the aerial controller is engaged, the
+largest tilt in aerial mode, the touchdown distance, and whether the aerial part is completed
+(touchdown within 0.5 m of (200, 0, 0) at <= 0.5 m/s, tilt within pi/6, z >= 0: the mission
+criteria that apply to the aerial part). The delay at which a controller "loses the mission" is
+the first at which one of them fails (or the run fails). Writes ``delay_sweep.md`` (the table)
+and ``delay_sweep.png`` (RMSE vs delay) into the output directory.
 """
 import argparse
 import math
@@ -21,47 +28,118 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
+CONTROLLERS = ("PID", "NMPC", "NMPC+comp")
 
-def main():
-    ap = argparse.ArgumentParser(description=__doc__)
-    ap.add_argument("--max-steps", type=int, default=8)
-    ap.add_argument("--controllers", default="PID,NMPC")
-    args = ap.parse_args()
+
+def run_one(ctrl, d, tmp):
+    """One run: ``ctrl`` with ``d`` steps of transport delay -> row dict."""
     from cyclo_cosim import paths, study
     from cyclo_cosim.analysis import criteria
     from cyclo_cosim.analysis.columns import mission_columns
     scen = paths.SCENARIO_DIR / "aerial_delay.toml"
-    nmpc = f"ctrl_aerial={paths.fmu_path('nmpc_aerial', 2)}"
-    swaps = {"PID": (), "NMPC": (nmpc,)}
-    extra = {"PID": (), "NMPC": [f"ctrl_aerial.{v}" for v in study.NMPC_EXTRA]}
-    tmp = Path(tempfile.mkdtemp())
-    print(f"{'ctrl':5s} {'delay [ms]':>10s} {'RMSE 3-D [m]':>13s} {'max err [m]':>12s} "
+    nmpc = (f"ctrl_aerial={paths.fmu_path('nmpc_aerial', 2)}",)
+    swaps = nmpc if ctrl.startswith("NMPC") else ()
+    extra = [f"ctrl_aerial.{v}" for v in study.NMPC_EXTRA] if swaps else ()
+    sets = [f"delay.delay_steps={d}"]
+    if ctrl == "PID":
+        sets += list(study.PID_SETS)          # the study's tilt limit (same as the NMPC's)
+    if ctrl == "NMPC+comp":
+        sets.append(f"ctrl_aerial.delay_steps={d}")
+    row = dict(ctrl=ctrl, delay_ms=20 * d, rmse=math.nan, max_err=math.nan, tilt=math.nan,
+               touchdown=math.nan, ok=False, note="")
+    try:
+        df = study._run(scen, swaps, extra, Path(tmp) / f"{ctrl}_{d}.csv", tuple(sets))
+    except RuntimeError as err:
+        row["note"] = f"run failed: {str(err).splitlines()[0][:80]}"
+        return row
+    m = study.metrics(df, 0.07)
+    chk = criteria.check(df, mission_columns())
+    rows = chk[chk["criterion"].str.contains("touchdown|max \\|roll\\||min altitude")]
+    td = chk[chk["criterion"].str.contains("distance to landing")]
+    row.update(rmse=m["RMSE 3-D [m]"], max_err=max(m[f"max error {a} [m]"] for a in "xyz"),
+               tilt=m["max |roll|, |pitch| [deg]"],
+               touchdown=float(td["value"].iloc[0]) if len(td) else math.nan,
+               ok=bool(rows["passed"].all()) and len(rows) == 4)
+    return row
+
+
+def plot(rows, target):
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from cyclo_cosim.atomic import save_figure
+    fig, ax = plt.subplots(figsize=(7, 4))
+    for ctrl, style in zip(CONTROLLERS, ("o-", "s-", "^-")):
+        r = [x for x in rows if x["ctrl"] == ctrl]
+        if not r:
+            continue
+        dl = np.array([x["delay_ms"] for x in r])
+        e = np.array([x["rmse"] if not math.isnan(x["rmse"]) else 1e3 for x in r])
+        ok = np.array([x["ok"] for x in r])
+        line, = ax.semilogy(dl, e, style, label=ctrl, mfc="none")
+        ax.semilogy(dl[~ok], e[~ok], "x", color=line.get_color(), ms=10)
+    ax.set_xlabel("transport delay of the aerial commands [ms]")
+    ax.set_ylabel("3-D tracking RMSE, aerial part [m]")
+    ax.set_title("aerial_delay.toml: RMSE vs delay (x: aerial part lost)")
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend()
+    fig.tight_layout()
+    return save_figure(fig, target, dpi=110, metadata={"Software": None})
+
+
+def table(rows, max_steps):
+    ctrls = [c for c in CONTROLLERS if any(r["ctrl"] == c for r in rows)]
+    head = "| delay [ms] | " + " | ".join(f"{c} RMSE 3-D [m] | {c} max tilt [deg] | {c}"
+                                          for c in ctrls) + " |"
+    lines = [head, "|" + "---|" * (1 + 3 * len(ctrls))]
+    for d in range(max_steps + 1):
+        cells = []
+        for c in ctrls:
+            r = next(x for x in rows if x["ctrl"] == c and x["delay_ms"] == 20 * d)
+            cells += [f"{r['rmse']:.3f}", f"{r['tilt']:.1f}",
+                      "completed" if r["ok"] else ("**lost**" + (f" ({r['note']})"
+                                                                  if r["note"] else ""))]
+        lines.append(f"| {20 * d} | " + " | ".join(cells) + " |")
+    lines.append("")
+    for c in ctrls:
+        lost = [x["delay_ms"] for x in rows if x["ctrl"] == c and not x["ok"]]
+        lines.append(f"- {c}: loses the aerial part at {min(lost)} ms" if lost else
+                     f"- {c}: completes it up to {20 * max_steps} ms")
+    return "\n".join(lines) + "\n"
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__)
+    ap.add_argument("--max-steps", type=int, default=8)
+    ap.add_argument("--controllers", default=",".join(CONTROLLERS))
+    ap.add_argument("-o", "--out", default=str(ROOT / "results" / "delay"))
+    args = ap.parse_args()
+    ctrls = args.controllers.split(",")
+    bad = [c for c in ctrls if c not in CONTROLLERS]
+    if bad:
+        sys.exit(f"--controllers: unknown {bad}; known: {', '.join(CONTROLLERS)}")
+    from cyclo_cosim.atomic import atomic_path
+    from cyclo_cosim.fmu_build.build import build
+    build(["nmpc_aerial", "pid_aerial", "transport_delay"], (2,))
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    tmp = tempfile.mkdtemp()
+    print(f"{'ctrl':10s} {'delay [ms]':>10s} {'RMSE 3-D [m]':>13s} {'max err [m]':>12s} "
           f"{'max tilt [deg]':>15s} {'touchdown [m]':>14s} {'aerial part':>12s}")
-    lost = {}
-    for ctrl in args.controllers.split(","):
+    rows = []
+    for ctrl in ctrls:
         for d in range(args.max_steps + 1):
-            sets = (f"delay.delay_steps={d}",)
-            try:
-                df = study._run(scen, swaps[ctrl], extra[ctrl], tmp / f"{ctrl}_{d}.csv", sets)
-            except RuntimeError as err:
-                print(f"{ctrl:5s} {20 * d:10d} run failed: {err}")
-                lost.setdefault(ctrl, 20 * d)
-                continue
-            m = study.metrics(df, 0.07)
-            chk = criteria.check(df, mission_columns())
-            rows = chk[chk["criterion"].str.contains("touchdown|max \\|roll\\||min altitude")]
-            ok = bool(rows["passed"].all()) and len(rows) == 4
-            td = chk[chk["criterion"].str.contains("distance to landing")]
-            td_v = float(td["value"].iloc[0]) if len(td) else math.nan
-            print(f"{ctrl:5s} {20 * d:10d} {m['RMSE 3-D [m]']:13.3f} "
-                  f"{max(m[f'max error {a} [m]'] for a in 'xyz'):12.3f} "
-                  f"{m['max |roll|, |pitch| [deg]']:15.1f} {td_v:14.3f} "
-                  f"{'completed' if ok else 'LOST':>12s}", flush=True)
-            if not ok:
-                lost.setdefault(ctrl, 20 * d)
-    for ctrl in args.controllers.split(","):
-        print(f"{ctrl}: loses the aerial part at {lost[ctrl]} ms" if ctrl in lost else
-              f"{ctrl}: completes it up to {20 * args.max_steps} ms")
+            r = run_one(ctrl, d, tmp)
+            rows.append(r)
+            print(f"{ctrl:10s} {r['delay_ms']:10d} {r['rmse']:13.3f} {r['max_err']:12.3f} "
+                  f"{r['tilt']:15.1f} {r['touchdown']:14.3f} "
+                  f"{'completed' if r['ok'] else 'LOST':>12s} {r['note']}", flush=True)
+    md = table(rows, args.max_steps)
+    print(md)
+    with atomic_path(out / "delay_sweep.md") as p:
+        Path(p).write_text(md)
+    print(f"wrote {out / 'delay_sweep.md'}, {plot(rows, out / 'delay_sweep.png')}")
 
 
 if __name__ == "__main__":
