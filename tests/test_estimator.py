@@ -225,3 +225,76 @@ def test_nees_within_chi_square_bounds_on_a_simulated_3d_run(fmu):
     nis = np.concatenate(nis)
     lo6, hi6 = chi2.ppf([0.005, 0.995], 6 * len(nis)) / len(nis)
     assert lo6 <= nis.mean() <= hi6, f"GNSS NIS mean {nis.mean():.2f} vs [{lo6:.2f}, {hi6:.2f}]"
+
+
+# -- 3. the realistic mission: structure, the truth/estimate switch, estimation error -------
+
+MISSION = paths.ROOT / "scenarios" / "mission.toml"
+REALISTIC = paths.ROOT / "scenarios" / "mission_realistic.toml"
+BUS = ["x", "y", "z", "vx", "vy", "vz", "roll", "pitch", "yaw", "qw", "qx", "qy", "qz", "wx",
+       "wy", "wz"]
+
+
+def _toml(path):
+    import tomllib
+    with open(path, "rb") as f:
+        return tomllib.load(f)
+
+
+def test_realistic_mission_is_the_mission_with_controllers_and_fsm_fed_from_nav():
+    base, real = _toml(MISSION), _toml(REALISTIC)
+    conns = set(real["connections"])
+    for c in base["connections"]:
+        src, dst = (s.strip() for s in c.split("->"))
+        if src.startswith("bus.") and dst.split(".")[0] in ("fsm", "ctrl_aerial",
+                                                            "ctrl_terrestrial", "ctrl_aquatic"):
+            assert f"nav.{src[4:]} -> {dst}" in conns and c not in conns, c
+        else:
+            assert c in conns, f"mission connection {c!r} missing from {REALISTIC.name}"
+    for name, inst in base["instances"].items():
+        assert real["instances"][name]["fmu"] == inst["fmu"], name
+    for s in BUS:
+        assert f"est.{s} -> nav.est_{s}" in conns and f"bus.{s} -> nav.truth_{s}" in conns
+    assert set(base["record"]["signals"]) <= set(real["record"]["signals"])
+
+
+def test_select_passes_the_estimate_or_the_truth_and_refuses_other_values(caplog):
+    """estimator_select through fmpy's own simulation: outputs = est_* or truth_* inputs."""
+    from fmpy import simulate_fmu
+    build(["estimator_select"], (2,))
+    fmu = str(paths.fmu_path("estimator_select", 2))
+    names = [f"est_{s}" for s in BUS] + [f"truth_{s}" for s in BUS]
+    values = 1.0 + np.arange(len(names))            # every input a different number
+    sig = np.array([(0.0, *values), (1.0, *values)],
+                   dtype=[("time", float)] + [(n, float) for n in names])
+    for use in (0, 1):
+        res = simulate_fmu(fmu, start_time=0, stop_time=1, step_size=0.5, input=sig,
+                           start_values={"use_estimate": use}, output=BUS)
+        for s in BUS:
+            want = sig[("est_" if use else "truth_") + s][-1]
+            assert res[s][-1] == want, (use, s)
+    with pytest.raises(Exception, match="fmi2DoStep failed"):
+        simulate_fmu(fmu, stop_time=1, step_size=0.5, start_values={"use_estimate": 0.5},
+                     debug_logging=True, logger=None)
+    assert "use_estimate_not_0_or_1" in caplog.text  # the FMU's log names the guard
+
+
+@pytest.fixture(scope="module")
+def short_run():
+    """The first 40 s of the realistic mission (driving, take-off), estimated mode."""
+    from cyclo_cosim.master import run_scenario
+    build(["estimator", "estimator_select", "sensor_imu", "sensor_gnss", "sensor_baro",
+           "sensor_mag", "sensor_odometry"], (2,))
+    res = run_scenario(str(REALISTIC), stop=40.0)
+    assert res.status == "ok", res.failure
+    return {"time": res.times, **{c: res.column(c) for c in res.columns}}
+
+
+def test_estimation_error_on_the_first_40_s_of_the_realistic_mission(short_run):
+    import pandas as pd
+    from cyclo_cosim.analysis import estimation
+    tab = estimation.table(pd.DataFrame(short_run)).set_index("mode")
+    assert set(tab.index) == {"terrestrial", "aerial", "all"}
+    assert tab.loc["all", "rmse_pos_m"] < 0.2 and tab.loc["all", "rmse_vel_mps"] < 0.1
+    assert tab.loc["all", "rmse_yaw_rad"] < 0.05
+    assert short_run["fsm.phase"].max() >= 3  # took off, flying on the estimate
