@@ -25,6 +25,7 @@ COMMANDS = [
     "report",
     "mission",
     "sweep",
+    "sensitivity",
     "golden",
     "study",
     "compare_runs",
