@@ -18,7 +18,7 @@ from functools import lru_cache
 from pathlib import Path
 
 TABLE = Path(__file__).with_name("parameters.toml")
-SECTIONS = ("vehicle", "aerial", "terrestrial", "aquatic", "hardware", "sensors")
+SECTIONS = ("vehicle", "aerial", "terrestrial", "aquatic", "hardware", "sensors", "dryden")
 
 
 @lru_cache(maxsize=1)

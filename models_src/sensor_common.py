@@ -79,9 +79,9 @@ class Sampler:
                      "(increments at each new sample)")
         self.rng = noise.Stream(m, self.seed, kind)
 
-    def held(self, name, value, unit, description=""):
+    def held(self, name, value, unit, description="", start=0.0):
         """A discrete state that takes ``value`` at a sample and holds it otherwise."""
-        s = self.m.state(name, 0.0, unit, description, discrete=True)
+        s = self.m.state(name, start, unit, description, discrete=True)
         self.m.update(name, ca.if_else(self.sample, value, s))
         return s
 

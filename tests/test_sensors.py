@@ -254,7 +254,7 @@ def test_gnss_rate_and_latency_through_the_master(fmus, tmp_path):
 def test_same_seed_same_bytes_other_seed_other_noise(fmus, tmp_path):
     from cyclo_cosim.fmu_build.build import build as b
     from cyclo_cosim.master import run_scenario
-    b(["aerial", "wind_gust", "pid_aerial", "mixer_aerial"], (2,))
+    b(["aerial", "dryden", "pid_aerial", "mixer_aerial"], (2,))
     sc = paths.ROOT / "scenarios" / "sensors_hover.toml"
     run_scenario(str(sc), output=tmp_path / "a.csv", stop=1.0)
     run_scenario(str(sc), output=tmp_path / "b.csv", stop=1.0)
@@ -265,6 +265,8 @@ def test_same_seed_same_bytes_other_seed_other_noise(fmus, tmp_path):
     da, dc = pd.read_csv(tmp_path / "a.csv"), pd.read_csv(tmp_path / "c.csv")
     assert not np.array_equal(da["imu.acc_x"], dc["imu.acc_x"])
     np.testing.assert_array_equal(da["gnss.gnss_x"], dc["gnss.gnss_x"])   # other sensors same
+    np.testing.assert_array_equal(da["turb.wind_x"], dc["turb.wind_x"])
+    assert da["turb.wind_x"].std() > 0.01                                # turbulence is on
 
 
 @pytest.mark.parametrize("bad, state", [("gnss.dt=0.05", "dt_not_multiple_of_step"),
@@ -297,3 +299,109 @@ def test_streams_of_seeds_and_kinds_are_uncorrelated():
         assert stats.kstest(u, "uniform").pvalue > 1e-3
         for j in range(i + 1, len(keys)):
             assert abs(np.corrcoef(u, seqs[keys[j]])[0, 1]) < 4 / math.sqrt(n)
+
+
+def _allan(x, dt, m):
+    """Overlapping Allan variance of rate samples x at tau = m dt (IEEE Std 952 form)."""
+    c = np.concatenate([[0.0], np.cumsum(x)]) * dt
+    d = c[2 * m:] - 2 * c[m:-m] + c[:-2 * m]
+    return np.mean(d ** 2) / (2 * (m * dt) ** 2)
+
+
+def test_imu_allan_deviation_of_the_output_matches_white_noise_plus_random_walk(sensor):
+    """From the accelerometer output alone (no bias truth): AVAR(tau) = S / tau + K^2 tau / 3
+    for white noise of PSD S plus a bias random walk of PSD K^2. At tau = 1 s the random walk
+    is 65 % of the total, so its presence is tested, not only the white part."""
+    dt = 0.005
+    imu = sensor("sensor_imu", dt=dt, seed=5)
+    r = _run(imu, dt, 40000)
+    S, K2 = PS["imu_acc_noise_psd"], PS["imu_acc_bias_rw_psd"]
+    for c in "xyz":
+        x = r[f"acc_{c}"] - (G if c == "z" else 0.0)
+        for m, tol in ((2, 0.05), (20, 0.08), (200, 0.3)):
+            tau = m * dt
+            assert _allan(x, dt, m) == pytest.approx(S / tau + K2 * tau / 3, rel=tol), (c, m)
+
+
+def _lagged(values, lat):
+    return [None] * lat + values[:len(values) - lat] if lat else values
+
+
+@pytest.mark.parametrize("fmi", [2, 3])
+def test_gnss_equals_reference(sensor, fmi):
+    """Fixes at 5 Hz on a moving truth: white + Gauss-Markov position error, velocity noise,
+    latency 2 steps, all equal to the reference computation."""
+    h, dt, seed, lat = 0.05, 0.2, 9, 2
+    g = sensor("sensor_gnss", fmi, dt=dt, seed=seed, latency_steps=lat)
+    P = {k[5:]: PS[k] for k in PS if k.startswith("gnss_")}
+    phi = math.exp(-dt / P["pos_gm_tau"])
+    rs = ref("gnss", seed)
+    e, expect, outs = None, [], []
+    for k in range(120):
+        t = k * h
+        p = np.array([3 * t, math.sin(t), 2 + 0.1 * t])
+        v = np.array([3.0, math.cos(t), 0.1])
+        outs.append(g.step(h, **dict(zip("xyz", p)), **dict(zip(("vx", "vy", "vz"), v))))
+        if k % 4 == 0:
+            xi = rs.normals(9)
+            sd = np.array([P["pos_gm_std_h"]] * 2 + [P["pos_gm_std_v"]])
+            e = sd * xi[3:6] if e is None else phi * e + sd * math.sqrt(1 - phi ** 2) * np.array(xi[3:6])
+            fix = np.r_[p + e + np.array([P["pos_std_h"]] * 2 + [P["pos_std_v"]]) * xi[0:3],
+                        v + np.array([P["vel_std_h"]] * 2 + [P["vel_std_v"]]) * xi[6:9],
+                        k // 4 + 1]
+        expect.append(fix)
+    names = [f"gnss_{a}" for a in ("x", "y", "z", "vx", "vy", "vz")] + ["gnss_count"]
+    for k, (o, ex) in enumerate(zip(outs, _lagged(expect, lat))):
+        got = [o[n] for n in names]
+        if ex is None:
+            assert got == [0.0] * 7                               # nothing delivered yet
+        else:
+            np.testing.assert_allclose(got, ex, rtol=0, atol=1e-12, err_msg=str(k))
+
+
+@pytest.mark.parametrize("name, kind", [("sensor_baro", "baro"), ("sensor_mag", "mag"),
+                                        ("sensor_odometry", "odom")])
+def test_baro_mag_odometry_equal_reference(sensor, name, kind):
+    h, dt, seed = 0.02, 0.04, 21
+    s = sensor(name, dt=dt, seed=seed)
+    P = {k[len(kind) + 1:]: PS[k] for k in PS if k.startswith(kind + "_")}
+    rs = ref(kind, seed)
+    err = None
+    for k in range(100):
+        t = k * h
+        truth = dict(z=5 + math.sin(t), yaw=3.0 * math.sin(0.7 * t), vx=2 * math.cos(t),
+                     vy=1.0)
+        inputs = {"baro": ["z"], "mag": ["yaw"], "odom": ["vx", "vy", "yaw"]}[kind]
+        out = s.step(h, **{n: truth[n] for n in inputs})
+        if k % 2:
+            continue
+        xi = rs.normals(2)
+        if kind == "baro":
+            phi = math.exp(-dt / P["gm_tau"])
+            err = P["gm_std"] * xi[1] if err is None else \
+                phi * err + P["gm_std"] * math.sqrt(1 - phi ** 2) * xi[1]
+            want, got = truth["z"] + err + P["noise_std"] * xi[0], out["baro_z"]
+        elif kind == "mag":
+            err = P["bias_std"] * xi[1] if err is None else err
+            a = truth["yaw"] + err + P["noise_std"] * xi[0]
+            want, got = math.atan2(math.sin(a), math.cos(a)), out["mag_yaw"]
+        else:
+            err = P["scale_std"] * xi[1] if err is None else err
+            u = truth["vx"] * math.cos(truth["yaw"]) + truth["vy"] * math.sin(truth["yaw"])
+            want, got = (1 + err) * u + P["noise_std"] * xi[0], out["odom_speed"]
+        assert got == pytest.approx(want, rel=0, abs=1e-12), k
+        assert out[f"{kind}_count"] == k // 2 + 1
+
+
+def test_baro_noise_and_drift_statistics(sensor):
+    """At rest: sample-to-sample differences have std sqrt(2) noise_std (the drift barely
+    moves in 20 ms); the drift truth has the stationary std gm_std (estimated over many
+    correlation times with gm_tau shortened to 2 s) and the AR(1) coefficient exp(-dt/tau)."""
+    s = sensor("sensor_baro", dt=0.02, seed=2, gm_tau=2.0)
+    r = _run(s, 0.02, 30000, z=1.0)
+    d = np.diff(r["baro_z"] - r["baro_drift"])
+    assert np.std(d) == pytest.approx(math.sqrt(2) * PS["baro_noise_std"], rel=0.03)
+    assert np.std(r["baro_drift"]) == pytest.approx(PS["baro_gm_std"], rel=0.1)
+    x = r["baro_drift"]
+    phi = np.dot(x[1:], x[:-1]) / np.dot(x[:-1], x[:-1])      # AR(1) least squares
+    assert phi == pytest.approx(math.exp(-0.02 / 2.0), abs=4e-3)   # its std ~ 8e-4 here
