@@ -12,7 +12,13 @@ Every communication step (the IMU period h; run it at the IMU rate) the update
 2. corrects with what is new this step: a GNSS fix when ``gnss_count`` differs from the last
    one seen (position and velocity, 6 scalars), the barometer when ``baro_z`` changed, the
    magnetometer yaw when ``mag_yaw`` changed (innovation wrapped to (-pi, pi]), the wheel
-   odometry (forward speed) when ``odom_speed`` changed and ``mode`` = 1 (on land). A noisy
+   odometry (forward speed) when ``odom_speed`` changed and ``mode`` = 1 (on land), and on
+   land and water (``mode`` 1, 3: the plants are planar) and while ``contact`` says the
+   vehicle rests on the ground, the pseudo-measurements roll = pitch = 0, z = 0, vz = 0
+   (``surface_*_noise``); at the step the vehicle comes to rest the roll/pitch covariance is
+   reset to ``surface_tilt_reset``^2 first. This re-levels the attitude at a touchdown, where
+   the aerial plant's ground contact sets the attitude level without a body rate the gyro
+   could see. A noisy
    sensor's held output changes exactly at its samples, so "changed" detects a new sample; a
    noise-free sensor repeating a value is fused once;
 3. moves the nominal state by the correction and stores it (discrete states; outputs read
@@ -23,8 +29,9 @@ estimate of that many steps ago (a shift register of past positions and velociti
 the correction now, the usual approximation that ignores the covariance between the past and
 present estimates.
 
-The covariance is 120 discrete states (upper triangle of the 15x15 error covariance, order
-dp dv dth db_a db_g). Outputs: the state under the bus names, the estimated biases, the
+The covariance is 210 discrete states (upper triangle of the 20x20 error covariance, order
+dp dv dth db_a db_g db_p db_b db_m; the last five, the aiding sensors' slow errors, stay 0
+unless their std parameters are set). Outputs: the state under the bus names, the estimated biases, the
 diagonal ``P_*`` and the off-diagonals inside the position, velocity and attitude blocks (for
 the NEES of each block), and the normalised innovation squared of the last GNSS fix.
 """
@@ -36,8 +43,9 @@ from models_src import vehicle as V
 
 MAX_DELAY = 10
 ERR_NAMES = ("x", "y", "z", "vx", "vy", "vz", "thx", "thy", "thz", "bax", "bay", "baz", "bgx",
-             "bgy", "bgz")
-ERR_UNITS = ("m2",) * 3 + ("m2/s2",) * 3 + ("rad2",) * 3 + ("m2/s4",) * 3 + ("rad2/s2",) * 3
+             "bgy", "bgz", "gnss_bx", "gnss_by", "gnss_bz", "baro_b", "mag_b")
+ERR_UNITS = (("m2",) * 3 + ("m2/s2",) * 3 + ("rad2",) * 3 + ("m2/s4",) * 3 + ("rad2/s2",) * 3
+             + ("m2",) * 4 + ("rad2",))
 OFF_DIAGONAL = (("xy", 0, 1), ("xz", 0, 2), ("yz", 1, 2), ("vxvy", 3, 4), ("vxvz", 3, 5),
                 ("vyvz", 4, 5), ("thxy", 6, 7), ("thxz", 6, 8), ("thyz", 7, 8))
 
@@ -54,6 +62,20 @@ NOISE = (
     ("baro_noise", 0.2, "m", "barometric altitude noise std"),
     ("mag_noise", 0.02, "rad", "magnetometer yaw noise std"),
     ("odom_noise", 0.05, "m/s", "wheel-odometry forward speed noise std"),
+    ("gnss_gm_std_h", 0.0, "m", "GNSS slowly wandering (Gauss-Markov) position error, "
+     "stationary std, x and y (0: not modelled)"),
+    ("gnss_gm_std_v", 0.0, "m", "GNSS Gauss-Markov position error, stationary std, z"),
+    ("gnss_gm_tau", 60.0, "s", "GNSS Gauss-Markov error correlation time"),
+    ("baro_gm_std", 0.0, "m", "barometer Gauss-Markov drift, stationary std (0: not modelled)"),
+    ("baro_gm_tau", 300.0, "s", "barometer drift correlation time"),
+    ("mag_offset_std", 0.0, "rad", "magnetometer heading offset (constant), std "
+     "(0: not modelled)"),
+    ("surface_tilt_noise", 0.01, "rad", "on land and water (mode 1, 3): std of the level "
+     "pseudo-measurements roll = pitch = 0"),
+    ("surface_z_noise", 0.02, "m", "on land and water: std of the pseudo-measurements z = 0 "
+     "and vz = 0 (m/s)"),
+    ("surface_tilt_reset", 0.2, "rad", "roll/pitch std the covariance is reset to when the "
+     "vehicle comes to rest on a surface (touchdown levels it without a gyro signal)"),
 )
 INITIAL = (
     ("x_init", 0.0, "m", "initial position x"), ("y_init", 0.0, "m", "initial position y"),
@@ -78,8 +100,10 @@ SENSOR_INPUTS = (
        ("mag_yaw", 0.0, "rad", "magnetometer yaw (connect mag.mag_yaw)"),
        ("odom_speed", 0.0, "m/s", "wheel-odometry forward speed (connect odom.odom_speed)")])
 STATE_NAMES = ("px", "py", "pz", "pvx", "pvy", "pvz", "pqw", "pqx", "pqy", "pqz", "pbax", "pbay",
-               "pbaz", "pbgx", "pbgy", "pbgz")
-STATE_UNITS = ("m",) * 3 + ("m/s",) * 3 + ("1",) * 4 + ("m/s2",) * 3 + ("rad/s",) * 3
+               "pbaz", "pbgx", "pbgy", "pbgz", "pgnss_bx", "pgnss_by", "pgnss_bz", "pbaro_b",
+               "pmag_b")
+STATE_UNITS = (("m",) * 3 + ("m/s",) * 3 + ("1",) * 4 + ("m/s2",) * 3 + ("rad/s",) * 3
+               + ("m",) * 4 + ("rad",))
 
 
 def _cov_name(i, j):
@@ -102,6 +126,8 @@ def define() -> Model:
     u = {n: m.input(n, s, un, d) for n, s, un, d in SENSOR_INPUTS}
     mode = m.input("mode", 2, None, "vehicle mode, 1 terrestrial (odometry fused), 2 aerial, "
                    "3 aquatic (connect fsm.mode)", type="Integer")
+    contact = m.input("contact", 0.0, "1", "1 while the vehicle rests on the ground in aerial "
+                      "mode: a landing-gear contact switch (connect aerial.on_ground)")
 
     # -- states ------------------------------------------------------------------------------
     q0 = V.level_quat(I0["yaw_init"])
@@ -112,7 +138,9 @@ def define() -> Model:
                                  discrete=True) for a in "xyz"])
     var0 = ([I0["std_pos0"] ** 2] * 3 + [I0["std_vel0"] ** 2] * 3
             + [I0["std_tilt0"] ** 2] * 2 + [I0["std_yaw0"] ** 2]
-            + [I0["std_ba0"] ** 2] * 3 + [I0["std_bg0"] ** 2] * 3)
+            + [I0["std_ba0"] ** 2] * 3 + [I0["std_bg0"] ** 2] * 3
+            + [N["gnss_gm_std_h"] ** 2] * 2 + [N["gnss_gm_std_v"] ** 2]
+            + [N["baro_gm_std"] ** 2, N["mag_offset_std"] ** 2])
     cov = {}
     for i in range(E.N_ERR):
         for j in range(i, E.N_ERR):
@@ -133,15 +161,22 @@ def define() -> Model:
              for n, un in (("x", "m"), ("y", "m"), ("z", "m"), ("vx", "m/s"), ("vy", "m/s"),
                            ("vz", "m/s"))] for k in range(1, MAX_DELAY + 1)]
     nis_state = m.state("nis_gnss_last", 0.0, "1", "NIS of the last GNSS fix", discrete=True)
+    last_surface = m.state("last_surface", 1.0, "1", "1 if the vehicle rested on a surface at "
+                           "the last step", discrete=True)
 
     # -- 1. prediction -----------------------------------------------------------------------
     f = ca.vertcat(u["acc_x"], u["acc_y"], u["acc_z"])
     w = ca.vertcat(u["gyro_x"], u["gyro_y"], u["gyro_z"])
     h = m.h
-    x1, F, G = E.transition(x, f, w, h, g)
+    phi_p = ca.exp(-h / N["gnss_gm_tau"])
+    phi_b = ca.exp(-h / N["baro_gm_tau"])
+    x1, F, G = E.transition(x, f, w, h, g, phi_p, phi_b)
     noise_var = ca.vertcat(*([N["acc_noise"] ** 2] * 3 + [N["gyro_noise"] ** 2] * 3
                              + [N["acc_bias_walk"] ** 2 * h] * 3
-                             + [N["gyro_bias_walk"] ** 2 * h] * 3))
+                             + [N["gyro_bias_walk"] ** 2 * h] * 3
+                             + [N["gnss_gm_std_h"] ** 2 * (1 - phi_p ** 2)] * 2
+                             + [N["gnss_gm_std_v"] ** 2 * (1 - phi_p ** 2)]
+                             + [N["baro_gm_std"] ** 2 * (1 - phi_b ** 2)]))
     P1 = E.predict_covariance(P, F, G, noise_var)
 
     # -- 2. corrections ----------------------------------------------------------------------
@@ -149,24 +184,42 @@ def define() -> Model:
     k_delay = ca.fmin(ca.fmax(ca.floor(delay + 0.5), 0), MAX_DELAY)
     # the estimate the fix is compared with: now (k = 0) or k steps ago (the register holds
     # the estimates after the previous steps' updates, so past1 is one step ago)
-    ref = [x1[i] for i in range(6)]
+    ref = [E.gnss_position(x1, i) if i < 3 else x1[i] for i in range(6)]
     for k in range(MAX_DELAY, 0, -1):
-        ref = [ca.if_else(k_delay == k, past[k - 1][i], ref[i]) for i in range(6)]
+        ref = [ca.if_else(k_delay == k, past[k - 1][i] + (x1[16 + i] if i < 3 else 0), ref[i])
+               for i in range(6)]
     new_fix = ca.if_else(u["gnss_count"] != last_count, 1, 0)
     gnss = ("gnss_x", "gnss_y", "gnss_z", "gnss_vx", "gnss_vy", "gnss_vz")
     nis = 0
     for i, n in enumerate(gnss):
-        H = E.measurement_jacobian(lambda s, i=i: s[i], x1)
+        H = E.measurement_jacobian(
+            (lambda s, i=i: E.gnss_position(s, i)) if i < 3 else (lambda s, i=i: s[i]), x1)
         r = (N["gnss_pos_noise"] if i < 3 else N["gnss_vel_noise"]) ** 2
         P1, dx, nis_i = E.scalar_update(P1, dx, H, u[n] - ref[i], r, new_fix)
         nis = nis + nis_i
     new_baro = ca.if_else(u["baro_z"] != last["baro_z"], 1, 0)
-    H = E.measurement_jacobian(lambda s: s[2], x1)
-    P1, dx, _ = E.scalar_update(P1, dx, H, u["baro_z"] - x1[2], N["baro_noise"] ** 2, new_baro)
+    H = E.measurement_jacobian(E.baro_altitude, x1)
+    P1, dx, _ = E.scalar_update(P1, dx, H, u["baro_z"] - E.baro_altitude(x1),
+                                N["baro_noise"] ** 2, new_baro)
     new_mag = ca.if_else(u["mag_yaw"] != last["mag_yaw"], 1, 0)
-    H = E.measurement_jacobian(E.yaw_of, x1)
-    P1, dx, _ = E.scalar_update(P1, dx, H, V.wrap_angle(u["mag_yaw"] - E.yaw_of(x1)),
+    H = E.measurement_jacobian(E.mag_heading, x1)
+    P1, dx, _ = E.scalar_update(P1, dx, H, V.wrap_angle(u["mag_yaw"] - E.mag_heading(x1)),
                                 N["mag_noise"] ** 2, new_mag)
+    # on land and water the plants are planar (level, z = 0): pseudo-measurements every step;
+    # when the vehicle comes to rest (rising edge) the tilt covariance is reset first
+    surface = ca.if_else(ca.logic_or(ca.logic_or(mode == 1, mode == 3), contact > 0.5), 1, 0)
+    settle = ca.logic_and(surface > 0, last_surface < 0.5)
+    reset = N["surface_tilt_reset"] ** 2
+    for i in (6, 7):
+        for j in range(E.N_ERR):
+            val = ca.if_else(settle, reset if i == j else 0, P1[i, j])
+            P1[i, j] = val
+            if i != j:
+                P1[j, i] = val
+    for fn, r in ((E.roll_of, N["surface_tilt_noise"]), (E.pitch_of, N["surface_tilt_noise"]),
+                  (lambda s: s[2], N["surface_z_noise"]), (lambda s: s[5], N["surface_z_noise"])):
+        H = E.measurement_jacobian(fn, x1)
+        P1, dx, _ = E.scalar_update(P1, dx, H, -fn(x1), r ** 2, surface)
     new_odom = ca.if_else(ca.logic_and(u["odom_speed"] != last["odom_speed"], mode == 1), 1, 0)
     H = E.measurement_jacobian(E.forward_speed, x1)
     P1, dx, _ = E.scalar_update(P1, dx, H, u["odom_speed"] - E.forward_speed(x1),
@@ -182,6 +235,7 @@ def define() -> Model:
     for (i, j), s in cov.items():
         m.update(_cov_name(i, j), (P1[i, j] + P1[j, i]) / 2 if i != j else P1[i, i])
     m.update("last_gnss_count", u["gnss_count"])
+    m.update("last_surface", surface)
     for n in last:
         m.update(f"last_{n}", u[n])
     m.update("nis_gnss_last", ca.if_else(new_fix > 0, nis, nis_state))
@@ -207,6 +261,12 @@ def define() -> Model:
                                  ("bgx", "rad/s"), ("bgy", "rad/s"), ("bgz", "rad/s"))):
         m.output(n, x[10 + i], un, f"estimated {'accelerometer' if i < 3 else 'gyro'} bias "
                  f"{n[-1]}")
+    for i, (n, un, d) in enumerate((("gnss_bx", "m", "GNSS position error x"),
+                                    ("gnss_by", "m", "GNSS position error y"),
+                                    ("gnss_bz", "m", "GNSS position error z"),
+                                    ("baro_b", "m", "barometer drift"),
+                                    ("mag_b", "rad", "magnetometer heading offset"))):
+        m.output(n, x[16 + i], un, f"estimated {d}")
     for i, n in enumerate(ERR_NAMES):
         m.output(f"P_{n}", cov[i, i], ERR_UNITS[i], f"error variance of {n}")
     for n, i, j in OFF_DIAGONAL:

@@ -6,8 +6,10 @@
    estimates and covariances must equal a textbook KF (stacked update, numpy.linalg) run on the
    same inputs.
 2. Consistency: a 3-D trajectory with rotation, simulated here from the strapdown model of
-   docs/estimation.md with the noises the filter assumes; over several seeds the mean NEES of
-   position, velocity and attitude must lie within the two-sided 95 % chi-square bounds.
+   docs/estimation.md with the noises the filter assumes (white IMU noise, bias random walks,
+   Gauss-Markov GNSS and barometer errors, a constant magnetometer offset); over several seeds
+   the mean NEES of position, velocity and attitude must lie within the two-sided 95 %
+   chi-square bounds, and so must the GNSS innovations' NIS.
 The FMU runs in the project's master (C kernel) with the sensor values as an external input
 table (value at t_k set before the step t_k -> t_k+1); the estimate built from the inputs up to
 t_k is the output row at t_k+1.
@@ -122,8 +124,20 @@ def test_linear_case_equals_a_numpy_kalman_filter(fmu):
 
 NOMINAL = dict(acc_noise=0.05, gyro_noise=0.005, acc_bias_walk=0.002, gyro_bias_walk=0.0002,
                gnss_pos_noise=0.3, gnss_vel_noise=0.1, baro_noise=0.2, mag_noise=0.02,
-               std_pos0=1.0, std_vel0=0.1, std_tilt0=0.05, std_yaw0=0.1, std_ba0=0.1,
-               std_bg0=0.01)
+               std_pos0=1.0, std_vel0=0.1, std_tilt0=0.05, std_yaw0=0.05, std_ba0=0.1,
+               std_bg0=0.01, gnss_gm_std_h=0.2, gnss_gm_std_v=0.3, gnss_gm_tau=5.0,
+               baro_gm_std=0.3, baro_gm_tau=10.0, mag_offset_std=0.03)
+
+
+def gauss_markov(rng, n, std, tau, h):
+    """Stationary first-order Gauss-Markov sequence, exact discretisation."""
+    phi = np.exp(-h / tau)
+    out = np.zeros(n)
+    b = rng.normal(0, std)
+    for k in range(n):
+        b = phi * b + rng.normal(0, std * np.sqrt(1 - phi * phi))
+        out[k] = b
+    return out
 
 
 def qmul(a, b):
@@ -142,7 +156,8 @@ def qrot(q):
 def simulate_truth(rng, h, n, p, mag_every=2):
     """Truth and sensor samples of the strapdown model with the filter's noise model: initial
     errors from the filter's prior, bias random walks, white IMU noise, 10 Hz GNSS (position +
-    velocity), barometer every step, magnetometer yaw every ``mag_every`` steps (held)."""
+    velocity; Gauss-Markov + white position error), barometer every step (drift + white),
+    magnetometer yaw every ``mag_every`` steps (constant offset + white, held)."""
     t = np.arange(n) * h
     dq0 = np.r_[1, rng.normal(0, [p["std_tilt0"]] * 2 + [p["std_yaw0"]]) / 2]
     q = dq0 / np.linalg.norm(dq0)
@@ -169,16 +184,19 @@ def simulate_truth(rng, h, n, p, mag_every=2):
     rows.update({f"gyro_{ax}": w_meas[:, i] for i, ax in enumerate("xyz")})
     k = np.arange(n)
     fix_row = np.maximum((k + 1) // 10 * 10 - 1, 0)            # fixes at k = 9, 19, ...
-    fixes = truth[:, :6] + rng.normal(0, 1, (n, 6)) * np.r_[[p["gnss_pos_noise"]] * 3,
-                                                            [p["gnss_vel_noise"]] * 3]
+    gm = np.c_[[gauss_markov(rng, n, p[f"gnss_gm_std_{a}"], p["gnss_gm_tau"], h)
+                for a in "hhv"]].T
+    fixes = truth[:, :6] + np.c_[gm, np.zeros((n, 3))] + rng.normal(0, 1, (n, 6)) * np.r_[
+        [p["gnss_pos_noise"]] * 3, [p["gnss_vel_noise"]] * 3]
     for i, nm in enumerate(SENSORS[6:12]):
         rows[nm] = np.where(k >= 9, fixes[fix_row, i], 0.0)
     rows["gnss_count"] = ((k + 1) // 10).astype(float)
-    rows["baro_z"] = truth[:, 2] + rng.normal(0, p["baro_noise"], n)
+    rows["baro_z"] = (truth[:, 2] + gauss_markov(rng, n, p["baro_gm_std"], p["baro_gm_tau"], h)
+                      + rng.normal(0, p["baro_noise"], n))
     qt = truth[:, 6:10]
     yaw = np.arctan2(2 * (qt[:, 0] * qt[:, 3] + qt[:, 1] * qt[:, 2]),
                      1 - 2 * (qt[:, 2] ** 2 + qt[:, 3] ** 2))
-    mag = yaw + rng.normal(0, p["mag_noise"], n)
+    mag = yaw + rng.normal(0, p["mag_offset_std"]) + rng.normal(0, p["mag_noise"], n)
     rows["mag_yaw"] = mag[k // mag_every * mag_every]
     rows["odom_speed"] = np.zeros(n)
     return truth, rows
@@ -205,10 +223,10 @@ def nees(out, truth):
 
 
 def test_nees_within_chi_square_bounds_on_a_simulated_3d_run(fmu):
-    h, n, runs = 0.01, 3000, 8
+    h, n, runs = 0.01, 3000, 10
     all_nees, nis = [], []
     for seed in range(runs):
-        truth, rows = simulate_truth(np.random.default_rng(100 + seed), h, n, NOMINAL)
+        truth, rows = simulate_truth(np.random.default_rng(300 + seed), h, n, NOMINAL)
         out = run_estimator(fmu, rows, h, NOMINAL)
         all_nees.append(nees(out, truth))
         new = np.r_[False, np.diff(rows["gnss_count"]) != 0]
@@ -222,6 +240,7 @@ def test_nees_within_chi_square_bounds_on_a_simulated_3d_run(fmu):
         assert inside >= 0.85, f"{name}: MC-mean NEES inside [{lo:.2f}, {hi:.2f}] only " \
             f"{inside:.0%} of the time (mean {avg:.2f})"
         assert lo <= avg <= hi, f"{name}: time-mean NEES {avg:.2f} outside [{lo:.2f}, {hi:.2f}]"
+        print(f"{name}: mean NEES {avg:.2f}, inside the 95 % band {inside:.0%} of the time")
     nis = np.concatenate(nis)
     lo6, hi6 = chi2.ppf([0.005, 0.995], 6 * len(nis)) / len(nis)
     assert lo6 <= nis.mean() <= hi6, f"GNSS NIS mean {nis.mean():.2f} vs [{lo6:.2f}, {hi6:.2f}]"
@@ -284,7 +303,7 @@ def short_run():
     """The first 40 s of the realistic mission (driving, take-off), estimated mode."""
     from cyclo_cosim.master import run_scenario
     build(["estimator", "estimator_select", "sensor_imu", "sensor_gnss", "sensor_baro",
-           "sensor_mag", "sensor_odometry"], (2,))
+           "sensor_mag", "sensor_odometry", "dryden"], (2,))
     res = run_scenario(str(REALISTIC), stop=40.0)
     assert res.status == "ok", res.failure
     return {"time": res.times, **{c: res.column(c) for c in res.columns}}
