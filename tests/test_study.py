@@ -64,3 +64,133 @@ def test_plots_of_the_comparison(tmp_path):
     study.plot_path3d({"A": df}, tmp_path / "p.png")
     for n in ("e.png", "p.png"):
         assert (tmp_path / n).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+# -- limits, trade-off, mission table (issue 13) ----------------------------------------------
+
+def test_limit_handling_counts_time_at_each_limit():
+    """Synthetic flight, 20 ms samples, times known in closed form: tilt above pi/6 for 0.5 s,
+    one rotor at omega_max for 1 s of which all four for 0.4 s, thrust/m at the rotors' bound
+    (4 k_T omega_max^2 / m) exactly while all four are there; net vertical acceleration = the
+    slope of a vz ramp, ground contact (z = 0) left out."""
+    import math
+
+    from cyclo_cosim.analysis import limits
+    v = limits.vehicle_params()
+    t = np.round(np.arange(0, 10, 0.02), 10)
+    n = t.size
+    tilt = np.where((t >= 2) & (t < 2.5), 0.6, 0.1)
+    om = np.full((4, n), 300.0)
+    om[0, (t >= 5) & (t < 6)] = v["omega_max"]
+    allsat = (t >= 5.2) & (t < 5.6)
+    om[:, allsat] = v["omega_max"]
+    hi = 4 * v["k_T"] * v["omega_max"] ** 2 / v["mass"]
+    thrust = np.where(allsat, hi, 9.81) * v["mass"]
+    vz = np.where(t < 4, -3.0 * t, -12.0)          # -3 m/s2 until t = 4 s
+    z = np.where(t < 1, 0.0, 50.0)                  # on the ground for the first second
+    vz[t < 1] = 0.0
+    h = limits.handling(t, z, tilt, -tilt / 2, vz, thrust, om, v)
+    assert h["peak tilt / (pi/6)"] == pytest.approx(0.6 / (math.pi / 6))
+    assert h["time tilt > pi/6 [s]"] == pytest.approx(0.5)
+    assert h["time a rotor at omega_max [s]"] == pytest.approx(1.0)
+    assert h["time all rotors at omega_max [s]"] == pytest.approx(0.4)
+    assert h[f"time thrust/m at its upper bound {hi:.4g} [s]"] == pytest.approx(0.4)
+    assert h["net vertical acceleration min [m/s2]"] == pytest.approx(-3.0)
+    assert h["net vertical acceleration max [m/s2]"] == pytest.approx(0.0, abs=1e-9)
+    assert limits.thrust_bounds(v) == (0.0, pytest.approx(hi))
+    assert 13.9 < hi < 14.0                          # eq. 9's 15 m/s2 cannot bind
+
+
+def test_pareto_mask_agrees_with_a_sort_and_sweep():
+    """Pareto front (lower is better in both) against an independent algorithm: sort by x,
+    keep a point while its y is below every y before it."""
+    from cyclo_cosim.analysis.tradeoff import pareto_mask
+    rng = np.random.default_rng(7)
+    for _ in range(20):
+        x, y = rng.random(30), rng.random(30)
+        order = np.argsort(x)
+        ref = np.zeros(30, bool)
+        best = np.inf
+        for i in order:
+            if y[i] < best:
+                ref[i], best = True, y[i]
+        np.testing.assert_array_equal(pareto_mask(x, y), ref)
+    assert pareto_mask([1, 2, np.nan], [2, 1, 0]).tolist() == [True, True, False]
+
+
+def test_tradeoff_run_metrics_closed_form():
+    """Constant offset e -> RMSE e; power held at the hover power -> energy = P_h x engaged
+    time and nothing above hover; only engaged samples count."""
+    import pandas as pd
+
+    from cyclo_cosim.analysis import tradeoff
+    t = np.arange(0, 10.0001, 0.02)
+    on = (t >= 4).astype(float)
+    p_h = tradeoff.hover_power()
+    df = pd.DataFrame({"time": t, "fsm.engage_aerial": on, "aerial.power": p_h,
+                       "ctrl_aerial.thrust": 0.07 * 9.81, "bus.roll": 0.1, "bus.pitch": -0.2,
+                       **{f"fsm.{a}_ref": np.full_like(t, 3.0) for a in "xyz"},
+                       **{f"bus.{a}": 3.0 + 0.3 * (1 - on) + 0.04 for a in "xyz"}})
+    m = tradeoff.run_metrics(df)
+    assert m["rmse_3d"] == pytest.approx(0.04 * np.sqrt(3))
+    assert m["engaged_s"] == pytest.approx(6.0)
+    assert m["energy_J"] == pytest.approx(p_h * 6.0)
+    assert m["excess_energy_J"] == pytest.approx(0.0, abs=1e-9)
+    assert m["max_tilt_deg"] == pytest.approx(np.degrees(0.2))
+    assert 14 < p_h < 16                              # ~15 W (docs/mission.md)
+    with pytest.raises(ValueError, match="aerial.power"):
+        tradeoff.run_metrics(df.drop(columns="aerial.power"))
+
+
+def test_tradeoff_sweeps_both_controllers(tmp_path):
+    """2 PID gains + 1 NMPC weight on the study scenario, stopped 1.5 s after take-off: the
+    sweep sets the gains (different RMSE), every run is scored, the score equals the study's
+    own RMSE of the same CSV, the files are written."""
+    import pandas as pd
+
+    from cyclo_cosim.analysis import tradeoff
+    nmpc = paths.fmu_path("nmpc_aerial", 2)
+    table = tradeoff.run_tradeoff(SCENARIO, tmp_path, nmpc, ("ctrl_aerial.kp_z=1,4",),
+                                  ("ctrl_aerial.w_pos_z=2:2:1",), stop=37.0, workers=2)
+    assert table["controller"].tolist() == ["PID", "PID", "NMPC"]
+    pid = table[table["controller"] == "PID"]
+    assert pid["ctrl_aerial.kp_z"].tolist() == [1.0, 4.0]
+    assert pid["rmse_3d"].iloc[0] != pid["rmse_3d"].iloc[1]
+    assert table["pareto"].any() and (table["engaged_s"] > 1).all()
+    df = pd.read_csv(tmp_path / "pid" / "runs" / "run_0000.csv")
+    assert table["rmse_3d"].iloc[0] == pytest.approx(study.metrics(df, MASS)["RMSE 3-D [m]"])
+    for f in ("tradeoff.csv", "tradeoff.md", "tradeoff.png"):
+        assert (tmp_path / f).stat().st_size > 0
+    assert "w_pos_z = 2" in (tmp_path / "tradeoff.md").read_text()
+
+
+@pytest.fixture(scope="module")
+def missions(tmp_path_factory):
+    """The full mission (all three modes) with the PID and with the NMPC swapped in."""
+    out = tmp_path_factory.mktemp("mission")
+    mission = paths.SCENARIO_DIR / "mission.toml"
+    nmpc = (f"ctrl_aerial={paths.fmu_path('nmpc_aerial', 2)}",)
+    return {"PID": study._run(mission, (), (), out / "pid.csv"),
+            "NMPC": study._run(mission, nmpc, (), out / "nmpc.csv")}
+
+
+def test_full_mission_passes_with_either_aerial_controller(missions, tmp_path):
+    """Both pass every mission criterion (analysis.criteria); the table's per-mode times add up
+    to the run and its energies are the mission report's (report.mode_table); the aerial
+    segment figure is written."""
+    from cyclo_cosim.analysis import mission_compare as MC
+    from cyclo_cosim.analysis import report
+    from cyclo_cosim.analysis.columns import Columns
+    table = MC.mission_table(missions)
+    assert table.loc["all criteria"].tolist() == ["PASS", "PASS"]
+    assert "touchdown: distance to landing waypoint (m)" in " ".join(table.index)
+    for name, df in missions.items():
+        total = sum(float(table.loc[f"{m}: time [s]", name])
+                    for m in ("terrestrial", "aerial", "aquatic"))
+        assert total == pytest.approx(df["time"].iloc[-1] - df["time"].iloc[0], abs=0.01)
+        modes = report.mode_table(df, Columns())
+        for row in modes.itertuples():
+            assert float(table.loc[f"{row.mode}: rotor energy [J]", name]) == pytest.approx(
+                row.energy_J, abs=0.06)
+    MC.plot_aerial_xyz(missions, tmp_path / "a.png")
+    assert (tmp_path / "a.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"

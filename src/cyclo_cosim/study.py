@@ -31,7 +31,14 @@ those of x); plotted in ``steps.png``, results in ``steps/``. Mission metrics us
   plants (the plants' parameter ``ideal`` = 1, printed eqs. 3-5), columns "PID ideal",
   "NMPC ideal";
 - constraint violations: |roll|, |pitch| > pi/6 and thrust/mass outside [-5, 15] m/s2
-  (``analysis.metrics.constraint_violations``);
+  (``analysis.metrics.constraint_violations``), and how each controller lives with its limits
+  (``analysis.limits.handling``: peak tilt / (pi/6), time above it, time with one / all rotors
+  at omega_max, time at and near the thrust bound, net vertical acceleration range);
+- a scenario with the whole mission (``fsm.done``, ``fsm.mode`` recorded: the study adds them
+  and its other columns to the record list): ``mission.md`` / ``mission.csv``, the pass criteria
+  and per-mode time, rotor energy and RMSE of both runs (``analysis.mission_compare``); always
+  ``aerial_xyz.png``, the aerial segment's x, y, z in the paper's form with per-axis error
+  panels;
 - solve time mean / median / p99 / max of the controller's ``solve_time`` output (wall clock,
   measured inside the FMU) on the steps where it solved (NMPC: ``solved`` = 1) and how many
   solves took more than 1 and 3 ms; the PID reports none.
@@ -46,7 +53,9 @@ import pandas as pd
 
 from . import paths, results
 from .atomic import save_figure, write_atomic
+from .analysis import limits
 from .analysis import metrics as M
+from .analysis import mission_compare as MC
 
 CTRL = "ctrl_aerial"
 NMPC_EXTRA = ("solve_time", "iterations", "status", "fallback_count", "solved", "qp_residual",
@@ -72,8 +81,9 @@ def _run(scenario, swaps, extra, out_csv, sets=()):
     from . import scenario as S
     from .master import simulate
     sc = S.load(scenario, swaps=swaps, sets=sets)
-    if sc.system.record is not None:
-        sc.system.record = list(sc.system.record) + [s for s in extra
+    if sc.system.record is not None:  # the study's own columns on top of the scenario's
+        want = list(COLUMNS) + list(RECORD_MORE) + list(extra)
+        sc.system.record = list(sc.system.record) + [s for s in want
                                                      if s not in sc.system.record]
     res = simulate(sc.system)
     if res.status != "ok":
@@ -101,7 +111,7 @@ def _setpoints(df, min_hold):
     return out
 
 
-def metrics(df, mass, min_hold=2.5, band_min=0.1) -> dict:
+def metrics(df, mass, min_hold=2.5, band_min=0.1, vehicle=None) -> dict:
     on = df["fsm.engage_aerial"].to_numpy() > 0.5
     d = df[on].reset_index(drop=True)
     t = d["time"].to_numpy()
@@ -147,6 +157,11 @@ def metrics(df, mass, min_hold=2.5, band_min=0.1) -> dict:
         out[f"worst excess {k}"] = v["max_excess"]
     out["max |roll|, |pitch| [deg]"] = float(np.degrees(max(
         np.abs(d["bus.roll"]).max(), np.abs(d["bus.pitch"]).max()))) if len(d) else 0.0
+    omegas = [f"switch.omega{i}" for i in range(1, 5)]
+    if all(c in d for c in omegas + ["bus.vz"]):   # constraint handling (analysis.limits)
+        v = {**(vehicle or limits.vehicle_params()), "mass": mass}
+        out.update(limits.handling(t, d["bus.z"], d["bus.roll"], d["bus.pitch"], d["bus.vz"],
+                                   thrust, [d[c] for c in omegas], v))
     if f"{CTRL}.solve_time" in d:
         solved = d[f"{CTRL}.solved"].to_numpy() > 0.5 if f"{CTRL}.solved" in d else \
             np.ones(len(d), bool)
@@ -335,17 +350,19 @@ def plot_path3d(frames: dict, path: Path):
     _save(fig, path)
 
 
-NEEDS = ("fsm", "bus", "aerial", "mixer", CTRL)  # instances the metrics and step segment use
+NEEDS = ("fsm", "bus", "aerial", "mixer", "switch", CTRL)  # instances the study uses
 COLUMNS = ("fsm.engage_aerial", "fsm.x_ref", "fsm.y_ref", "fsm.z_ref", "bus.x", "bus.y", "bus.z",
            "bus.roll", "bus.pitch", f"{CTRL}.thrust", f"{CTRL}.tau_x", f"{CTRL}.tau_y",
            f"{CTRL}.tau_z")
+# recorded too (added to a scenario's record list): constraint handling, energy, mission table
+RECORD_MORE = ("fsm.mode", "fsm.done", "bus.vz", "switch.omega1", "switch.omega2",
+               "switch.omega3", "switch.omega4", "aerial.power")
 
 
 def check_scenario(scenario) -> None:
     """Refuse, before anything runs or is written, a scenario this study cannot evaluate: it
-    compares the cyclocopter's aerial controllers (instances ``NEEDS``, columns ``COLUMNS``)."""
-    from fnmatch import fnmatchcase
-
+    compares the cyclocopter's aerial controllers (instances ``NEEDS``; the columns
+    ``COLUMNS`` + ``RECORD_MORE`` are added to the scenario's record list)."""
     from . import scenario as S
     sc = S.load(scenario)
     names = {i.name for i in sc.system.instances}
@@ -356,12 +373,6 @@ def check_scenario(scenario) -> None:
             "SIGNAL:REF`")
     if missing:
         raise RuntimeError(f"{scenario}: no instance(s) {', '.join(missing)}{hint}")
-    rec = sc.system.record
-    if rec is not None:
-        lost = [c for c in COLUMNS if not any(fnmatchcase(c, p) for p in rec)]
-        if lost:
-            raise RuntimeError(f"{scenario}: record.signals leaves out {', '.join(lost)}, "
-                               "which the study's metrics need")
     if not (paths.MODELS_DIR / "parameters.toml").is_file():
         raise RuntimeError(f"{paths.MODELS_DIR / 'parameters.toml'}: not found (the vehicle "
                            f"mass){hint}")
@@ -399,6 +410,16 @@ def run_study(scenario, out_dir, nmpc_fmu=None, ideal=False) -> pd.DataFrame:
     write_atomic(out_dir / "comparison.csv", table.to_csv())
     write_atomic(out_dir / "comparison.md",
                  f"# PID vs NMPC: {Path(scenario).name}\n\n" + _markdown(table) + "\n")
+    if all(MC.has_mission_columns(df) for df in frames.values()) and any(
+            float(df["fsm.done"].iloc[-1]) == 1.0 for df in frames.values()):
+        mission = MC.mission_table(frames)   # the run covers the mission (reaches its end)
+        write_atomic(out_dir / "mission.csv", mission.to_csv())
+        write_atomic(out_dir / "mission.md", f"# Mission, all modes: {Path(scenario).name}\n\n"
+                     + _markdown(mission) + "\n")
+    else:  # not a whole mission: no table, and none left over from an earlier study here
+        for f in ("mission.csv", "mission.md"):
+            (out_dir / f).unlink(missing_ok=True)
+    MC.plot_aerial_xyz(frames, out_dir / "aerial_xyz.png")
     plot(frames, out_dir / "tracking_xyz.png")
     plot_errors(frames, out_dir / "errors_xyz.png")
     plot_path3d(frames, out_dir / "path3d.png")
@@ -412,7 +433,7 @@ def _save(fig, path):
 
 def _markdown(table: pd.DataFrame) -> str:
     def fmt(v):
-        if isinstance(v, (int, np.integer)):
+        if isinstance(v, (int, np.integer, str)):
             return str(v)
         if v is None or (isinstance(v, float) and math.isnan(v)):
             return "—"
@@ -420,5 +441,6 @@ def _markdown(table: pd.DataFrame) -> str:
     lines = ["| metric | " + " | ".join(table.columns) + " |",
              "|---|" + "---|" * len(table.columns)]
     for k, row in table.iterrows():
-        lines.append(f"| {k} | " + " | ".join(fmt(v) for v in row) + " |")
+        lines.append(f"| {str(k).replace('|', chr(92) + '|')} | "
+                     + " | ".join(fmt(v) for v in row) + " |")
     return "\n".join(lines)

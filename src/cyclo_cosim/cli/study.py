@@ -7,13 +7,27 @@ ctrl_aerial FMUs without the FSM) with each controller, then writes DIR/pid.csv,
 (+ sidecars), DIR/comparison.md, DIR/comparison.csv, DIR/tracking_xyz.png (x, y, z and the
 tracking error against time, both controllers and the reference), DIR/errors_xyz.png (per-axis
 error panels), DIR/path3d.png (3-D overlay of the paths), DIR/steps.png and
-DIR/steps/*.csv. Metric definitions: ``cyclo_cosim.study``; results: docs/nmpc.md. Example:
+DIR/steps/*.csv, DIR/aerial_xyz.png (the aerial segment's x, y, z with per-axis error panels)
+and, for a scenario that runs the whole mission, DIR/mission.md + mission.csv (pass criteria,
+per-mode time, energy, RMSE of both runs). Metric definitions: ``cyclo_cosim.study``; results:
+docs/nmpc.md, docs/controllers.md. Examples:
 
     cyclo-cosim study scenarios/aerial_pid_vs_nmpc.toml -o results/study
     cyclo-cosim study scenarios/aerial_pid_vs_nmpc.toml --ideal -o results/study_ideal
+    cyclo-cosim study scenarios/aerial_aggressive.toml -o results/study_aggressive
+    cyclo-cosim study scenarios/mission.toml -o results/study_mission
 
 ``--ideal`` adds both controllers on the paper's ideal plant model (the plants' parameter
 ``ideal`` = 1, the printed eqs. 3-5; docs/plants.md): columns PID, PID ideal, NMPC, NMPC ideal.
+
+``--tradeoff`` runs, instead, the trade-off study (``cyclo_cosim.analysis.tradeoff``): a sweep
+of PID gains and one of NMPC weights (default 3 x 3 each, ``--pid-param`` / ``--nmpc-param``
+in the sweep's INST.VAR=V1,V2,... syntax replace them), every run stopped at ``--stop``
+(default 70 s: take-off, climb and cruise), scored by tracking RMSE and rotor energy while the
+aerial controller is engaged; writes DIR/pid/, DIR/nmpc/ (the sweeps), DIR/tradeoff.csv,
+DIR/tradeoff.md (each controller's runs and Pareto front) and DIR/tradeoff.png:
+
+    cyclo-cosim study scenarios/aerial_pid_vs_nmpc.toml --tradeoff -o results/tradeoff
 """
 
 
@@ -27,6 +41,17 @@ def register(sub):
     p.add_argument("--ideal", action="store_true", help="also run both controllers on the "
                    "paper's ideal plant model (plants' ideal = 1: printed eqs. 3-5) and print "
                    "ideal vs realistic side by side")
+    p.add_argument("--tradeoff", action="store_true", help="instead: sweep PID gains and NMPC "
+                   "weights, tracking RMSE vs rotor energy, each controller's Pareto front")
+    p.add_argument("--pid-param", action="append", metavar="INST.VAR=V1,V2,...",
+                   help="--tradeoff: PID sweep parameter (repeatable; default "
+                   "ctrl_aerial.kp_xy x ctrl_aerial.kd_xy, 3 x 3)")
+    p.add_argument("--nmpc-param", action="append", metavar="INST.VAR=V1,V2,...",
+                   help="--tradeoff: NMPC sweep parameter (repeatable; default "
+                   "ctrl_aerial.w_pos_xy x ctrl_aerial.w_thrust, 3 x 3)")
+    p.add_argument("--stop", type=float, help="--tradeoff: stop time of every run (default 70 s)")
+    p.add_argument("--workers", type=int, default=2, help="--tradeoff: Dask worker processes "
+                   "(default 2)")
     p.set_defaults(func=run)
 
 
@@ -37,11 +62,38 @@ def run(args):
     from ..study import _markdown, run_study
     if not Path(args.scenario).exists():
         raise CliError(f"{args.scenario}: no such scenario file")
+    if args.tradeoff:
+        return _tradeoff(args)
+    if args.pid_param or args.nmpc_param or args.stop is not None:
+        raise CliError("--pid-param, --nmpc-param and --stop belong to --tradeoff")
     try:
         table = run_study(args.scenario, args.output, args.nmpc, ideal=args.ideal)
     except RuntimeError as err:
         raise CliError(str(err)) from None
     print(_markdown(table))
+    extra = ", mission.md, mission.csv" if (Path(args.output) / "mission.md").exists() else ""
     print(f"\nwritten to {args.output}/ (comparison.md, comparison.csv, tracking_xyz.png, "
-          "errors_xyz.png, path3d.png, steps.png, pid.csv, nmpc.csv, steps/)")
+          f"errors_xyz.png, aerial_xyz.png, path3d.png, steps.png, pid.csv, nmpc.csv, "
+          f"steps/{extra})")
+    return 0
+
+
+def _tradeoff(args):
+    from pathlib import Path
+
+    from .. import paths
+    from ..analysis import tradeoff as T
+    from ..errors import CliError
+    if args.ideal:
+        raise CliError("--ideal and --tradeoff: give one of them")
+    stop = T.STOP if args.stop is None else args.stop
+    nmpc = Path(args.nmpc or paths.fmu_path("nmpc_aerial", 2))
+    try:
+        table = T.run_tradeoff(args.scenario, args.output, nmpc.resolve(),
+                               tuple(args.pid_param or T.PID_GRID),
+                               tuple(args.nmpc_param or T.NMPC_GRID), stop, args.workers)
+    except (RuntimeError, ValueError) as err:
+        raise CliError(str(err)) from None
+    print(T.markdown(table, args.scenario, stop))
+    print(f"written to {args.output}/ (tradeoff.md, tradeoff.csv, tradeoff.png, pid/, nmpc/)")
     return 0
