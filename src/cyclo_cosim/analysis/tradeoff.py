@@ -15,7 +15,10 @@ run per point on Dask), scores every run by
 
 and reports each controller's **Pareto front** (runs no other run of the same controller beats
 in both RMSE and energy; ``pareto``) and the front of RMSE against thrust effort
-(``pareto_effort``). All runs of one study stop at the same time, so the engaged window is
+(``pareto_effort``). The fronts are over the runs that kept the paper's tilt limit on the plant
+(max |roll|, |pitch| <= pi/6, eq. 10: the comparison is of constrained controllers); a run
+above it is listed as ``tilt > pi/6`` and one above ``LOST_TILT`` (90 deg: the vehicle turned
+over; the simulation completed, the vehicle did not) as ``lost``, both off the fronts. All runs of one study stop at the same time, so the engaged window is
 the same span of the mission for every run (the FSM only waits longer for a slower tuning,
 which the energy then includes).
 
@@ -39,6 +42,8 @@ CTRL = "ctrl_aerial"
 PID_GRID = (f"{CTRL}.kp_xy=0.6,1.2,2.4", f"{CTRL}.kp_z=1.25,2.5,5")
 NMPC_GRID = (f"{CTRL}.w_pos_xy=1,4,16", f"{CTRL}.w_thrust=5,20,80")
 STOP = 115.0  # s: take-off at ~35.5 s, climb to 100 m, cruise to (200, 100, 150), hover
+LOST_TILT = 90.0  # deg
+TILT_LIMIT = 30.0  # deg, pi/6 (eq. 10)
 NEEDS = ("fsm.engage_aerial", "bus.x", "bus.y", "bus.z", "fsm.x_ref", "fsm.y_ref",
          "fsm.z_ref", "aerial.power", f"{CTRL}.thrust", "bus.roll", "bus.pitch")
 
@@ -136,8 +141,11 @@ def run_tradeoff(scenario, out_dir, nmpc_fmu, pid_grid=PID_GRID, nmpc_grid=NMPC_
     frames = []
     for name, df in parts.items():
         df.insert(0, "controller", name)
-        df["pareto"] = pareto_mask(df["rmse_3d"], df["energy_J"])
-        df["pareto_effort"] = pareto_mask(df["rmse_3d"], df["effort_thrust"])
+        df["lost"] = df["max_tilt_deg"] > LOST_TILT
+        df["within_limits"] = df["max_tilt_deg"] <= TILT_LIMIT + 1e-9
+        kept = np.where(df["within_limits"], 1.0, np.nan)   # NaN: never on a front
+        df["pareto"] = pareto_mask(df["rmse_3d"] * kept, df["energy_J"])
+        df["pareto_effort"] = pareto_mask(df["rmse_3d"] * kept, df["effort_thrust"])
         frames.append(df)
     table = pd.concat(frames, ignore_index=True)
     write_atomic(out / "tradeoff.csv", table.to_csv(index=False, float_format="%.6g"))
@@ -152,11 +160,17 @@ def _params(row) -> str:
                                                           and math.isnan(row[k])))
 
 
+def _flag(r) -> str:
+    return ("lost (turned over)" if r["lost"] else
+            "" if r["within_limits"] else "tilt > pi/6")
+
+
 def markdown(table: pd.DataFrame, scenario, stop) -> str:
     lines = [f"# Trade-off: tracking RMSE vs rotor energy ({Path(scenario).name}, stop {stop:g} s)",
              "", "Metrics over the samples with the aerial controller engaged "
              "(`cyclo_cosim.analysis.tradeoff`); front: * = on the controller's Pareto front of "
-             "RMSE vs energy, e = of RMSE vs thrust effort (integral of (thrust - m g)^2).", ""]
+             "RMSE vs energy, e = of RMSE vs thrust effort (integral of (thrust - m g)^2); the "
+             "fronts are over the runs that kept |roll|, |pitch| <= pi/6 on the plant.", ""]
     for name, df in table.groupby("controller", sort=False):
         lines += [f"## {name}", "", "| run | parameters | RMSE 3-D [m] | max error [m] | "
                   "energy [J] | above hover [J] | (T - m g)^2 [N2 s] | max tilt [deg] | front |",
@@ -166,7 +180,8 @@ def markdown(table: pd.DataFrame, scenario, stop) -> str:
                          f"{r['max_error']:.3f} | {r['energy_J']:.2f} | "
                          f"{r['excess_energy_J']:.3f} | {r['effort_thrust']:.4f} | "
                          f"{r['max_tilt_deg']:.1f} | "
-                         f"{'*' if r['pareto'] else ''}{'e' if r['pareto_effort'] else ''} |")
+                         f"{'*' if r['pareto'] else ''}{'e' if r['pareto_effort'] else ''}"
+                         f"{_flag(r)} |")
         lines.append("")
     return "\n".join(lines)
 
@@ -184,7 +199,16 @@ def plot(table: pd.DataFrame, path: Path):
                "[N^2 s]"))
     for ax, (x, front_col, label) in zip(axes, panels):
         for (name, df), c in zip(table.groupby("controller", sort=False), ("C0", "C1")):
-            ax.scatter(df[x], df["rmse_3d"], color=c, alpha=0.6, label=f"{name} runs")
+            ok = df[df["within_limits"]]
+            ax.scatter(ok[x], ok["rmse_3d"], color=c, alpha=0.6, label=f"{name} runs")
+            over = df[~df["within_limits"] & ~df["lost"]]
+            if len(over):
+                ax.scatter(over[x], over["rmse_3d"], facecolors="none", edgecolors=c,
+                           label=f"{name} tilt > pi/6 (off the front)")
+            if df["lost"].any():
+                lost = df[df["lost"]]
+                ax.scatter(lost[x], lost["rmse_3d"], color=c, marker="x",
+                           label=f"{name} lost (turned over)")
             front = df[df[front_col]].sort_values(x)
             ax.plot(front[x], front["rmse_3d"], "-o", color=c, lw=1.5,
                     label=f"{name} Pareto front")
