@@ -1,14 +1,22 @@
-"""Sweep benchmark: the same sweep with 1 and 2 Dask workers, and the per-run overhead.
+"""Sweep benchmark: per-run overhead (efficiency) and the speed-up of 2 Dask workers over 1.
 
-    python benchmarks/sweep.py [--runs 8] [--scenario scenarios/mission.toml]
-                               [--param aerial.mass=0.056:0.084]
+    python benchmarks/sweep.py [--runs 16] [--scenario scenarios/mission.toml]
+                               [--param aerial.mass=0.056:0.084] [--no-legacy]
 
-Measures (cluster start-up excluded from the sweep times, reported separately):
-* sweep wall time with 1 and with 2 workers, runs/s, speed-up (goal >= 1.8x);
-* per run: the master's own simulate time (sidecar wall_time_s), a plain `cyclo-cosim run`
-  subprocess (what a user runs by hand), and a sweep task (subprocess + metrics + records);
-  overhead = task - plain run, and plain run - simulate (interpreter start + imports + load).
-Every run has different parameter values (Monte Carlo, seed 0) so no run is skipped.
+Every run has different parameter values (Monte Carlo, seed 0), so nothing is skipped. Rows:
+* ``runner, N workers``: the sweep as ``cyclo-cosim sweep`` runs it (a long-lived runner process
+  per worker, FMUs loaded once, results as arrays), metrics only (no per-run CSV: the default of
+  large sweeps); ``runner, 1 worker, --keep-csv``: the same with every run's CSV formatted,
+  shipped and written;
+* ``legacy subprocess``: one ``cyclo-cosim run`` subprocess per run (the executor before issue 14,
+  still used with ``Sweep(command=...)``), 1 worker.
+
+Columns: sweep wall time (cluster start excluded, the one-time runner warm-up shown apart),
+efficiency = sum of the runs' simulate times (``SimResult.wall_time``, the sidecar's
+wall_time_s) / sum of the task wall times (all the worker spent on the run: hand-over to the
+runner, simulate, metrics, results back); the same ratio in CPU seconds (simulate CPU / task
+CPU in worker + runner), which other processes on the machine do not inflate; speed-up =
+sweep time with 1 worker / with 2 (after the warm-up).
 """
 import argparse
 import json
@@ -21,7 +29,7 @@ import time
 from pathlib import Path
 
 from cyclo_cosim import paths
-from cyclo_cosim.sweep import CLI_RUN_CMD, Sweep, make_client, parse_params, run_sweep
+from cyclo_cosim.sweep import CLI_RUN_CMD, RUN_CMD, Sweep, make_client, parse_params, run_sweep
 
 
 def plain_runs(scenario, n, tmp):
@@ -35,68 +43,75 @@ def plain_runs(scenario, n, tmp):
     return walls, sims
 
 
+def one(scenario, param, runs, workers, tmp, name, **kw):
+    t0 = time.perf_counter()
+    client, cluster = make_client(None, workers)
+    start = time.perf_counter() - t0
+    try:
+        sweep = Sweep(scenario, parse_params([param]), samples=runs, seed=0, timeout=600, **kw)
+        load0 = os.getloadavg()[0]
+        df = run_sweep(sweep, Path(tmp) / name, client=client, progress=False)
+    finally:
+        client.close()
+        cluster.close()
+    assert (df["status"] == "ok").all(), df[["status", "reason"]]
+    out = Path(tmp) / name
+    if kw.get("command"):  # legacy: the simulate time is in each run's sidecar
+        sim = [json.loads((out / "runs" / c).with_suffix(".json").read_text())["wall_time_s"]
+               for c in df["csv"]]
+        task, cpu, sim_cpu = list(df["wall_time_s"]), list(df["cpu_time_s"]), None
+    else:
+        sim, task = list(df["sim_time_s"]), list(df["task_time_s"])
+        cpu, sim_cpu = list(df["cpu_time_s"]), list(df["sim_cpu_s"])
+    warm = df.attrs.get("warmup_s", 0.0)
+    return dict(name=name, workers=workers, start=start, elapsed=df.attrs["elapsed_s"],
+                warm=warm, run_phase=df.attrs["elapsed_s"] - warm, sim=sum(sim),
+                task=sum(task), eff=sum(sim) / sum(task),
+                eff_cpu=(sum(sim_cpu) / sum(cpu)) if sim_cpu else None,
+                med_task=statistics.median(task), med_sim=statistics.median(sim),
+                load=(load0 + os.getloadavg()[0]) / 2)
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--scenario", default=str(paths.ROOT / "scenarios" / "mission.toml"))
     ap.add_argument("--param", default="aerial.mass=0.056:0.084")
-    ap.add_argument("--runs", type=int, default=8)
+    ap.add_argument("--runs", type=int, default=16)
+    ap.add_argument("--no-legacy", action="store_true", help="skip the subprocess-per-run row")
     args = ap.parse_args()
     scenario = Path(args.scenario).resolve()
-    print(f"scenario {scenario.relative_to(paths.ROOT)}, {args.runs} runs, --param {args.param}, "
-          f"{os.cpu_count()} CPUs, load average {os.getloadavg()[0]:.2f} at start")
-    rows = {}
+    print(f"scenario {scenario.relative_to(paths.ROOT)}, {args.runs} runs per row, --param "
+          f"{args.param}, {os.cpu_count()} CPUs, load average {os.getloadavg()[0]:.2f} at start")
+    rows = []
     with tempfile.TemporaryDirectory() as tmp:
         walls, sims = plain_runs(scenario, 3, tmp)
-        for workers in (1, 2):
-            t0 = time.perf_counter()
-            client, cluster = make_client(None, workers)
-            start = time.perf_counter() - t0
-            try:
-                sweep = Sweep(scenario, parse_params([args.param]), samples=args.runs, seed=0,
-                              timeout=600)
-                df = run_sweep(sweep, Path(tmp) / f"w{workers}", client=client, progress=False)
-            finally:
-                client.close()
-                cluster.close()
-            assert (df["status"] == "ok").all(), df[["status", "reason"]]
-            sim = [json.loads((Path(tmp) / f"w{workers}" / "runs" / c).with_suffix(".json")
-                              .read_text())["wall_time_s"] for c in df["csv"]]
-            rows[workers] = dict(start=start, elapsed=df.attrs["elapsed_s"],
-                                 task=statistics.median(df["wall_time_s"]),
-                                 cpu=statistics.median(df["cpu_time_s"]),
-                                 sim=statistics.median(sim))
-    load = os.getloadavg()[0]
-    t1, t2 = rows[1]["elapsed"], rows[2]["elapsed"]
-    plain, sim = statistics.median(walls), statistics.median(sims)
+        r1 = one(scenario, args.param, args.runs, 1, tmp, "runner, 1 worker", keep_csv=False)
+        r2 = one(scenario, args.param, args.runs, 2, tmp, "runner, 2 workers", keep_csv=False)
+        rows += [r1, r2]
+        rows.append(one(scenario, args.param, args.runs, 1, tmp, "runner, 1 worker, --keep-csv",
+                        keep_csv=True))
+        if not args.no_legacy:
+            rows.append(one(scenario, args.param, args.runs, 1, tmp,
+                            "legacy subprocess, 1 worker", command=RUN_CMD))
     print()
-    print("| workers | cluster start s | sweep s | runs/s | speed-up | median task wall s | "
-          "median task CPU s | median simulate s |")
-    print("|---|---|---|---|---|---|---|---|")
-    for w, r in rows.items():
-        print(f"| {w} | {r['start']:.2f} | {r['elapsed']:.2f} | {args.runs / r['elapsed']:.2f} | "
-              f"{t1 / r['elapsed']:.2f}x | {r['task']:.3f} | {r['cpu']:.3f} | {r['sim']:.3f} |")
+    print("| executor | cluster start s | warm-up s | sweep s (after warm-up) | runs/s | "
+          "median task s | median simulate s | efficiency (wall) | efficiency (CPU) | "
+          "load avg |")
+    print("|---|---|---|---|---|---|---|---|---|---|")
+    for r in rows:
+        cpu = f"{r['eff_cpu']:.3f}" if r["eff_cpu"] is not None else "-"
+        print(f"| {r['name']} | {r['start']:.2f} | {r['warm']:.2f} | {r['run_phase']:.2f} | "
+              f"{args.runs / r['run_phase']:.2f} | {r['med_task']:.4f} | {r['med_sim']:.4f} | "
+              f"{r['eff']:.3f} | {cpu} | {r['load']:.2f} |")
+    speedup = r1["run_phase"] / r2["run_phase"]
     print()
-    print("| per run (median) | s |")
-    print("|---|---|")
-    print(f"| master simulate (sidecar wall_time_s), plain run | {sim:.3f} |")
-    print(f"| plain `cyclo-cosim run` subprocess | {plain:.3f} |")
-    print(f"| sweep task, 1 worker | {rows[1]['task']:.3f} |")
-    print(f"| overhead: plain run - simulate (interpreter, imports, scenario load, CSV) | "
-          f"{plain - sim:.3f} |")
-    print(f"| overhead: sweep task - simulate (interpreter, imports, scenario load, CSV, "
-          f"metrics, records) | {rows[1]['task'] - sim:.3f} |")
-    print(f"| sweep task - plain run (negative: the task skips the FMU staleness check) | "
-          f"{rows[1]['task'] - plain:+.3f} |")
-    print()
-    speedup = t1 / t2
-    cores1 = rows[1]["cpu"] / rows[1]["task"]
-    cores2 = 2 * rows[2]["cpu"] / rows[2]["task"]
-    print(f"cores the runs got (task CPU / task wall x workers): 1 worker {cores1:.2f}, "
-          f"2 workers {cores2:.2f} -> expected speed-up {cores2 / cores1:.2f}x; the goal "
-          "needs two cores free of other work")
-    print(f"speed-up 2 vs 1 workers: {speedup:.2f}x (goal >= 1.8x: "
-          f"{'met' if speedup >= 1.8 else 'NOT met'}); load average at end {load:.2f} "
-          "(other processes on the 2 cores lower the speed-up)")
+    print(f"plain `cyclo-cosim run` subprocess: median {statistics.median(walls):.3f} s wall, "
+          f"simulate {statistics.median(sims):.3f} s (sidecar)")
+    print(f"efficiency, runner, 2 workers: {r2['eff']:.3f} wall, {r2['eff_cpu']:.3f} CPU "
+          f"(goal >= 0.85: {'met' if r2['eff'] >= 0.85 else 'NOT met'} on wall time)")
+    print(f"speed-up 2 vs 1 workers (sweep after warm-up): {speedup:.2f}x (goal >= 1.85x: "
+          f"{'met' if speedup >= 1.85 else 'NOT met'}); load average at end "
+          f"{os.getloadavg()[0]:.2f} (other processes on the 2 cores lower the speed-up)")
     return 0
 
 

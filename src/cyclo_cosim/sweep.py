@@ -1,44 +1,51 @@
-"""Parameter sweeps (grid or Monte Carlo) of ``cyclo-cosim run`` on dask.distributed.
+"""Parameter sweeps (grid, Monte Carlo or explicit points) of a scenario on dask.distributed.
 
-One run per task. A task does not simulate inside the Dask worker: it starts the run as a
-**subprocess** in its own process group (``run_main``: ``cyclo-cosim run`` without the FMU
-staleness check, which the sweep does once up front), so an FMU that aborts, segfaults or loops
-forever takes down only that subprocess. The task records what happened:
+One run per Dask task. A task does not simulate inside the Dask worker: it hands the run to the
+worker's **runner**, a long-lived process that keeps the sweep's FMUs extracted and loaded and
+creates fresh instances for every run (``sweep_runner``; the worker side is ``sweep_worker``).
+An FMU that aborts, segfaults or loops forever takes down only the runner, which is replaced;
+the task records what happened:
 
 =========  ==================================================================================
 status     meaning
 =========  ==================================================================================
-ok         exit code 0 and the sidecar says ``ok``
-failed     exit code 1 (FMU Error/Fatal status or a NaN/Inf output: the master stopped the run,
-           kept the partial CSV and wrote the reason into the sidecar) or 2 (bad input)
-crashed    the subprocess died from a signal (SIGSEGV, SIGABRT, ...)
-timeout    still running after ``timeout`` seconds: its process group is killed (SIGKILL)
+ok         the run finished and its metrics were computed
+failed     the master stopped the run (FMU Error/Fatal status or a NaN/Inf output; partial
+           results kept, the reason names instance and time), a value the master refuses
+           (bad input), or a ``call:`` metric that failed
+crashed    the runner died from a signal during the run (SIGSEGV, SIGABRT, ...)
+timeout    no result after ``timeout`` seconds: the runner's process group is killed (SIGKILL)
 =========  ==================================================================================
 
-Output directory::
+The scenario is loaded once on the client (``Sweep.base``); each run changes only its parameter
+values (``sweep_runner.apply_point``), and the FMUs travel to the workers as bytes through Dask,
+so workers need no file system shared with the client. Results come back through Dask and the
+client writes the output directory (``sweep_output``)::
 
     DIR/sweep.json              the sweep specification (scenario, parameters, points, options)
-    DIR/runs/run_0007.csv       the run's result CSV (partial for failed runs) ...
-    DIR/runs/run_0007.json      ... and the master's sidecar
-    DIR/runs/run_0007.task.json parameters, parameter hash, status, reason, wall time, metrics
-    DIR/runs/run_0007.log       the subprocess's stdout + stderr
+    DIR/records.jsonl           journal: one line per finished run (what resume reads)
     DIR/summary.csv, summary.parquet  one row per run: run, status, reason, wall_time_s,
-                                      cpu_time_s (user+sys of the run's process), returncode,
-                                      skipped, csv, <parameters>, <metrics>
+                                      task_time_s, sim_time_s, sim_cpu_s, cpu_time_s,
+                                      returncode, skipped, csv, <parameters>, <metrics>
+    DIR/runs/run_0007.csv       per-run files, only with keep_csv (default: sweeps of up to
+    DIR/runs/run_0007.json      KEEP_CSV_AUTO_MAX runs): the result CSV (partial for failed
+    DIR/runs/run_0007.task.json runs), the master's sidecar, the task record and the runner's
+    DIR/runs/run_0007.log       output during the run
 
 The parameter hash covers the scenario file's bytes, the sha256 of every FMU the scenario uses,
 the fixed overrides (``--set``/``--swap``/start/stop/step) and the run's parameter values.
-Rerunning the same sweep skips every run whose ``task.json`` has status ``ok`` and the same hash
-(and whose CSV and sidecar exist with status ok); everything else runs again.
+Rerunning the same sweep skips every run whose journal record has status ``ok``, the same hash
+and the same metrics (and, with keep_csv, a CSV that matches its ok sidecar); everything else
+runs again.
 
-Metrics per run are generic statistics of recorded signals, computed from the run's CSV
-(``final``, ``min``, ``max``, ``mean``, ``rms`` of each signal selected by glob patterns) and
-``rmse:A:B`` = RMS of (column A - column B) over the run (e.g. a plant output against the
-reference its controller tracks). Nothing here knows the cyclocopter.
+Metrics per run are generic statistics of recorded signals (``final``, ``min``, ``max``,
+``mean``, ``rms`` of each signal selected by glob patterns), ``rmse:A:B`` = RMS of (column A -
+column B), and ``call:package.module:function`` (any function of the run's DataFrame returning
+dict[str, float]). They are computed in the runner on the run's arrays (the doubles the CSV
+holds). Nothing here knows the cyclocopter.
 
-The per-run timeout of a sweep is implemented here (a single ``cyclo-cosim run --timeout``
-uses its own child process instead): the subprocess is killed with its whole process group
-after ``timeout`` seconds.
+``Sweep(command=[...])`` keeps the executor of before: a subprocess per run (``run_task``) that
+writes its files into the output directory (needs a shared file system).
 """
 from __future__ import annotations
 
@@ -58,13 +65,14 @@ from pathlib import Path
 
 import numpy as np
 
-from .atomic import atomic_path, write_atomic
+from .atomic import write_atomic
 from .errors import CliError
 
 STATS = ("final", "min", "max", "mean", "rms")
 MAX_RUNS = 1_000_000  # a sweep's points, task records and summary rows are held in memory
 DEFAULT_METRICS = ("final", "min", "max")
 DEFAULT_TIMEOUT = 600.0
+KEEP_CSV_AUTO_MAX = 100  # sweeps with more runs keep no per-run CSV unless asked (--keep-csv)
 # What a task runs: ``cyclo-cosim run`` minus the FMU staleness check (the sweep has checked and
 # built every FMU once before starting; re-hashing the model sources costs ~0.8 s per run).
 RUN_CMD = [sys.executable, "-c", "import sys; from cyclo_cosim.sweep import run_main; "
@@ -327,12 +335,22 @@ def frame_metrics(df, metrics, signals=None) -> dict:
     """Metrics of one result table (``time`` + recorded columns, as the result CSV reads
     back); unknown columns -> NaN for the built-in statistics. A ``call:`` metric that fails
     raises ``MetricError``; its keys may not repeat another metric's."""
-    cols = [c for c in df.columns if c != "time"]
+    return table_metrics(list(df.columns), lambda c: df[c].to_numpy(float), lambda: df,
+                         metrics, signals)
+
+
+def table_metrics(names, column, frame, metrics, signals=None) -> dict:
+    """``frame_metrics`` on any table: ``names`` (``time`` first), ``column(name)`` -> float
+    array, ``frame()`` -> the DataFrame, made only if a ``call:`` metric needs it (the runner
+    computes the statistics on the arrays it has, without building a DataFrame)."""
+    cols = [c for c in names if c != "time"]
     if signals:
         cols = [c for c in cols if any(fnmatch.fnmatchcase(c, p) for p in signals)]
-    out, owner = {}, {}
+    out, owner, df = {}, {}, None
     for m in metrics:
         if m.startswith("call:"):
+            if df is None:
+                df = frame()
             for k, v in call_metric(m, df).items():
                 if k in out:
                     raise MetricError(f"--metric {m}: key '{k}' is also a metric of "
@@ -341,15 +359,16 @@ def frame_metrics(df, metrics, signals=None) -> dict:
             continue
         if m.startswith("rmse:"):
             _, a, b = m.split(":")
-            if a in df.columns and b in df.columns and len(df):
-                e = df[a].to_numpy(float) - df[b].to_numpy(float)
-                out[f"rmse({a},{b})"] = float(np.sqrt(np.mean(e ** 2)))
+            key = f"rmse({a},{b})"
+            if a in names and b in names:
+                e = column(a) - column(b)
+                out[key] = float(np.sqrt(np.mean(e ** 2))) if len(e) else float("nan")
             else:
-                out[f"rmse({a},{b})"] = float("nan")
-            owner[f"rmse({a},{b})"] = m
+                out[key] = float("nan")
+            owner[key] = m
             continue
         for c in cols:
-            x = df[c].to_numpy(float)
+            x = column(c)
             owner[f"{c}.{m}"] = m
             if not len(x):
                 out[f"{c}.{m}"] = float("nan")
@@ -467,7 +486,7 @@ def run_task(task: dict) -> dict:
         "metrics": metrics,
     }
     write_atomic(rec_path, json.dumps(record, indent=1, allow_nan=True) + "\n")
-    return record
+    return {**record, "written": True}
 
 
 # -- the sweep -------------------------------------------------------------------------------
@@ -502,6 +521,39 @@ class Sweep:
     # explicit runs (list of {target: value}, e.g. Saltelli samples made by
     # cyclo_cosim.sensitivity) instead of the grid / Monte Carlo of ``params``
     points: list | None = None
+    # per-run CSVs (+ sidecar, task record, log): None = only for sweeps of up to
+    # KEEP_CSV_AUTO_MAX runs; metrics and the summary are always written
+    keep_csv: bool | None = None
+    kernel: str = "auto"  # the runs' stepping loop (``cyclo-cosim run --kernel``)
+
+    def keeps_csv(self, n_runs: int) -> bool:
+        if self.command:
+            return True  # the legacy subprocess executor always writes its CSV
+        return n_runs <= KEEP_CSV_AUTO_MAX if self.keep_csv is None else bool(self.keep_csv)
+
+    def base(self, fmu_hashes: dict, keep_csv: bool) -> dict:
+        """What every run shares, for the workers: the scenario loaded once here with the
+        fixed overrides (a ``System``; each run only changes its parameter values), the
+        scenario data (for the sidecar), every FMU's bytes keyed by sha256 (uploaded to the
+        workers through Dask: no shared file system needed), and the run options."""
+        from . import scenario as S
+
+        sc = S.load(self.scenario, sets=list(self.sets), swaps=self.swaps, start=self.start,
+                    stop=self.stop, step=self.step, build=False)
+        fmus, blobs = {}, {}
+        for spec in sc.system.instances:
+            path = Path(spec.fmu)
+            data = path.read_bytes()
+            sha = hashlib.sha256(data).hexdigest()
+            fmus[str(spec.fmu)] = sha
+            blobs[sha] = (path.name, data)
+        opts = {"metrics": list(self.metrics), "metric_signals": self.metric_signals,
+                "keep_csv": keep_csv, "kernel": self.kernel}
+        key = hashlib.sha256(json.dumps([S.scenario_hash(sc.data), fmu_hashes, sorted(fmus.items()),
+                                         opts], sort_keys=True).encode()).hexdigest()[:20]
+        return {"key": key, "system": sc.system, "data": sc.data,
+                "scenario": str(self.scenario), "stem": self.scenario.stem, "fmus": fmus,
+                "blobs": blobs, "opts": opts}
 
     def extra_args(self):
         out = []
@@ -567,23 +619,6 @@ def task_hash(spec: dict, params: dict) -> str:
     return hashlib.sha256(text.encode()).hexdigest()[:16]
 
 
-def _is_complete(csv: Path, h: str) -> dict | None:
-    """The run's record when it is done: status ok, same hash, and a CSV that matches its
-    sidecar (sha256, so a truncated or foreign CSV is never counted as done)."""
-    from .results import verify
-
-    rec_path = csv.with_suffix(".task.json")
-    try:
-        rec = json.loads(rec_path.read_text())
-        meta = verify(csv, required=True)
-    except (FileNotFoundError, ValueError, CliError):
-        return None
-    if rec.get("status") == "ok" and rec.get("hash") == h and meta.get("status") == "ok" \
-            and csv.exists():
-        return rec
-    return None
-
-
 def make_client(scheduler=None, workers=2):
     """A dask.distributed Client: connected to ``scheduler`` or on a new LocalCluster of
     ``workers`` single-threaded worker processes. Returns (client, cluster_or_None)."""
@@ -602,8 +637,11 @@ def make_client(scheduler=None, workers=2):
 
 
 def run_sweep(sweep: Sweep, out_dir, scheduler=None, workers=2, progress=True, client=None):
-    """Run (or resume) the sweep into ``out_dir``; returns the summary DataFrame."""
+    """Run (or resume) the sweep into ``out_dir``; returns the summary DataFrame (read back
+    from summary.parquet; ``attrs``: elapsed_s, executed, keep_csv)."""
     import pandas as pd
+
+    from .sweep_output import Output
 
     sweep.scenario = Path(sweep.scenario).resolve()
     fmu_hashes = sweep.check()  # everything that can be wrong with the input, before writing
@@ -611,101 +649,157 @@ def run_sweep(sweep: Sweep, out_dir, scheduler=None, workers=2, progress=True, c
     if sweep.command:
         spec["command"] = list(sweep.command)
     pts = sweep.run_points()
+    keep_csv = sweep.keeps_csv(len(pts))
+    spec["keep_csv"] = keep_csv
+    base = None if sweep.command else sweep.base(fmu_hashes, keep_csv)
     out = Path(out_dir).resolve()
-    runs = out / "runs"
     width = max(4, len(str(len(pts) - 1)))
-    tasks, records = [], {}
-    for i, p in enumerate(pts):
-        csv = runs / f"run_{i:0{width}d}.csv"
-        h = task_hash(spec, p)
-        done = _is_complete(csv, h)
-        if done is not None:
-            records[i] = {**done, "skipped": True}
-            continue
-        tasks.append({
-            "run": i, "csv": str(csv), "scenario": str(sweep.scenario), "hash": h, "params": p,
-            "sets": list(sweep.sets) + [f"{k}={_fmt(v)}" for k, v in p.items()],
-            "swaps": list(sweep.swaps), "extra": sweep.extra_args(), "timeout": sweep.timeout,
-            "metrics": list(sweep.metrics), "metric_signals": sweep.metric_signals,
-            "command": sweep.command,
-        })
+    output = Output(out, len(pts), width, keep_csv)
+    hashes = [task_hash(spec, p) for p in pts]
+    metrics_spec = [list(sweep.metrics), sweep.metric_signals]
+    done = output.done(hashes, metrics_spec)
+    todo = [i for i in range(len(pts)) if i not in done]
 
     t0 = time.perf_counter()
-    own = client is None and bool(tasks)
+    own = client is None and bool(todo)
     cluster = None
     if own:  # connect before writing anything: an unreachable scheduler leaves no output
         client, cluster = make_client(scheduler, workers)
     try:
-        runs.mkdir(parents=True, exist_ok=True)
         write_atomic(out / "sweep.json", json.dumps({**spec, "points": pts}, indent=1) + "\n")
-        _remove_stale(runs, len(pts), width)
-        if tasks:
-            _execute(client, tasks, records, len(pts), len(records), progress)
+        output.start(done)
+
+        def task(i):
+            t = {"run": i, "hash": hashes[i], "params": pts[i], "timeout": sweep.timeout,
+                 "metrics_spec": metrics_spec}
+            if sweep.command:  # the legacy executor: a subprocess per run, files in out_dir
+                t.update(csv=str(output.csv_path(i)), scenario=str(sweep.scenario),
+                         sets=list(sweep.sets) + [f"{k}={_fmt(v)}" for k, v in pts[i].items()],
+                         swaps=list(sweep.swaps), extra=sweep.extra_args(),
+                         metrics=list(sweep.metrics), metric_signals=sweep.metric_signals,
+                         command=sweep.command)
+            return t
+
+        if todo:
+            _execute(client, (task(i) for i in todo), len(todo), base, output, len(pts),
+                     len(done), progress)
+        output.close()
+        output.write_summary(pts)
     finally:
+        output.close()
+        if own and base is not None and todo:
+            _stop_runners(client)  # a caller's client keeps its workers' runners for reuse
         if own:
             client.close()
             if cluster is not None:
                 cluster.close()
     elapsed = time.perf_counter() - t0
-
-    rows = []
-    for i in range(len(pts)):
-        r = records[i]
-        row = {"run": i, "status": r["status"], "reason": r["reason"],
-               "wall_time_s": r["wall_time_s"], "cpu_time_s": r.get("cpu_time_s", float("nan")),
-               "returncode": r["returncode"],
-               "skipped": bool(r.get("skipped", False)), "csv": r.get("csv")}
-        row.update({k: float(v) for k, v in pts[i].items()})
-        row.update(r.get("metrics", {}))
-        rows.append(row)
-    df = pd.DataFrame(rows)
-    _write_summary(df, out)
-    df.attrs["elapsed_s"] = elapsed
-    df.attrs["executed"] = len(tasks)
+    df = pd.read_parquet(out / "summary.parquet")
+    df.attrs.update(elapsed_s=elapsed, executed=len(todo), keep_csv=keep_csv,
+                    warmup_s=getattr(output, "warmup_s", 0.0))
     return df
 
 
-def _remove_stale(runs: Path, n: int, width: int):
-    """Delete run files of an earlier sweep in the same directory that this one does not have
-    (index >= n, or another zero-padding width), so the directory matches the summary."""
-    import re
-    pat = re.compile(r"run_(\d+)\.(csv|json|log|task\.json)$")
-    for f in runs.iterdir():
-        m = pat.match(f.name)
-        if m and (int(m.group(1)) >= n or len(m.group(1)) != width):
-            f.unlink(missing_ok=True)
+def _stop_runners(client):
+    """End the runner processes of every worker (they would otherwise idle until their
+    IDLE_EXIT_S), so the sweep leaves no process and no unpacked FMU behind."""
+    from .sweep_worker import shutdown_runners
+    try:
+        client.run(shutdown_runners)
+    except Exception:  # a worker lost at the very end: its runners die with it
+        pass
 
 
-def _execute(client, tasks, records, total, skipped, progress):
+def _window(client) -> int:
+    """Tasks in flight at once: enough to keep every worker thread busy (and the next run
+    queued on it), few enough that the client never holds the whole sweep's futures."""
+    try:
+        threads = sum(w.get("nthreads", 1) for w in client.scheduler_info()["workers"].values())
+    except Exception:
+        threads = 2
+    return max(8, 4 * max(threads, 1))
+
+
+def _warm_up(client, base_f, blob_f, token) -> float:
+    """One task per worker that starts its runner and loads the FMUs, so the first runs do
+    not carry that one-time cost; returns the wall time of this phase (reported apart)."""
+    from distributed import wait
+
+    from .sweep_worker import warm_up
+
+    t0 = time.perf_counter()
+    try:
+        addrs = list(client.scheduler_info()["workers"])
+        futs = [client.submit(warm_up, base_f, blob_f, pure=False, workers=[a],
+                              allow_other_workers=False, key=f"sweep-warm-up-{a}-{token}")
+                for a in addrs]
+        wait(futs, timeout=600)
+        for f in futs:
+            f.release()
+    except Exception:  # a worker lost meanwhile: its runs start their runner themselves
+        pass
+    return time.perf_counter() - t0
+
+
+def _execute(client, tasks, n_tasks, base, output, total, skipped, progress):
+    """Submit ``tasks`` (an iterator) keeping at most ``_window`` in flight, and hand each
+    record to ``output`` as it arrives (memory bounded whatever the number of runs)."""
+    import uuid
+
     from distributed import as_completed
     from tqdm import tqdm
 
-    futures = client.map(run_task, tasks, pure=False,
-                         key=[f"sweep-run-{t['run']}-{t['hash']}" for t in tasks])
-    by_key = {f.key: t for f, t in zip(futures, tasks)}
+    token = uuid.uuid4().hex[:8]
+    if base is not None:
+        from .sweep_worker import run_remote
+        blobs = base.pop("blobs")
+        base_f = client.scatter(base, broadcast=True, hash=False)
+        blob_f = {sha: client.scatter(b, broadcast=True, hash=False) for sha, b in blobs.items()}
+        del blobs
+
+        def submit(t):
+            return client.submit(run_remote, t, base_f, blob_f, pure=False,
+                                 key=f"sweep-run-{t['run']}-{t['hash']}-{token}")
+
+        output.warmup_s = _warm_up(client, base_f, blob_f, token)
+    else:
+        def submit(t):
+            return client.submit(run_task, t, pure=False,
+                                 key=f"sweep-run-{t['run']}-{t['hash']}-{token}")
+
+    pending = {}
+    ac = as_completed()
+    tasks = iter(tasks)
+
+    def next_task():
+        t = next(tasks, None)
+        if t is not None:
+            f = submit(t)
+            pending[f.key] = t
+            ac.add(f)
+
+    for _ in range(_window(client)):
+        next_task()
     bar = tqdm(total=total, initial=skipped, unit="run", disable=not progress, file=sys.stderr,
-               desc="sweep")
+               desc="sweep", smoothing=0.05)
     try:
-        for fut in as_completed(futures):
-            t = by_key[fut.key]
+        for fut in ac:
+            t = pending.pop(fut.key)
             try:
                 rec = fut.result()
-            except Exception as err:  # the task itself failed (worker lost, disk full, ...)
+            except Exception as err:  # the task itself failed (worker lost too often, ...)
                 rec = {"run": t["run"], "status": "failed", "returncode": None,
                        "reason": f"task error: {type(err).__name__}: {err}",
                        "wall_time_s": float("nan"), "hash": t["hash"], "params": t["params"],
                        "metrics": {}, "csv": None}
-            records[t["run"]] = rec
+            fut.release()
+            del fut
+            rec["metrics_spec"] = t["metrics_spec"]
+            output.add(rec)
+            next_task()
             bar.update(1)
-            bar.set_postfix_str(f"failed {sum(r['status'] != 'ok' for r in records.values())}")
+            bad = sum(n for k, n in output.counts.items() if k != "ok")
+            if bad:
+                bar.set_postfix_str(f"not ok {bad}", refresh=False)
     finally:
         bar.close()
-
-
-def _write_summary(df, out: Path):
-    import pyarrow as pa
-    import pyarrow.parquet as pq
-
-    write_atomic(out / "summary.csv", df.to_csv(index=False, float_format="%.17g"))
-    with atomic_path(out / "summary.parquet") as tmp:
-        pq.write_table(pa.Table.from_pandas(df, preserve_index=False), str(tmp))
