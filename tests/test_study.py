@@ -194,3 +194,15 @@ def test_full_mission_passes_with_either_aerial_controller(missions, tmp_path):
                 row.energy_J, abs=0.06)
     MC.plot_aerial_xyz(missions, tmp_path / "a.png")
     assert (tmp_path / "a.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_cli_refuses_tradeoff_options_without_tradeoff(tmp_path, capsys):
+    """--pid-param / --stop belong to --tradeoff, --ideal excludes it: refused (exit 2) with
+    a message, before anything runs or is written."""
+    from cyclo_cosim.cli import main
+    out = tmp_path / "o"
+    assert main(["study", str(SCENARIO), "-o", str(out), "--stop", "40"]) == 2
+    assert "belong to --tradeoff" in capsys.readouterr().err
+    assert main(["study", str(SCENARIO), "-o", str(out), "--tradeoff", "--ideal"]) == 2
+    assert "--ideal and --tradeoff" in capsys.readouterr().err
+    assert not out.exists()

@@ -34,8 +34,8 @@ DIR/tradeoff.md (each controller's runs and Pareto front) and DIR/tradeoff.png:
 def register(sub):
     p = sub.add_parser("study", help="PID vs NMPC comparison on a scenario", description=__doc__)
     p.add_argument("scenario", help="scenario file with an instance 'ctrl_aerial'")
-    p.add_argument("-o", "--output", default="results/study", metavar="DIR",
-                   help="output directory (default: results/study)")
+    p.add_argument("-o", "--output", metavar="DIR",
+                   help="output directory (default: results/study; --tradeoff: results/tradeoff)")
     p.add_argument("--nmpc", metavar="FMU", help="NMPC FMU to swap in (default: "
                    "fmus/fmi2/nmpc_aerial.fmu)")
     p.add_argument("--ideal", action="store_true", help="also run both controllers on the "
@@ -62,6 +62,8 @@ def run(args):
     from ..study import _markdown, run_study
     if not Path(args.scenario).exists():
         raise CliError(f"{args.scenario}: no such scenario file")
+    if args.output is None:
+        args.output = "results/tradeoff" if args.tradeoff else "results/study"
     if args.tradeoff:
         return _tradeoff(args)
     if args.pid_param or args.nmpc_param or args.stop is not None:
