@@ -317,3 +317,29 @@ def test_estimation_error_on_the_first_40_s_of_the_realistic_mission(short_run):
     assert tab.loc["all", "rmse_pos_m"] < 0.2 and tab.loc["all", "rmse_vel_mps"] < 0.1
     assert tab.loc["all", "rmse_yaw_rad"] < 0.05
     assert short_run["fsm.phase"].max() >= 3  # took off, flying on the estimate
+
+
+def test_robust_mission_sweep_small_version(tmp_path):
+    """CI version of the robust-mission sweep: the PID sweep file with 2 seeds and a 12 s stop,
+    through the Dask sweep and the report (the full version: docs/estimation.md)."""
+    from cyclo_cosim.analysis import robust_mission
+    dirs = robust_mission.run_sweeps(tmp_path, samples=2, stop=12.0, workers=1, progress=False,
+                                     controllers=("pid",))
+    summary = pd_read(dirs["pid_estimated"] / "summary.csv")
+    assert list(summary["status"]) == ["ok", "ok"]
+    seeds = summary[[c for c in summary.columns if c.endswith(".seed")]]
+    assert seeds.shape[1] == 6 and (seeds.iloc[0] != seeds.iloc[1]).any()
+    # a 12 s run reaches the first waypoints only: the pass flag is 0, the figures are there
+    assert list(summary["passed"]) == [0.0, 0.0]
+    assert (summary["wp0_m"] < 0.2).all() and (summary["wp6_m"] > 100).all()
+    rmse = summary["est_terrestrial_rmse_pos_m"]
+    assert (rmse < 0.3).all() and rmse.iloc[0] != rmse.iloc[1]  # other seeds, other noise
+    report = robust_mission.report(dirs, tmp_path / "report")
+    text = report.read_text()
+    assert "| pid_estimated | 2 | 0 | 2 | 0 |" in text
+    assert (tmp_path / "report" / "worst_pid_estimated" / "estimation_error.png").is_file()
+
+
+def pd_read(path):
+    import pandas as pd
+    return pd.read_csv(path)
