@@ -26,6 +26,7 @@ COMMANDS = [
     "mission",
     "sweep",
     "sensitivity",
+    "robustness",
     "golden",
     "study",
     "compare_runs",

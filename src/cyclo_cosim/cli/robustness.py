@@ -1,0 +1,109 @@
+"""``cyclo-cosim robustness DIR | SWEEP.toml [--criteria KIND]``: the mission's success rate
+and metric distributions over a sweep.
+
+DIR: an existing sweep directory whose runs carry the criteria metrics of
+`call:cyclo_cosim.analysis.robustness:mission_criteria` (or aerial_part_criteria,
+hover_criteria); for a sweep made without them, --criteria KIND computes them from the per-run
+CSVs. SWEEP.toml (or a scenario with --param): runs the sweep first (complete runs are
+skipped, as with `cyclo-cosim sweep`), with the criteria metric of --criteria KIND added (a
+sweep file may list the call: metric itself), then reports. Output in the sweep directory:
+robustness.md (success rate with its 95 % Wilson interval, per-criterion pass rates and
+distributions, other metrics, the failing runs), robustness.json, robustness_criteria.png
+(box plots, value / limit), robustness_distributions.png (histograms), robustness_params.png
+(worst criterion margin vs each parameter). A run that is not `ok` is a failed mission.
+Kinds: mission (the whole paper mission), aerial_part (scenarios that stop after the landing),
+hover (aerial hover without the FSM). See docs/sweeps.md "Sensitivity and robustness".
+"""
+
+HOOK = "call:cyclo_cosim.analysis.robustness:"
+
+
+def register(sub):
+    from ..analysis.robustness import KINDS
+    p = sub.add_parser("robustness", help="success rate of the mission criteria and metric "
+                       "distributions over a sweep", description=__doc__)
+    p.add_argument("scenario", help="sweep directory (report only), sweep file or scenario")
+    p.add_argument("--criteria", choices=list(KINDS),
+                   help="which criteria (default: the call: metric of the sweep file, or the "
+                        "columns already in the directory)")
+    p.add_argument("--title", help="report title (default: the directory name)")
+    p.add_argument("--param", action="append", default=[], metavar="INST.VAR=START:STOP:N")
+    p.add_argument("--samples", type=int)
+    p.add_argument("--seed", type=int)
+    p.add_argument("--metric", action="append", default=[], metavar="STAT",
+                   help="extra per-run metrics (as sweep --metric)")
+    p.add_argument("--metric-signals", nargs="+", metavar="PATTERN")
+    p.add_argument("--set", dest="sets", action="append", default=[], metavar="INST.VAR=VALUE")
+    p.add_argument("--swap", dest="swaps", action="append", default=[], metavar="INST=FMU")
+    p.add_argument("--start", type=float)
+    p.add_argument("--stop", type=float)
+    p.add_argument("--step", type=float)
+    p.add_argument("--timeout", type=float)
+    p.add_argument("--scheduler", metavar="ADDRESS")
+    p.add_argument("--workers", type=int)
+    p.add_argument("-o", "--output", metavar="DIR",
+                   help="sweep directory (default: as `cyclo-cosim sweep`)")
+    p.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
+    p.set_defaults(func=run)
+
+
+def _kind_of(metrics):
+    from ..analysis.robustness import KINDS
+    by_fn = {fn: k for k, fn in KINDS.items()}
+    kinds = {by_fn[m[len(HOOK):]] for m in metrics
+             if m.startswith(HOOK) and m[len(HOOK):] in by_fn}
+    return kinds.pop() if len(kinds) == 1 else None
+
+
+def run(args):
+    from pathlib import Path
+
+    from ..analysis.robustness import KINDS, report
+    from ..errors import CliError
+
+    target = Path(args.scenario)
+    if target.is_dir():
+        given = [flag for flag, attr in (("--param", "param"), ("--samples", "samples"),
+                                         ("--seed", "seed"), ("--set", "sets"),
+                                         ("--swap", "swaps"), ("--metric", "metric"))
+                 if getattr(args, attr)]
+        if given:
+            raise CliError(f"{target}: a directory is reported as it is; {given[0]} applies "
+                           "only when running the sweep")
+        return _print(report(target, args.criteria, args.title), target)
+
+    from ..cli.sweep import _sweep_file
+    from ..sweep import DEFAULT_TIMEOUT, Sweep, parse_metrics, parse_params, run_sweep
+
+    _sweep_file(args)
+    metrics = parse_metrics(args.metric) if args.metric else []
+    kind = args.criteria or _kind_of(metrics)
+    if kind is None:
+        raise CliError(f"{target}: which criteria? give --criteria {'|'.join(KINDS)} (or list "
+                       f"{HOOK}mission_criteria in the sweep file's metric)")
+    hook = HOOK + KINDS[kind]
+    if hook not in metrics:
+        metrics.append(hook)
+    params = parse_params(args.param)
+    if args.samples is None:
+        for p in params:
+            p.grid()
+    sweep = Sweep(Path(args.scenario), params, samples=args.samples,
+                  seed=0 if args.seed is None else args.seed, sets=args.sets,
+                  swaps=args.swaps, start=args.start, stop=args.stop, step=args.step,
+                  timeout=DEFAULT_TIMEOUT if args.timeout is None else args.timeout,
+                  metrics=metrics, metric_signals=args.metric_signals)
+    out = Path(args.output) if args.output else Path("results") / \
+        f"sweep_{Path(args.scenario).stem}"
+    df = run_sweep(sweep, out, scheduler=args.scheduler,
+                   workers=2 if args.workers is None else args.workers,
+                   progress=not args.quiet)
+    print(f"{len(df)} runs ({int(df['skipped'].sum())} skipped as complete, "
+          f"{df.attrs['executed']} executed in {df.attrs['elapsed_s']:.2f} s) -> {out}")
+    return _print(report(out, kind, args.title), out)
+
+
+def _print(text, out):
+    print(text, end="")
+    print(f"-> {out / 'robustness.md'}, {out / 'robustness.json'}, {out}/robustness_*.png")
+    return 0
