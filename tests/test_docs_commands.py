@@ -117,6 +117,9 @@ def test_quoted_command_works(where, cmd, tmp_path, fmus_built, capsys):
         code = _load_as_run(_as_run(argv, sub))
     elif sub == "sweep":
         return _check_sweep(argv, tmp_path)
+    elif sub in ("sensitivity", "robustness"):
+        return  # sweeps of many runs or a finished sweep's directory: options checked above;
+        # tests/test_sensitivity.py and tests/test_robustness.py run both commands
     else:
         code = main(_redirect_outputs(argv, tmp_path))
     err = capsys.readouterr().err
