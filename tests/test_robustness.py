@@ -150,6 +150,11 @@ def test_report_recomputes_criteria_for_a_sweep_made_without_them(gust_sweep, tm
     a = json.loads((plain / "robustness.json").read_text())
     b = json.loads((gust_sweep / "robustness.json").read_text())
     assert a["criteria"] == b["criteria"] and a["succeeded"] == b["succeeded"] == 1
+    for f in (plain / "runs").glob("*.csv"):   # nothing to recompute from: an error, not 0/2
+        f.unlink()
+    capsys.readouterr()
+    assert main(["robustness", str(plain), "--criteria", "hover"]) == 2
+    assert "run 0 is ok but has no per-run CSV" in capsys.readouterr().err
 
 
 @pytest.mark.parametrize("name, kind", [("mass", "mission"), ("mass_kt_mc", "aerial_part"),

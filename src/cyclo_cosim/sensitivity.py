@@ -150,9 +150,8 @@ def load_summary(directory):
 def metric_values(summary, metric: str, where="") -> np.ndarray:
     """The metric column, every run ok and finite, else an error naming the runs."""
     if metric not in summary.columns:
-        fixed = {"run", "status", "reason", "wall_time_s", "cpu_time_s", "returncode",
-                 "skipped", "csv"}
-        known = [c for c in summary.columns if c not in fixed]
+        from .sweep_output import BASE_COLUMNS
+        known = [c for c in summary.columns if c not in BASE_COLUMNS]
         raise CliError(f"{where}--metric {metric}: no such column in the sweep summary "
                        f"(columns: {', '.join(known)})")
     bad = summary.index[summary["status"] != "ok"].tolist()

@@ -164,7 +164,15 @@ def recompute(directory, kind: str, summary: pd.DataFrame) -> pd.DataFrame:
     for r in summary.itertuples():
         csv = r.csv if isinstance(r.csv, str) and r.csv else None
         path = Path(directory) / "runs" / csv if csv else None
-        rows.append(fn(pd.read_csv(path)) if path is not None and path.is_file() else {})
+        if path is None or not path.is_file():
+            if r.status == "ok":  # an ok run without criteria would count as a failure
+                raise CliError(f"{directory}: run {r.run} is ok but has no per-run CSV to "
+                               "compute its criteria from (a sweep without --keep-csv); "
+                               "rerun it with --metric "
+                               f"call:cyclo_cosim.analysis.robustness:{fn.__name__}")
+            rows.append({})
+            continue
+        rows.append(fn(pd.read_csv(path)))
     crit = pd.DataFrame(rows, index=summary.index)
     return summary.drop(columns=[c for c in crit.columns if c in summary.columns]).join(crit)
 
@@ -223,8 +231,8 @@ def report(directory, kind: str | None = None, title: str | None = None):
         crit_rows.append({"criterion": c, "description": desc, "unit": unit,
                           "limit": LIMITS.get(c, math.nan), "passed": int(passed.sum()),
                           "runs": n, **_stats(vals)})
-    skip = {"run", "status", "reason", "wall_time_s", "cpu_time_s", "returncode", "skipped",
-            "csv", *params}
+    from ..sweep_output import BASE_COLUMNS
+    skip = {*BASE_COLUMNS, *params}
     others = [c for c in summary.columns if c not in skip and not c.startswith(("crit.",
                                                                                "pass."))
               and pd.api.types.is_numeric_dtype(summary[c])]

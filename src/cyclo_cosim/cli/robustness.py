@@ -41,6 +41,10 @@ def register(sub):
     p.add_argument("--timeout", type=float)
     p.add_argument("--scheduler", metavar="ADDRESS")
     p.add_argument("--workers", type=int)
+    keep = p.add_mutually_exclusive_group()
+    keep.add_argument("--keep-csv", dest="keep_csv", action="store_true", default=None,
+                      help="per-run CSVs under DIR/runs (default: as `cyclo-cosim sweep`)")
+    keep.add_argument("--no-keep-csv", dest="keep_csv", action="store_false")
     p.add_argument("-o", "--output", metavar="DIR",
                    help="sweep directory (default: as `cyclo-cosim sweep`)")
     p.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
@@ -92,7 +96,8 @@ def run(args):
                   seed=0 if args.seed is None else args.seed, sets=args.sets,
                   swaps=args.swaps, start=args.start, stop=args.stop, step=args.step,
                   timeout=DEFAULT_TIMEOUT if args.timeout is None else args.timeout,
-                  metrics=metrics, metric_signals=args.metric_signals)
+                  metrics=metrics, metric_signals=args.metric_signals,
+                  keep_csv=args.keep_csv)
     out = Path(args.output) if args.output else Path("results") / \
         f"sweep_{Path(args.scenario).stem}"
     df = run_sweep(sweep, out, scheduler=args.scheduler,

@@ -46,6 +46,10 @@ def register(sub):
     p.add_argument("--timeout", type=float, help="per-run wall-clock limit in s")
     p.add_argument("--scheduler", metavar="ADDRESS")
     p.add_argument("--workers", type=int, help="local worker processes (default 2)")
+    keep = p.add_mutually_exclusive_group()
+    keep.add_argument("--keep-csv", dest="keep_csv", action="store_true", default=None,
+                      help="per-run CSVs under DIR/runs (default: as `cyclo-cosim sweep`)")
+    keep.add_argument("--no-keep-csv", dest="keep_csv", action="store_false")
     p.add_argument("-o", "--output", metavar="DIR",
                    help="sweep directory (default results/sensitivity_<name>_<method>)")
     p.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
@@ -93,7 +97,8 @@ def run(args):
                   sets=args.sets, swaps=args.swaps, start=args.start, stop=args.stop,
                   step=args.step,
                   timeout=DEFAULT_TIMEOUT if args.timeout is None else args.timeout,
-                  metrics=parse_metrics(args.metric), metric_signals=args.metric_signals)
+                  metrics=parse_metrics(args.metric), metric_signals=args.metric_signals,
+                  keep_csv=args.keep_csv)
     out = Path(args.output)
     df = run_sweep(sweep, out, scheduler=args.scheduler,
                    workers=2 if args.workers is None else args.workers,
