@@ -12,8 +12,9 @@ per mode, and the worst run's plots.
 
 runs the sweeps (resuming: finished runs are skipped, cyclo_cosim.sweep) and writes
 ``DIR/report.md``, ``DIR/runs.csv`` (one row per run and controller), ``criteria.png``
-(each criterion / its limit, every run) and ``worst_<label>/`` (the mission report and plots of
-the worst run, and its estimation error against the filter's 3-sigma bounds). ``--truth``
+(each criterion / its limit, every run), ``worst_<label>/`` (the mission report and plots of
+the worst run, and its estimation error against the filter's 3-sigma bounds) and, per sweep,
+analysis/robustness.py's ``robustness.md`` (success rate with its Wilson interval). ``--truth``
 adds the same sweeps with ``nav.use_estimate=0`` (controllers on the exact state).
 
 ``metrics(df)`` is the sweep metric (``call:cyclo_cosim.analysis.robust_mission:metrics``): the
@@ -174,6 +175,12 @@ def report(dirs: dict, out: Path) -> Path:
                   f"limit {w['margin']:.3g}), seeds {params}, plots `worst_{label}/`")
         if isinstance(w["csv"], str) and Path(w["csv"]).is_file():
             _worst_plots(Path(w["csv"]), out / f"worst_{label}")
+    md.append("")
+    from . import robustness  # the generic robustness report (Wilson interval, failing runs)
+    for label, d in dirs.items():
+        robustness.report(d, "mission", title=f"robust mission, {label}")
+        md.append(f"- `{label}`: `{Path(d).name}/robustness.md` (success rate with its 95 % "
+                  "Wilson interval, pass rate per criterion, failing runs)")
     md.append("")
     _criteria_figure(runs, out / "criteria.png", save_figure)
     write_atomic(out / "report.md", "\n".join(md))
