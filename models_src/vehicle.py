@@ -231,14 +231,18 @@ def handover(model, u):
     return on, rising
 
 
-def planar_outputs(model, x, y, v, theta, r):
-    """Standard outputs of a plant that moves in the plane z = 0 (level attitude)."""
+def planar_outputs(model, x, y, v, theta, r, vx=None, vy=None):
+    """Standard outputs of a plant that moves in the plane z = 0 (level attitude). The world
+    velocity is ``v`` along the heading unless the plant passes its own ``vx``, ``vy`` (the
+    aquatic plant adds sway and the current)."""
     q = level_quat(theta)
     zero = ca.SX(0)
+    vx = v * ca.cos(theta) if vx is None else vx
+    vy = v * ca.sin(theta) if vy is None else vy
     for n, e, unit, d in (("x", x, "m", "position x"), ("y", y, "m", "position y"),
                           ("z", zero, "m", "altitude (on the surface)"),
-                          ("vx", v * ca.cos(theta), "m/s", "world velocity x"),
-                          ("vy", v * ca.sin(theta), "m/s", "world velocity y"),
+                          ("vx", vx, "m/s", "world velocity x"),
+                          ("vy", vy, "m/s", "world velocity y"),
                           ("vz", zero, "m/s", "world velocity z"),
                           ("roll", zero, "rad", "roll"), ("pitch", zero, "rad", "pitch"),
                           ("yaw", wrap_angle(theta), "rad", "heading, wrapped to (-pi, pi]"),
@@ -248,3 +252,59 @@ def planar_outputs(model, x, y, v, theta, r):
                           ("wy", zero, "rad/s", "body rate y"),
                           ("wz", r, "rad/s", "body rate z (yaw rate)")):
         model.output(n, e, unit, d)
+
+
+# -- derived constants and parameter checks (disturbances: terrain, waves, ground effect) -------
+
+def derived_constant(model, name, expr, unit, description):
+    """A value computed from parameters only, once: a discrete state whose start is ``expr``
+    and which has no update, so it keeps that value. The generated derivative is evaluated at
+    every RK4 stage and CasADi does not hoist parameter-only subexpressions out of it; reading
+    a state instead of recomputing cos(parameter) there keeps the disturbance models cheap
+    (a plant with waves off costs ~what it cost before them). Re-evaluated, like every start,
+    until ``exitInitializationMode``, so parameters set in initialization count."""
+    return model.state(name, expr, unit, description, discrete=True)
+
+
+_CHECK_OPS = {"<": "<", "<=": "<=", ">": ">", ">=": ">="}
+
+
+def check_parameters(model, rules):
+    """Refuse parameter values a model cannot honour: doStep fails with an error naming them.
+
+    ``rules``: ``(name, op, other)`` with op one of < <= > >= and ``other`` a parameter name or
+    a number, or ``(name, "integer", upper)`` (an integer-valued number in [0, upper)). The
+    model's equations would otherwise run on with a meaning nobody asked for (terrain segments
+    out of order, a wave period of 0). Parameters are fixed after initialization, so the check
+    is the toolchain's after-step hook (``Model.c_after_step``): the first doStep reports the
+    error. Call it after the model has declared all its parameters (the hook reads them by
+    value reference, i.e. by declaration order).
+    """
+    index = {v.name: i + 1 for i, v in enumerate(model.of("parameter"))}
+
+    def ref(x):
+        if isinstance(x, str):
+            if x not in index:
+                raise ValueError(f"model '{model.name}': parameter check names unknown '{x}'")
+            return f"c->s.val[{index[x]}]", x
+        return repr(float(x)), None
+
+    lines = []
+    for name, op, other in rules:
+        a, _ = ref(name)
+        if op == "integer":
+            cond = f"(a_ >= 0.0 && a_ < {float(other)!r} && a_ == floor(a_))"
+            msg = f"must be an integer in [0, {other:g})"
+            lines.append(f"    {{ double a_ = {a};\n      if (!{cond}) {{\n"
+                         f"        logf_(c, 1, \"%s: parameter {name} = %.17g {msg}\", c->name, a_);\n"
+                         "        return 1; } }")
+            continue
+        if op not in _CHECK_OPS:
+            raise ValueError(f"model '{model.name}': parameter check op '{op}' unknown")
+        b, bname = ref(other)
+        what = f"{bname} = %.17g" if bname else "%.17g"
+        lines.append(f"    {{ double a_ = {a}, b_ = {b};\n      if (!(a_ {op} b_)) {{\n"
+                     f"        logf_(c, 1, \"%s: parameter {name} = %.17g must be {op} {what}\", "
+                     "c->name, a_, b_);\n        return 1; } }")
+    model.c_after_step = (model.c_after_step + "\n" if model.c_after_step else "") + \
+        "\n".join(lines)
