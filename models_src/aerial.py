@@ -35,6 +35,13 @@ exactly, in the same FMU: rotor speeds and servo angle are the (clipped) command
 (no motor or servo lag), and every drag term (kd_*, c_body, c_rot) is zero. Ground contact and
 the mode hardware stay (eq. 3 has no ground; the mission needs one). Default 0: realistic.
 
+Ground effect (docs/plants.md, "Ground effect"; off by default): every rotor's thrust times the
+Cheeseman-Bennett factor ``1 / (1 - (R / 4 z_r)^2)`` with ``R`` = ``ground_effect_radius`` and
+the rotor height ``z_r = z + ground_effect_height`` (rotors above the ground when landed),
+clamped to ``ground_effect_max`` (the formula's validity ends near z_r / R = 0.5, factor 4/3).
+R = 0 (default) makes the factor exactly 1, and so does ``ideal`` = 1. The mixer and the NMPC do not know it: near the
+ground it is a disturbance to them, as for a real vehicle.
+
 Hand-over: see docs/plants.md. On a rising edge of ``active`` the position and velocity come
 from ``x0 y0 z0 vx0 vy0 vz0`` (z0 clipped at 0), attitude level with ``yaw0``, body rates,
 rotor speeds and servo angle zero. While ``active`` is 0 every state is held.
@@ -48,9 +55,22 @@ from cyclo_cosim.fmu_build.model import Model
 NAMES = ("g", "mass", "Ixx", "Iyy", "Izz", "l_x", "l_y", "k_T", "k_P", "omega_max", "tau_motor",
          "tau_servo", "servo_rate_max", "servo_max", "kd_x", "kd_y", "kd_z", "c_body", "c_rot",
          "quat_stab", "ground_tau_v", "ground_tau_w", "x_init", "y_init", "z_init", "yaw_init",
-         "omega_init", "ideal")
+         "omega_init", "ideal", "ground_effect_radius", "ground_effect_height",
+         "ground_effect_max")
 DRAG = ("kd_x", "kd_y", "kd_z", "c_body", "c_rot")
 BODY = ("x", "y", "z", "vx", "vy", "vz", "qw", "qx", "qy", "qz", "wx", "wy", "wz")
+
+
+def ground_effect(z, P):
+    """Cheeseman-Bennett thrust factor 1 / (1 - (R / 4 z_r)^2), z_r = z + ground_effect_height,
+    clamped to ground_effect_max; exactly 1 for R = 0 (0 / positive = 0)."""
+    z_r = z + P["ground_effect_height"]
+    ratio2 = P["ground_effect_radius"] ** 2 / ca.fmax(16 * z_r ** 2, 1e-12)
+    return 1 / (1 - ca.fmin(ratio2, 1 - 1 / P["ground_effect_max"]))
+
+
+GE_CHECKS = [("ground_effect_radius", ">=", 0.0), ("ground_effect_height", ">", 0.0),
+             ("ground_effect_max", ">=", 1.0)]
 
 
 def define() -> Model:
@@ -83,7 +103,8 @@ def define() -> Model:
 
     # forces: on the ground only an open gear lets the rotors make lift
     ground = X[2] <= 0
-    T = V.rotor_thrust(W_used, P) * ca.if_else(ground, gear, 1)
+    ge = ca.if_else(ideal, 1, ground_effect(X[2], P))  # ideal = printed eq. 3: none
+    T = V.rotor_thrust(W_used, P) * ca.if_else(ground, gear, 1) * ge
     f, tau = V.rotor_forces(T, d_used, P)
     xdot = V.rigid_body_rhs(X, f[2], tau, P_body, f_body=ca.vertcat(f[0], 0, 0), wind=wind)
 
@@ -145,4 +166,6 @@ def define() -> Model:
     m.output("on_ground", ca.if_else(ground, 1, 0), "1", "1 while resting on z = 0")
     m.output("power", on * V.rotor_power(W_used, P["k_P"]), "W",
              "electrical rotor power sum k_P |Omega_i|^3 while active (0 inactive)")
+    m.output("ground_effect", ge, "1", "ground-effect thrust factor (1 = none)")
+    V.check_parameters(m, GE_CHECKS)
     return m

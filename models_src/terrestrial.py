@@ -35,8 +35,27 @@ exactly, in the same FMU: wheel speeds are the (clipped) commands x wheel_radius
 (no motor lag), v = (v_R + v_L) / 2 algebraically (no traction lag), theta' = (v_R - v_L) / W
 (no skid factor, chi -> 1), no rolling resistance. The wheel contact of the gear stays.
 
+Terrain (docs/plants.md, "Terrain"): up to four segments along the path, selected by the path
+distance ``s_path`` (state, s' = v: signed distance driven along the heading since the start,
+held while inactive, so a later land leg continues it). Segment k covers
+``terrain_end{k-1} <= s_path < terrain_end{k}`` (segment 1 from -inf, segment 4 to +inf) and has
+a grade ``terrain_slope{k}`` (rad, + = uphill in the direction of travel), a friction
+coefficient ``terrain_mu{k}`` and a rolling-resistance coefficient ``terrain_crr{k}``. With
+N = m g cos(slope) per unit mass ``n = g cos(slope)``:
+
+    v' = clip(c ((u_L + u_R) / 2 - v) / tau_traction, -mu c n, mu c n)   traction, <= mu N
+         - (1 - c) v / tau_skid - c_rr n tanh(v / v_eps) - g sin(slope)
+
+When the traction the wheels demand exceeds mu N they slip: the vehicle accelerates at mu n
+at most (output ``traction_limited``). The slope is a force model (grade force, normal force):
+the plant stays in the plane z = 0, turning stays kinematic. Defaults (slope 0, mu 100, c_rr
+0.02 in every segment) are the plant without terrain bit for bit (``ideal`` = 1 has an algebraic
+v and no terrain): the traction demand is
+bounded by (|u| + |v|) / tau_traction <= 2 x 7.65 / 0.1 = 153 m/s2 < 100 g.
+
 Hand-over: on a rising edge of ``active``: x, y from ``x0 y0``, heading from ``yaw0``, speed =
-hand-over velocity projected on the heading, rotor speeds zero. While inactive, state is held.
+hand-over velocity projected on the heading, rotor speeds zero (``s_path`` continues). While
+inactive, state is held.
 """
 import casadi as ca
 
@@ -44,8 +63,39 @@ from models_src import vehicle as V
 from models_src.parameters import declare
 from cyclo_cosim.fmu_build.model import Model
 
-NAMES = ("g", "mass", "k_P", "W", "omega_max", "tau_motor", "wheel_radius", "chi", "c_rr", "tau_traction",
-         "v_eps", "tau_skid", "x_init", "y_init", "yaw_init", "ideal")
+SEGMENTS = 4
+TERRAIN = tuple(f"terrain_end{k}" for k in range(1, SEGMENTS)) + tuple(
+    f"terrain_{q}{k}" for q in ("slope", "mu", "crr") for k in range(1, SEGMENTS + 1))
+NAMES = ("g", "mass", "k_P", "W", "omega_max", "tau_motor", "wheel_radius", "chi", "tau_traction",
+         "v_eps", "tau_skid", "x_init", "y_init", "yaw_init", "ideal") + TERRAIN
+
+
+def segment_weights(s, ends):
+    """One indicator per segment (exactly one is true) of path distance s; ``ends`` the
+    SEGMENTS - 1 boundaries."""
+    before = [s < e for e in ends]
+    w = [before[0]]
+    for k in range(1, SEGMENTS - 1):
+        w.append(ca.logic_and(ca.logic_not(before[k - 1]), before[k]))
+    return w + [ca.logic_not(before[-1])]
+
+
+def segment_value(weights, values):
+    """The value of the segment whose indicator is true: a sum of if_else_zero terms of which
+    one is the value and the rest exact zeros, so the value is its segment's bit for bit."""
+    out = ca.if_else(weights[0], values[0], 0)
+    for w, v in zip(weights[1:], values[1:]):
+        out = out + ca.if_else(w, v, 0)
+    return out
+
+
+def terrain_checks():
+    """Parameter rules (vehicle.check_parameters): boundaries in order, physical values."""
+    rules = [(f"terrain_end{k}", "<=", f"terrain_end{k + 1}") for k in range(1, SEGMENTS - 1)]
+    for k in range(1, SEGMENTS + 1):
+        rules += [(f"terrain_mu{k}", ">", 0.0), (f"terrain_crr{k}", ">=", 0.0),
+                  (f"terrain_slope{k}", ">", -1.5), (f"terrain_slope{k}", "<", 1.5)]
+    return rules
 
 
 def define() -> Model:
@@ -61,6 +111,8 @@ def define() -> Model:
     y = m.state("y", P["y_init"], "m")
     th = m.state("theta", P["yaw_init"], "rad", "heading (unwrapped)")
     v = m.state("v", 0.0, "m/s", "forward speed")
+    s_path = m.state("s_path", 0.0, "m", "path distance driven along the heading (selects the "
+                     "terrain segment)")
     W = [m.state(f"omega_act{i}", 0.0, "rad/s", f"actual speed of rotor/wheel {i}")
          for i in range(1, 5)]
 
@@ -71,8 +123,28 @@ def define() -> Model:
     u_r = P["wheel_radius"] * (Wu[1] + Wu[3]) / 2
     r = contact * (u_r - u_l) / (ca.if_else(ideal, 1, P["chi"]) * P["W"])
     v_out = ca.if_else(ideal, contact * (u_l + u_r) / 2, v)
-    vdot = (contact * ((u_l + u_r) / 2 - v) / P["tau_traction"] - gear * v / P["tau_skid"]
-            - P["c_rr"] * P["g"] * ca.tanh(v / P["v_eps"]))
+    # terrain of the current segment. Per segment, computed once from parameters
+    # (vehicle.derived_constant): the traction limit mu n, the rolling-resistance
+    # deceleration c_rr n and the grade deceleration g sin(slope), n = g cos(slope) = N / m.
+    # With slope 0, cos = 1 and sin = 0 exactly, and an unsaturated clip returns its argument:
+    # the expressions reduce to the flat ones bit for bit.
+    w = segment_weights(s_path, [P[f"terrain_end{k}"] for k in range(1, SEGMENTS)])
+    per = {q: [] for q in ("lim", "roll", "grav")}
+    for k in range(1, SEGMENTS + 1):
+        n_k = P["g"] * ca.cos(P[f"terrain_slope{k}"])
+        for q, e, unit, d in (("lim", P[f"terrain_mu{k}"] * n_k, "m/s2", "traction limit mu n"),
+                              ("roll", P[f"terrain_crr{k}"] * n_k, "m/s2",
+                               "rolling-resistance deceleration c_rr n"),
+                              ("grav", P["g"] * ca.sin(P[f"terrain_slope{k}"]), "m/s2",
+                               "grade deceleration g sin(slope)")):
+            per[q].append(V.derived_constant(m, f"terrain_{q}{k}", e, unit,
+                                             f"segment {k}: {d}"))
+    lim, roll, grav = (segment_value(w, per[q]) for q in ("lim", "roll", "grav"))
+    demand = contact * ((u_l + u_r) / 2 - v) / P["tau_traction"]
+    limit = contact * lim
+    traction = V.clip(demand, -limit, limit)
+    vdot = (traction - gear * v / P["tau_skid"] - roll * ca.tanh(v / P["v_eps"]) - grav)
+    m.derivative("s_path", on * v_out)
     m.derivative("x", on * v_out * ca.cos(th))
     m.derivative("y", on * v_out * ca.sin(th))
     m.derivative("theta", on * r)
@@ -96,11 +168,24 @@ def define() -> Model:
 
     V.planar_outputs(m, x, y, v_out, th, r)
     m.output("v", v_out, "m/s", "forward speed")
-    rolling = contact * P["mass"] * ca.if_else(ideal, 0, P["c_rr"]) * P["g"] * ca.fabs(v_out)
+    # outputs only (evaluated once per read, not per RK4 stage)
+    slope, mu, c_rr = (segment_value(w, [P[f"terrain_{q}{k}"] for k in range(1, SEGMENTS + 1)])
+                       for q in ("slope", "mu", "crr"))
+    n_g = P["g"] * ca.cos(slope)
+    rolling = contact * P["mass"] * ca.if_else(ideal, 0, c_rr) * n_g * ca.fabs(v_out)
     m.output("power", on * (V.rotor_power(ca.vertcat(*Wu), P["k_P"]) + rolling), "W",
              "rotor power sum k_P |Omega_i|^3 plus rolling-resistance power while active")
     m.output("v_left", u_l, "m/s", "left wheel surface speed")
     m.output("v_right", u_r, "m/s", "right wheel surface speed")
     for i in range(4):
         m.output(f"omega_act{i + 1}", Wu[i], "rad/s", f"actual speed of rotor/wheel {i + 1}")
+    m.output("s_path", s_path, "m", "path distance driven along the heading (terrain segments)")
+    m.output("slope", slope, "rad", "grade of the current terrain segment (+ uphill ahead)")
+    m.output("mu", mu, "1", "friction coefficient of the current terrain segment")
+    m.output("traction", ca.if_else(ideal, 0, traction), "m/s2",
+             "traction acceleration of the wheels, limited to mu g cos(slope)")
+    m.output("traction_limited", ca.if_else(ca.logic_and(ca.logic_not(ideal),
+                                                         ca.fabs(demand) > limit), 1, 0), "1",
+             "1 while the wheels slip: demanded traction exceeds mu N")
+    V.check_parameters(m, terrain_checks())
     return m

@@ -164,7 +164,8 @@ def terrestrial_rhs(s, u, P=PT):
     th, v, Om = s[2], s[3], s[4:8]
     uL = P["wheel_radius"] * (Om[0] + Om[2]) / 2
     uR = P["wheel_radius"] * (Om[1] + Om[3]) / 2
-    vdot = ((uL + uR) / 2 - v) / P["tau_traction"] - P["c_rr"] * P["g"] * math.tanh(v / P["v_eps"])
+    vdot = ((uL + uR) / 2 - v) / P["tau_traction"] - (P["terrain_crr1"] * P["g"]
+                                                      * math.tanh(v / P["v_eps"]))
     Omdot = lag(np.array([u.get(f"omega{i}", 0.0) for i in range(1, 5)]), Om,
                 P["omega_max"], P["tau_motor"])
     return np.concatenate([[v * math.cos(th), v * math.sin(th), (uR - uL) / (P["chi"] * P["W"]),
@@ -319,7 +320,7 @@ def test_equal_wheel_speeds_drive_straight(plant):
               5.0, 0.01)
     assert np.abs(out["yaw"] - 0.5).max() == 0 and np.abs(out["wz"]).max() == 0
     np.testing.assert_allclose(out["y"][1:] / out["x"][1:], math.tan(0.5), rtol=1e-9)
-    v_ss = 100 * PT["wheel_radius"] - PT["tau_traction"] * PT["c_rr"] * PT["g"]
+    v_ss = 100 * PT["wheel_radius"] - PT["tau_traction"] * PT["terrain_crr1"] * PT["g"]
     assert abs(out["v"][-1] - v_ss) < 1e-3 and out["v"][-1] < 100 * PT["wheel_radius"]
 
 
@@ -538,12 +539,13 @@ def test_skipped_rk4_step_of_an_inactive_plant_would_not_have_moved_it(name):
         xd = rng.integers(0, 2, len(model.discrete)).astype(float)
         u = rng.normal(size=len(inputs)) * 100
         u[inputs.index("active")] = 0.0
-        assert float(fns["hold"](xc, xd, u, p)) == 1.0
-        x1 = np.array(fns["step"](xc, xd, u, p, 1e-3)).ravel()
+        t = [float(rng.uniform(0, 100))] if model.uses_time else []  # aquatic: waves
+        assert float(fns["hold"](xc, xd, u, p, *t)) == 1.0
+        x1 = np.array(fns["step"](xc, xd, u, p, 1e-3, *t)).ravel()
         assert x1.tobytes() == xc.tobytes(), trial
         u[inputs.index("active")] = 1.0
-        assert float(fns["hold"](xc, xd, u, p)) == 0.0
-        assert np.any(np.array(fns["step"](xc, xd, u, p, 1e-3)).ravel() != xc), trial
+        assert float(fns["hold"](xc, xd, u, p, *t)) == 0.0
+        assert np.any(np.array(fns["step"](xc, xd, u, p, 1e-3, *t)).ravel() != xc), trial
 
 
 # -- the paper's ideal model (parameter ideal = 1: printed eqs. 3-5) ----------------------------
