@@ -710,14 +710,33 @@ def _stop_runners(client):
         pass
 
 
-def _window(client) -> int:
-    """Tasks in flight at once: enough to keep every worker thread busy (and the next run
-    queued on it), few enough that the client never holds the whole sweep's futures."""
+def _threads(client) -> int:
     try:
-        threads = sum(w.get("nthreads", 1) for w in client.scheduler_info()["workers"].values())
+        return max(1, sum(w.get("nthreads", 1)
+                          for w in client.scheduler_info()["workers"].values()))
     except Exception:
-        threads = 2
-    return max(8, 4 * max(threads, 1))
+        return 2
+
+
+def _window(client) -> int:
+    """Tasks in flight at once: enough to keep every worker thread busy (and the next task
+    queued on it), few enough that the client never holds the whole sweep's futures."""
+    return max(8, 4 * _threads(client))
+
+
+BATCH_MAX = 16
+
+
+def _batch_size(n_runs: int, threads: int) -> int:
+    """Runs per Dask task: 1 for small sweeps (best balance, a lost worker loses one run),
+    up to BATCH_MAX when there are at least 32 tasks per worker thread even so (the
+    scheduler's and client's cost per task is then paid once per batch)."""
+    return max(1, min(BATCH_MAX, n_runs // (32 * threads)))
+
+
+def _run_tasks(tasks):
+    """The legacy executor's task: its runs one after another."""
+    return [run_task(t) for t in tasks]
 
 
 def _warm_up(client, base_f, blob_f, token) -> float:
@@ -750,32 +769,34 @@ def _execute(client, tasks, n_tasks, base, output, total, skipped, progress):
     from tqdm import tqdm
 
     token = uuid.uuid4().hex[:8]
+    batch = 1
     if base is not None:
-        from .sweep_worker import run_remote
+        from .sweep_worker import run_batch
         blobs = base.pop("blobs")
         base_f = client.scatter(base, broadcast=True, hash=False)
         blob_f = {sha: client.scatter(b, broadcast=True, hash=False) for sha, b in blobs.items()}
         del blobs
+        batch = _batch_size(n_tasks, _threads(client))
 
-        def submit(t):
-            return client.submit(run_remote, t, base_f, blob_f, pure=False,
-                                 key=f"sweep-run-{t['run']}-{t['hash']}-{token}")
+        def submit(ts):
+            return client.submit(run_batch, ts, base_f, blob_f, pure=False,
+                                 key=f"sweep-run-{ts[0]['run']}-{ts[0]['hash']}-{token}")
 
         output.warmup_s = _warm_up(client, base_f, blob_f, token)
     else:
-        def submit(t):
-            return client.submit(run_task, t, pure=False,
-                                 key=f"sweep-run-{t['run']}-{t['hash']}-{token}")
+        def submit(ts):
+            return client.submit(_run_tasks, ts, pure=False,
+                                 key=f"sweep-run-{ts[0]['run']}-{ts[0]['hash']}-{token}")
 
     pending = {}
     ac = as_completed()
     tasks = iter(tasks)
 
     def next_task():
-        t = next(tasks, None)
-        if t is not None:
-            f = submit(t)
-            pending[f.key] = t
+        ts = list(itertools.islice(tasks, batch))
+        if ts:
+            f = submit(ts)
+            pending[f.key] = ts
             ac.add(f)
 
     for _ in range(_window(client)):
@@ -784,20 +805,22 @@ def _execute(client, tasks, n_tasks, base, output, total, skipped, progress):
                desc="sweep", smoothing=0.05)
     try:
         for fut in ac:
-            t = pending.pop(fut.key)
+            ts = pending.pop(fut.key)
             try:
-                rec = fut.result()
+                recs = fut.result()
             except Exception as err:  # the task itself failed (worker lost too often, ...)
-                rec = {"run": t["run"], "status": "failed", "returncode": None,
-                       "reason": f"task error: {type(err).__name__}: {err}",
-                       "wall_time_s": float("nan"), "hash": t["hash"], "params": t["params"],
-                       "metrics": {}, "csv": None}
+                recs = [{"run": t["run"], "status": "failed", "returncode": None,
+                         "reason": f"task error: {type(err).__name__}: {err}",
+                         "wall_time_s": float("nan"), "hash": t["hash"], "params": t["params"],
+                         "metrics": {}, "csv": None} for t in ts]
             fut.release()
             del fut
-            rec["metrics_spec"] = t["metrics_spec"]
-            output.add(rec)
+            for t, rec in zip(ts, recs):
+                rec["metrics_spec"] = t["metrics_spec"]
+                output.add(rec)
+            del recs
             next_task()
-            bar.update(1)
+            bar.update(len(ts))
             bad = sum(n for k, n in output.counts.items() if k != "ok")
             if bad:
                 bar.set_postfix_str(f"not ok {bad}", refresh=False)

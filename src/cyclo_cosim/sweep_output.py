@@ -28,8 +28,8 @@ from .atomic import atomic_path, write_atomic
 
 CHUNK = 2000
 BASE_COLUMNS = ["run", "status", "reason", "wall_time_s", "task_time_s", "sim_time_s",
-                "sim_cpu_s", "cpu_time_s", "returncode", "skipped", "csv"]
-TIMES = BASE_COLUMNS[3:8]
+                "sim_call_s", "sim_cpu_s", "cpu_time_s", "returncode", "skipped", "csv"]
+TIMES = BASE_COLUMNS[3:9]
 RUN_FILES = (".csv", ".json", ".task.json", ".log")
 
 

@@ -207,8 +207,9 @@ def run_one(cache, base, point, opts) -> dict:
         return {"status": "failed", "returncode": 2, "reason": str(err).replace("\n", " | "),
                 "sim_wall_s": time.perf_counter() - t0, "sim_cpu_s": time.process_time() - c0,
                 "metrics": {}, "retire": False}
-    sim_cpu = time.process_time() - c0
-    reply = {"sim_wall_s": result.wall_time, "sim_cpu_s": sim_cpu, "steps": result.steps,
+    sim_cpu, sim_call = time.process_time() - c0, time.perf_counter() - t0
+    reply = {"sim_wall_s": result.wall_time, "sim_cpu_s": sim_cpu, "sim_call_s": sim_call,
+             "steps": result.steps,
              "executor": result.executor.get("name")}
     if result.status == "ok":
         reply.update(status="ok", returncode=0, reason="")

@@ -329,7 +329,8 @@ def run_remote(task: dict, base: dict, blobs: dict) -> dict:
             _replace(runner, kill=False)
         rec.update(status=reply["status"], returncode=reply["returncode"],
                    reason=reply["reason"], metrics=reply["metrics"],
-                   sim_time_s=reply.get("sim_wall_s"), sim_cpu_s=reply.get("sim_cpu_s"))
+                   sim_time_s=reply.get("sim_wall_s"), sim_call_s=reply.get("sim_call_s"),
+                   sim_cpu_s=reply.get("sim_cpu_s"))
         if "csv_bytes" in reply:
             rec["csv_bytes"], rec["sidecar"] = reply["csv_bytes"], reply["sidecar"]
     if opts.get("keep_csv"):
@@ -340,6 +341,13 @@ def run_remote(task: dict, base: dict, blobs: dict) -> dict:
     rec["cpu_time_s"] = round((time.thread_time() - c0) + runner_cpu, 6) \
         if runner_cpu is not None else float("nan")
     return rec
+
+
+def run_batch(tasks: list, base: dict, blobs: dict) -> list:
+    """Several runs in one Dask task (large sweeps: the scheduler's and client's cost per task
+    is paid once per batch); each run keeps its own timeout and status, and a run that crashes
+    or hangs replaces the runner before the next run of the batch."""
+    return [run_remote(t, base, blobs) for t in tasks]
 
 
 def _answer(runner, deadline):
