@@ -406,9 +406,43 @@ def _signal_name(rc):
 
 
 def run_task(task: dict) -> dict:
-    """Run one simulation as a subprocess; write and return its record (see module doc).
-    ``task``: run, csv, scenario, sets (fixed + this run's), swaps, extra args, timeout,
-    metrics, metric_signals, hash, params."""
+    """Run one simulation and write its files beside ``task["csv"]`` (CSV, sidecar, task
+    record, log); return the record. ``task``: run, csv, scenario, sets (fixed + this run's),
+    swaps, extra args (``--start=``/``--stop=``/``--step=``), timeout, metrics, metric_signals,
+    hash, params; ``command``: run that command as a subprocess (the legacy executor) instead
+    of this process's runner (``sweep_worker``; its start-up is not part of the timeout)."""
+    if task.get("command"):
+        return _run_subprocess(task)
+    return _run_in_runner(task)
+
+
+def _run_in_runner(task: dict) -> dict:
+    from .sweep_output import Output
+    from .sweep_worker import run_remote
+
+    csv = Path(task["csv"])
+    times = {}
+    for a in task.get("extra", []):
+        name, _, v = a.lstrip("-").partition("=")
+        if name not in ("start", "stop", "step") or not v:
+            raise CliError(f"run_task: extra argument '{a}' is not --start/--stop/--step=V")
+        times[name] = float(v)
+    sw = Sweep(Path(task["scenario"]), [], sets=list(task["sets"]),
+               swaps=list(task.get("swaps", ())), timeout=task.get("timeout"),
+               metrics=list(task.get("metrics", DEFAULT_METRICS)),
+               metric_signals=task.get("metric_signals"), keep_csv=True, **times)
+    base = sw.base({}, True)
+    blobs = base.pop("blobs")
+    rec = run_remote({"run": task["run"], "hash": task["hash"], "params": {},
+                      "timeout": task.get("timeout")}, base, blobs)
+    rec["params"] = task["params"]
+    out = Output(csv.parent, 1, 0, True)
+    out.csv_path = lambda i: csv
+    out.add_files(rec)
+    return {**rec, "written": True}
+
+
+def _run_subprocess(task: dict) -> dict:
     csv = Path(task["csv"])
     side = csv.with_suffix(".json")
     rec_path = csv.with_suffix(".task.json")

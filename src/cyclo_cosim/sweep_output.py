@@ -108,27 +108,31 @@ class Output:
     # -- one finished run ----------------------------------------------------------------------
     def add(self, rec: dict):
         """Write a finished run's files (if kept) and its journal line."""
-        i = rec["run"]
-        csv = self.csv_path(i)
-        data, side, log = rec.pop("csv_bytes", None), rec.pop("sidecar", None), \
-            rec.pop("log", None)
         if not rec.pop("written", False):  # the legacy subprocess task wrote its own files
-            for suffix in RUN_FILES:  # never an old run's file beside a new record
-                Path(str(csv)[:-4] + suffix).unlink(missing_ok=True)
-            if self.keep_csv:
-                if data is not None:
-                    write_atomic(csv, data)
-                    write_atomic(csv.with_suffix(".json"), side)
-                    rec["csv"] = csv.name
-                if log is not None:
-                    write_atomic(csv.with_suffix(".log"), log)
-                write_atomic(csv.with_suffix(".task.json"),
-                             json.dumps(rec, indent=1, allow_nan=True) + "\n")
+            self.add_files(rec)
         line = json.dumps({k: _clean(v) for k, v in rec.items()}
                           | {"metrics": {k: _clean(v) for k, v in rec["metrics"].items()}})
         self._f.write(line + "\n")
         self._f.flush()
         self.counts[rec["status"]] = self.counts.get(rec["status"], 0) + 1
+
+    def add_files(self, rec: dict):
+        """The run's files: old ones removed, CSV + sidecar + log + record when kept (the
+        bytes are taken out of ``rec``)."""
+        csv = self.csv_path(rec["run"])
+        data, side, log = rec.pop("csv_bytes", None), rec.pop("sidecar", None), \
+            rec.pop("log", None)
+        for suffix in RUN_FILES:  # never an old run's file beside a new record
+            Path(str(csv)[:-4] + suffix).unlink(missing_ok=True)
+        if self.keep_csv:
+            if data is not None:
+                write_atomic(csv, data)
+                write_atomic(csv.with_suffix(".json"), side)
+                rec["csv"] = csv.name
+            if log is not None:
+                write_atomic(csv.with_suffix(".log"), log)
+            write_atomic(csv.with_suffix(".task.json"),
+                         json.dumps(rec, indent=1, allow_nan=True) + "\n")
 
     def close(self):
         if self._f is not None:
