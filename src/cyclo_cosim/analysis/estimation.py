@@ -88,8 +88,8 @@ def table(df: pd.DataFrame, settle: float = 1.0) -> pd.DataFrame:
 
 
 def metrics(df: pd.DataFrame) -> dict:
-    """Sweep metric hook: ``call:cyclo_cosim.analysis.estimation:metrics`` -> ``est_<mode>_<figure>``
-    for every mode present (figures of ``table``)."""
+    """Sweep metric hook: ``call:cyclo_cosim.analysis.estimation:metrics`` ->
+    ``est_<mode>_<figure>`` for every mode present (figures of ``table``)."""
     out = {}
     for row in table(df).to_dict("records"):
         for k, v in row.items():

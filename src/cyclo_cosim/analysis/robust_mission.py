@@ -8,14 +8,15 @@ results into the report: success rate, the distribution of each criterion, estim
 per mode, and the worst run's plots.
 
     .venv/bin/python -m cyclo_cosim.analysis.robust_mission [-o results/robust_mission]
-        [--samples 50] [--stop S] [--workers 2] [--truth] [--report-only]
+        [--samples 50] [--stop S] [--workers 2] [--modes estimated,truth] [--report-only]
 
 runs the sweeps (resuming: finished runs are skipped, cyclo_cosim.sweep) and writes
 ``DIR/report.md``, ``DIR/runs.csv`` (one row per run and controller), ``criteria.png``
 (each criterion / its limit, every run), ``worst_<label>/`` (the mission report and plots of
 the worst run, and its estimation error against the filter's 3-sigma bounds) and, per sweep,
-analysis/robustness.py's ``robustness.md`` (success rate with its Wilson interval). ``--truth``
-adds the same sweeps with ``nav.use_estimate=0`` (controllers on the exact state).
+analysis/robustness.py's ``robustness.md`` (success rate with its Wilson interval). ``--modes
+estimated,truth`` adds the same sweeps with ``nav.use_estimate=0`` (controllers on the exact
+state).
 
 ``metrics(df)`` is the sweep metric (``call:cyclo_cosim.analysis.robust_mission:metrics``): the
 pass flag, each criterion's value (analysis/criteria.py, evaluated on the true state ``bus.*``)
@@ -69,16 +70,19 @@ def metrics(df: pd.DataFrame) -> dict:
     return out
 
 
-def run_sweeps(out: Path, samples=None, stop=None, workers=2, truth=False, progress=True,
-               controllers=tuple(SWEEPS)):
-    """Run (or resume) the PID and NMPC sweeps (and their truth-mode twins); -> {label: dir}."""
+def run_sweeps(out: Path, samples=None, stop=None, workers=2, modes=("estimated",),
+               progress=True, controllers=tuple(SWEEPS)):
+    """Run (or resume) the PID and NMPC sweeps in each navigation mode ("estimated": the
+    sweep files as they are, "truth": with nav.use_estimate=0); -> {label: dir}."""
     from ..cli.sweep import _sweep_file
     from ..sweep import Sweep, parse_metrics, parse_params, run_sweep
 
     dirs = {}
     for ctrl in controllers:
         name = SWEEPS[ctrl]
-        for mode in (("estimated", "truth") if truth else ("estimated",)):
+        for mode in modes:
+            if mode not in ("estimated", "truth"):
+                raise ValueError(f"robust mission: unknown mode '{mode}' (estimated, truth)")
             args = argparse.Namespace(scenario=str(paths.ROOT / "scenarios" / "sweeps" / name),
                                       param=[], sets=[], swaps=[], metric=[],
                                       metric_signals=None, samples=samples, seed=None,
@@ -244,7 +248,8 @@ def main(argv=None):
     p.add_argument("--samples", type=int, help="runs per sweep (default: the sweep files' 50)")
     p.add_argument("--stop", type=float, help="shorten every run (s)")
     p.add_argument("--workers", type=int, default=2)
-    p.add_argument("--truth", action="store_true", help="also the truth-mode sweeps")
+    p.add_argument("--modes", default="estimated", help="comma-separated navigation modes: "
+                   "estimated (default), truth (controllers on the exact state)")
     p.add_argument("--report-only", action="store_true", help="report on existing sweeps")
     p.add_argument("-q", "--quiet", action="store_true")
     a = p.parse_args(argv)
@@ -255,7 +260,8 @@ def main(argv=None):
         if not dirs:
             raise SystemExit(f"{out}: no sweep_*/summary.csv to report on")
     else:
-        dirs = run_sweeps(out, a.samples, a.stop, a.workers, a.truth, not a.quiet)
+        dirs = run_sweeps(out, a.samples, a.stop, a.workers, tuple(a.modes.split(",")),
+                          not a.quiet)
     path = report(dirs, out)
     print(path)
     return 0
