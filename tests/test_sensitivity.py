@@ -66,6 +66,7 @@ def test_analytic_ishigami_indices_from_their_formula():
     (dict(method="fast"), "--method fast: unknown"),
     (dict(bounds=[[1, 1], [0, 1]]), "needs START < STOP"),
     (dict(names=["a", "a"]), "given twice"),
+    (dict(seed=-1), "--seed -1: needs an integer >= 0"),
 ])
 def test_design_refuses_what_it_cannot_honour(kw, message):
     args = dict(method="sobol", names=["a", "b"], bounds=[[0, 1], [0, 1]], samples=8) | kw
@@ -138,6 +139,7 @@ def test_sobol_indices_of_the_ishigami_fmu_match_the_closed_form(tmp_path, ishig
     y = _table_run(tmp_path, ishigami_fmu, x, design.names)
     np.testing.assert_allclose(y, ishigami(x), rtol=1e-12, atol=1e-12)
     t = analyse(design, x, y)
+    pd.testing.assert_frame_equal(t, analyse(design, x, y))   # seeded bootstrap, even seed 0
     for j, v in enumerate(("x1", "x2", "x3")):
         row = t.iloc[j]
         for idx, ref in (("S1", ISHIGAMI_S1[v]), ("ST", ISHIGAMI_ST[v])):
@@ -155,6 +157,7 @@ def test_morris_of_the_ishigami_fmu(tmp_path, ishigami_fmu):
     y = _table_run(tmp_path, ishigami_fmu, x, design.names)
     np.testing.assert_allclose(y, ishigami(x), rtol=1e-12, atol=1e-12)
     t = analyse(design, x, y)
+    pd.testing.assert_frame_equal(t, analyse(design, x, y))
     assert abs(t.loc["u3", "mu"]) < 0.2 * t.loc["u3", "mu_star"]
     assert t.loc["u3", "sigma"] > 0.5 * t.loc["u3", "mu_star"]
     assert t["mu_star"].idxmax() in ("u1", "u2")

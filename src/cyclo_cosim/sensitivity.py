@@ -61,6 +61,8 @@ class Design:
         for name, (lo, hi) in zip(self.names, self.bounds):
             if not (math.isfinite(lo) and math.isfinite(hi) and lo < hi):
                 raise CliError(f"--param {name}={lo:g}:{hi:g}: needs START < STOP")
+        if isinstance(self.seed, bool) or not isinstance(self.seed, int) or self.seed < 0:
+            raise CliError(f"--seed {self.seed}: needs an integer >= 0")
         n = self.samples
         if isinstance(n, bool) or not isinstance(n, int) or n < 2:
             raise CliError(f"--samples {n}: needs an integer >= 2")
@@ -208,8 +210,10 @@ def analyse(design: Design, x: np.ndarray, y: np.ndarray):
     prob = design.problem()
     if design.method == "sobol":
         from SALib.analyze import sobol
+        # seed + 1: SALib's Sobol analysis tests ``if seed:``, so a seed of 0 would leave the
+        # bootstrap unseeded and the intervals different on every call
         r = sobol.analyze(prob, y, calc_second_order=design.second_order,
-                          num_resamples=RESAMPLES, conf_level=CONF_LEVEL, seed=design.seed)
+                          num_resamples=RESAMPLES, conf_level=CONF_LEVEL, seed=design.seed + 1)
         cols = ["S1", "S1_conf", "ST", "ST_conf"]
     else:
         from SALib.analyze import morris
