@@ -122,6 +122,24 @@ def fmus():
     return lambda name, fmi=2: paths.fmu_path(name, fmi)
 
 
+MASTER_NEEDS = ["aerial", "dryden", "pid_aerial", "mixer_aerial", "wind_gust"]
+
+
+@pytest.fixture(scope="module")
+def master_fmus(fmus):
+    build(MASTER_NEEDS, (2,))
+
+
+@pytest.fixture
+def master(master_fmus, monkeypatch):
+    """run_scenario with the FMUs built once (master_fmus) and the per-run staleness check
+    skipped (as in test_docs_commands), so each run costs its simulation, not source hashes."""
+    from cyclo_cosim.fmu_build import build as b
+    from cyclo_cosim.master import run_scenario
+    monkeypatch.setattr(b, "ensure_built", lambda path: None)
+    return run_scenario
+
+
 @pytest.fixture
 def sensor(fmus, tmp_path_factory):
     made = []
@@ -228,10 +246,10 @@ signals = ["clock.clock", "gnss.gnss_x", "gnss.gnss_count"]
 """
 
 
-def test_gnss_rate_and_latency_through_the_master(fmus, tmp_path):
+def test_gnss_rate_and_latency_through_the_master(master, tmp_path):
     """Noise off, x = time: gnss_x is the time of the fix. Fixes come every dt = 0.1 s and
     appear latency_steps steps later than without latency; the count steps with them."""
-    from cyclo_cosim.master import run_scenario
+    run_scenario = master
     out = {}
     for lat in (0, 3):
         res = run_scenario(str(_scenario(tmp_path, f"g{lat}", CLOCK_GNSS.replace("LAT", str(lat)))))
@@ -251,10 +269,8 @@ def test_gnss_rate_and_latency_through_the_master(fmus, tmp_path):
     np.testing.assert_array_equal(out[3][1][3:], out[0][1][:-3])
 
 
-def test_same_seed_same_bytes_other_seed_other_noise(fmus, tmp_path):
-    from cyclo_cosim.fmu_build.build import build as b
-    from cyclo_cosim.master import run_scenario
-    b(["aerial", "dryden", "pid_aerial", "mixer_aerial"], (2,))
+def test_same_seed_same_bytes_other_seed_other_noise(master, tmp_path):
+    run_scenario = master
     sc = paths.ROOT / "scenarios" / "sensors_hover.toml"
     run_scenario(str(sc), output=tmp_path / "a.csv", stop=1.0)
     run_scenario(str(sc), output=tmp_path / "b.csv", stop=1.0)
@@ -274,12 +290,12 @@ def test_same_seed_same_bytes_other_seed_other_noise(fmus, tmp_path):
                                         ("gnss.seed=1.5", "seed_not_integer_0_to_2p20"),
                                         ("gnss.seed=-1", "seed_not_integer_0_to_2p20"),
                                         ("gnss.latency_steps=17", "latency_steps_out_of_range")])
-def test_unusable_parameters_fail_the_first_step_naming_them(fmus, tmp_path, caplog, bad, state):
+def test_unusable_parameters_fail_the_first_step_naming_them(master, tmp_path, caplog, bad,
+                                                            state):
     """dt not a whole multiple of the step (0.05 / 0.02, or shorter than the step), a seed
     that is no integer in range, a latency beyond the buffer: the run fails at t = 0 and the
     FMU's message names the guard."""
-    from cyclo_cosim.master import run_scenario
-    res = run_scenario(str(_scenario(tmp_path, "bad", CLOCK_GNSS.replace("LAT", "0"))),
+    res = master(str(_scenario(tmp_path, "bad", CLOCK_GNSS.replace("LAT", "0"))),
                        sets=[bad])
     assert res.status == "failed" and res.failure["instance"] == "gnss"
     assert res.failure["time"] == 0.0
@@ -288,7 +304,8 @@ def test_unusable_parameters_fail_the_first_step_naming_them(fmus, tmp_path, cap
 
 def test_streams_of_seeds_and_kinds_are_uncorrelated():
     """Different seeds, and the same seed in different sensor kinds, give uncorrelated
-    sequences (and seed 0 vs 1 are 2^127 draws apart by construction)."""
+    sequences (and seed 0 vs 1 are 2^127 draws apart by construction). On the reference
+    stream, which the models reproduce bit for bit (tests above)."""
     n = 20000
     seqs = {(k, s): np.array([r.uniform() for _ in range(n)]) for k in ("imu", "gnss")
             for s in (0, 1) for r in [ref(k, s)]}
