@@ -33,8 +33,8 @@ def define():
     s = Sampler(m, "gnss", count_output=False)
     P = declare(m, "sensors", "gnss", NOISE)
     lat = ca.floor(P["latency_steps"] + 0.5)
-    g = m.state("latency_steps_out_of_range", 0.0, "1",
-                f"NaN (doStep fails) unless 0 <= latency_steps <= {MAX_LATENCY_STEPS}")
+    m.state("latency_steps_out_of_range", 0.0, "1",
+            f"NaN (doStep fails) unless 0 <= latency_steps <= {MAX_LATENCY_STEPS}")
     m.derivative("latency_steps_out_of_range", 0)
     m.update("latency_steps_out_of_range",
              ca.if_else(ca.logic_and(lat >= 0, lat <= MAX_LATENCY_STEPS), 0.0, float("nan")))

@@ -283,6 +283,9 @@ def test_same_seed_same_bytes_other_seed_other_noise(master, tmp_path):
     np.testing.assert_array_equal(da["gnss.gnss_x"], dc["gnss.gnss_x"])   # other sensors same
     np.testing.assert_array_equal(da["turb.wind_x"], dc["turb.wind_x"])
     assert da["turb.wind_x"].std() > 0.01                                # turbulence is on
+    # hovering level in the closed loop: the accelerometer reads about +g on body z
+    # (body x reads the drag of the ~2.5 m/s turbulent wind, about 1 m/s2: physics, not noise)
+    assert da["imu.acc_z"][1:].mean() == pytest.approx(G, abs=0.2)
 
 
 @pytest.mark.parametrize("bad, state", [("gnss.dt=0.05", "dt_not_multiple_of_step"),
