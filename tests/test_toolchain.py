@@ -339,3 +339,26 @@ def test_hold_condition_skips_the_rk4_substeps_of_that_step(tmp_path, fmi):
     assert xs[:4] == pytest.approx([0.25, 0.5, 0.75, 1.0], rel=1e-12)
     assert all(x == xs[3] for x in xs[4:104])  # held: not one sub-step taken
     assert xs[104:] == pytest.approx([1.25, 1.5, 1.75, 2.0], rel=1e-12)
+
+
+def test_discover_and_imports_see_every_edit(tmp_path):
+    """discover() and _imports() remember each file's answer per (path, mtime, size): an edit,
+    a new file and a removed define() are seen on the next call, not a stale memo."""
+    import os
+
+    from cyclo_cosim.fmu_build import build as B
+    models = tmp_path / "models_src"
+    models.mkdir()
+    a = models / "a.py"
+    a.write_text("def define():\n    return None\n")
+    assert B.discover(models) == ["a"]
+    a.write_text("def other():\n    return None\n")          # define() gone (size changes)
+    assert B.discover(models) == []
+    a.write_text("def define():\n    pass\n" + "#" * 9 + "\n")
+    st = a.stat()
+    os.utime(a, ns=(st.st_atime_ns, st.st_mtime_ns + 1_000_000))  # same size, newer mtime
+    (models / "b.py").write_text("from models_src import a\ndef define():\n    pass\n")
+    assert B.discover(models) == ["a", "b"]
+    assert B._imports(models / "b.py", "models_src") == {"a"}
+    (models / "b.py").write_text("from models_src import a, c\ndef define():\n    pass\n")
+    assert B._imports(models / "b.py", "models_src") == {"a", "c"}

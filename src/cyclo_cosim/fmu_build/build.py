@@ -59,19 +59,43 @@ class BuildResult:
     seconds: float = 0.0
 
 
+_DEFINES: dict = {}  # (path, mtime_ns, size) -> defines define(): each file parsed once per version
+
+
 def discover(models_dir: Path | None = None) -> list[str]:
-    """Names of the models: ``models_src/*.py`` files that define ``define()`` at top level."""
+    """Names of the models: ``models_src/*.py`` files that define ``define()`` at top level.
+
+    A file's answer is remembered per (path, mtime, size): a scenario load checks every FMU
+    with this (``ensure_built``), and a sweep loads its scenario once per parameter corner, so
+    parsing all of models_src each time cost seconds per load."""
     models_dir = Path(models_dir or paths.MODELS_DIR)
     names = []
     for f in sorted(models_dir.glob("*.py")):
-        tree = ast.parse(f.read_text(), str(f))
-        if any(isinstance(n, ast.FunctionDef) and n.name == "define" for n in tree.body):
+        st = f.stat()
+        key = (str(f.resolve()), st.st_mtime_ns, st.st_size)
+        if key not in _DEFINES:
+            tree = ast.parse(f.read_text(), str(f))
+            _DEFINES[key] = any(isinstance(n, ast.FunctionDef) and n.name == "define"
+                                for n in tree.body)
+        if _DEFINES[key]:
             names.append(f.stem)
     return names
 
 
+_IMPORTS: dict = {}  # (path, mtime_ns, size, package) -> sibling imports (as for _DEFINES)
+
+
 def _imports(path: Path, package: str) -> set[str]:
-    """Sibling modules imported by one ``models_src`` file (from its import statements)."""
+    """Sibling modules imported by one ``models_src`` file (from its import statements);
+    remembered per file version, like ``discover``'s answers."""
+    st = path.stat()
+    key = (str(path.resolve()), st.st_mtime_ns, st.st_size, package)
+    if key not in _IMPORTS:
+        _IMPORTS[key] = frozenset(_parse_imports(path, package))
+    return set(_IMPORTS[key])
+
+
+def _parse_imports(path: Path, package: str) -> set[str]:
     found = set()
     for node in ast.walk(ast.parse(path.read_text(), str(path))):
         if isinstance(node, ast.ImportFrom):
