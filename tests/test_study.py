@@ -165,34 +165,34 @@ def test_tradeoff_sweeps_both_controllers(tmp_path):
 
 
 @pytest.fixture(scope="module")
-def missions(tmp_path_factory):
-    """The full mission (all three modes) with the PID and with the NMPC swapped in."""
+def mission_pid(tmp_path_factory):
+    """The full mission (all three modes) as written (PID). The NMPC's full mission takes
+    ~1 min on a loaded machine: `cyclo-cosim study scenarios/mission.toml` checks it (its
+    table is in docs/controllers.md)."""
     out = tmp_path_factory.mktemp("mission")
-    mission = paths.SCENARIO_DIR / "mission.toml"
-    nmpc = (f"ctrl_aerial={paths.fmu_path('nmpc_aerial', 2)}",)
-    return {"PID": study._run(mission, (), (), out / "pid.csv"),
-            "NMPC": study._run(mission, nmpc, (), out / "nmpc.csv")}
+    return study._run(paths.SCENARIO_DIR / "mission.toml", (), (), out / "pid.csv")
 
 
-def test_full_mission_passes_with_either_aerial_controller(missions, tmp_path):
-    """Both pass every mission criterion (analysis.criteria); the table's per-mode times add up
-    to the run and its energies are the mission report's (report.mode_table); the aerial
-    segment figure is written."""
+def test_mission_table_of_the_full_mission(mission_pid, tmp_path):
+    """The study records what the table needs on top of mission.toml's own list; the table's
+    verdict is analysis.criteria's, its per-mode times add up to the run and its energies are
+    the mission report's (report.mode_table); the aerial segment figure is written."""
+    from cyclo_cosim.analysis import criteria, report
     from cyclo_cosim.analysis import mission_compare as MC
-    from cyclo_cosim.analysis import report
     from cyclo_cosim.analysis.columns import Columns
-    table = MC.mission_table(missions)
-    assert table.loc["all criteria"].tolist() == ["PASS", "PASS"]
-    assert "touchdown: distance to landing waypoint (m)" in " ".join(table.index)
-    for name, df in missions.items():
-        total = sum(float(table.loc[f"{m}: time [s]", name])
-                    for m in ("terrestrial", "aerial", "aquatic"))
-        assert total == pytest.approx(df["time"].iloc[-1] - df["time"].iloc[0], abs=0.01)
-        modes = report.mode_table(df, Columns())
-        for row in modes.itertuples():
-            assert float(table.loc[f"{row.mode}: rotor energy [J]", name]) == pytest.approx(
-                row.energy_J, abs=0.06)
-    MC.plot_aerial_xyz(missions, tmp_path / "a.png")
+    df = mission_pid
+    assert MC.has_mission_columns(df) and "fsm.engage_aerial" in df and "aerial.power" in df
+    table = MC.mission_table({"PID": df, "PID again": df})
+    assert table.loc["all criteria"].tolist() == ["PASS", "PASS"] == (
+        ["PASS" if criteria.passed(criteria.check(df)) else "FAIL"] * 2)
+    assert "criterion: touchdown: distance to landing waypoint (m)" in table.index
+    total = sum(float(table.loc[f"{m}: time [s]", "PID"])
+                for m in ("terrestrial", "aerial", "aquatic"))
+    assert total == pytest.approx(df["time"].iloc[-1] - df["time"].iloc[0], abs=0.01)
+    for row in report.mode_table(df, Columns()).itertuples():
+        assert float(table.loc[f"{row.mode}: rotor energy [J]", "PID"]) == pytest.approx(
+            row.energy_J, abs=0.06)
+    MC.plot_aerial_xyz({"PID": df}, tmp_path / "a.png")
     assert (tmp_path / "a.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
 
