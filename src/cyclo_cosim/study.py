@@ -6,11 +6,12 @@ comparison table (``comparison.md`` and ``comparison.csv``) and overlay plots of
 time (``tracking_xyz.png``). The mission's reference moves smoothly between waypoints and holds
 each hover point for only ~3 s, so step-response figures come from a separate **step segment**
 (``STEPS``): the scenario's own ``aerial``, ``mixer`` and ``ctrl_aerial`` FMUs in a closed loop
-without the FSM, starting trimmed (rotors at the hover speed, ``omega_init``) and hovering at 5 m, a 2 m step in x and (separately) in z at t = 5 s, 20 s each
-(the setting of docs/controllers.md's PID step table), and a large combined step
-(20, -20, +10) m with 1 rad of yaw where the tilt limit binds (its overshoot/settling rows are
-those of x); plotted in ``steps.png``, results in ``steps/``. Mission metrics use the samples where the aerial controller is engaged
-(``fsm.engage_aerial`` = 1):
+without the FSM, starting trimmed (rotors at the hover speed, ``omega_init``) and hovering at
+5 m, a 2 m step in x and (separately) in z at t = 5 s, 20 s each (the setting of
+docs/controllers.md's PID step table), and a large combined step (20, -20, +10) m with 1 rad of
+yaw where the tilt limit binds (its overshoot/settling rows are those of x); plotted in
+``steps.png``, results in ``steps/``. Mission metrics use the samples where the aerial
+controller is engaged (``fsm.engage_aerial`` = 1):
 
 - RMSE and maximum error per axis of bus.{x,y,z} against fsm.{x,y,z}_ref, and of the 3-D distance;
 - step segment: overshoot (%), 10-90 % rise time and 2 % settling time of each step

@@ -1,8 +1,8 @@
 """Tracking against rotor energy: each aerial controller as a family of tunings, not one.
 
-One tuning per controller says little: a stiffer PID tracks better and spends more. So the
-trade-off study sweeps PID gains and NMPC cost weights (``cyclo_cosim.sweep``, one subprocess
-run per point on Dask), scores every run by
+One tuning per controller says little: a stiffer tuning may track better and spend more. So
+the trade-off study sweeps PID gains and NMPC cost weights (the Dask sweep, ``cyclo_cosim.sweep``,
+one run per point), scores every run by
 
 - ``rmse_3d``: 3-D tracking RMSE of bus.{x,y,z} against fsm.{x,y,z}_ref over the samples with
   the aerial controller engaged (``fsm.engage_aerial`` = 1), as in the study's table;
@@ -18,9 +18,9 @@ in both RMSE and energy; ``pareto``) and the front of RMSE against thrust effort
 (``pareto_effort``). The fronts are over the runs that kept the paper's tilt limit on the plant
 (max |roll|, |pitch| <= pi/6, eq. 10: the comparison is of constrained controllers); a run
 above it is listed as ``tilt > pi/6`` and one above ``LOST_TILT`` (90 deg: the vehicle turned
-over; the simulation completed, the vehicle did not) as ``lost``, both off the fronts. All runs of one study stop at the same time, so the engaged window is
-the same span of the mission for every run (the FSM only waits longer for a slower tuning,
-which the energy then includes).
+over; the simulation completed, the vehicle did not) as ``lost``, both off the fronts. All
+runs of one study stop at the same time, so the engaged window is the same span of the mission
+for every run (the FSM only waits longer for a slower tuning, which the energy then includes).
 
 ``run_metrics(df)`` has the signature of the sweep's metric hook (``call:module:function``):
 a DataFrame with ``time`` and the recorded columns in, ``{name: float}`` out.
@@ -34,6 +34,7 @@ import numpy as np
 import pandas as pd
 
 from ..atomic import save_figure, write_atomic
+from .limits import vehicle_params as _vehicle
 
 CTRL = "ctrl_aerial"
 # Default grids: 3 x 3 per controller around the defaults (docs/controllers.md, docs/nmpc.md).
@@ -46,14 +47,6 @@ LOST_TILT = 90.0  # deg
 TILT_LIMIT = 30.0  # deg, pi/6 (eq. 10)
 NEEDS = ("fsm.engage_aerial", "bus.x", "bus.y", "bus.z", "fsm.x_ref", "fsm.y_ref",
          "fsm.z_ref", "aerial.power", f"{CTRL}.thrust", "bus.roll", "bus.pitch")
-
-
-def _vehicle() -> dict:
-    import tomllib
-
-    from .. import paths
-    with open(paths.MODELS_DIR / "parameters.toml", "rb") as f:
-        return {k: e["value"] for k, e in tomllib.load(f)["vehicle"].items()}
 
 
 def hover_power() -> float:
