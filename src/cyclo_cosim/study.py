@@ -351,7 +351,7 @@ def plot_path3d(frames: dict, path: Path):
     _save(fig, path)
 
 
-NEEDS = ("fsm", "bus", "aerial", "mixer", "switch", CTRL)  # instances the study uses
+NEEDS = ("fsm", "bus", "aerial", "mixer", CTRL, "switch")  # instances the study uses
 COLUMNS = ("fsm.engage_aerial", "fsm.x_ref", "fsm.y_ref", "fsm.z_ref", "bus.x", "bus.y", "bus.z",
            "bus.roll", "bus.pitch", f"{CTRL}.thrust", f"{CTRL}.tau_x", f"{CTRL}.tau_y",
            f"{CTRL}.tau_z")
