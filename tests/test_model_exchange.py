@@ -183,12 +183,12 @@ def test_ssp_export_marks_model_exchange_and_refuses_solver_settings(cfmu, tmp_p
     assert not (tmp_path / "b.ssp").exists()
 
 
-def test_discrete_input_of_an_me_instance_is_refused(cfmu):
-    """stair.counter (Integer) into an ME instance's input: refused, naming both."""
+def test_discrete_input_of_an_me_instance_is_accepted(cfmu):
+    """stair.counter (Integer) into an ME instance's input: set in Event Mode
+    (tests/test_model_exchange_discrete.py runs it), no longer refused."""
     from cyclo_cosim.master.model_exchange import check_inputs
     from cyclo_cosim.master.fmu_instance import FmuModel
 
     m = FmuModel(cfmu("stair", 2), "me")
-    errors = check_inputs("s", m, ["counter"], "x.toml: instances.s")
-    assert errors and "s.counter is Integer" in errors[0] and "Event Mode" in errors[0]
+    assert check_inputs("s", m, ["counter"], "x.toml: instances.s") == []
     assert check_inputs("lp", FmuModel(cfmu("lowpass", 2), "me"), ["u"], "w") == []

@@ -11,7 +11,11 @@ classic event test cases, written here from their textbook definitions:
 * ``ramp``          -- ``x' = 1`` from -0.55, a step event (completedIntegratorStep) when x
   changes sign, counted in ``crossings``;
 * ``lowpass``       -- ``x' = (u - x) / tau`` with an input, to connect an ME FMU in a scenario;
-* ``array_only``    -- (FMI 3) no scalar output, only a Float64 array ``y[3]``.
+* ``array_only``    -- (FMI 3) no scalar output, only a Float64 array ``y[3]``;
+* ``switched``      -- ``x' = on ? rate : -x`` with a Boolean input ``on`` and an Integer input
+  ``rate``, discrete inputs it accepts in Event Mode only (not in Continuous-Time Mode);
+* ``mxcsr_probe``   -- (x86-64) output ``mxcsr``: the MXCSR register its doStep runs with, so
+  a test sees the floating-point mode the master calls a third-party FMU in.
 
 Every model also has a Boolean parameter ``fail_init``: exitInitializationMode then fails,
 which the call-sequence tests use. Calls out of sequence print "Illegal call sequence".
@@ -36,7 +40,8 @@ class V:
     variability: str
     start: float | None = None
     initial: str | None = None
-    kind: str = "l"  # p parameter, i input, x state, d derivative, o output, z indicator
+    kind: str = "l"  # p parameter, i input, j discrete input (set in Event Mode only),
+    # x state, d derivative, o output, z indicator
     derivative_of: str | None = None
     size: int = 0  # FMI 3 array of this many elements (FMI 3 only; start repeated)
 
@@ -117,6 +122,22 @@ MODELS = {
         "array_only",
         [V("y", "Real", "output", "discrete", 1.5, "exact", "o", size=3), FAIL],
         states=[],
+    ),
+    "switched": CModel(
+        "switched",
+        [V("on", "Boolean", "input", "discrete", 0, None, "j"),
+         V("rate", "Integer", "input", "discrete", 0, None, "j"),
+         V("x", "Real", "output", "continuous", 1.0, "exact", "x"),
+         V("der(x)", "Real", "local", "continuous", None, None, "d", "x"),
+         FAIL],
+        states=["x"],
+        derivatives="dx[0] = V_on != 0.0 ? V_rate : -V_x;",
+    ),
+    "mxcsr_probe": CModel(  # the indicators are evaluated at every sub-step of doStep
+        "mxcsr_probe",
+        [V("mxcsr", "Real", "output", "discrete", 0, "exact", "o"), FAIL],
+        states=[],
+        event_indicators="V_mxcsr = (double)__builtin_ia32_stmxcsr();",
     ),
     "lowpass": CModel(
         "lowpass",

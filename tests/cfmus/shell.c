@@ -161,6 +161,11 @@ static int set_value(M* m, unsigned int vr, double x) {
         fprintf(stderr, "%s: variable %u cannot be set\n", m->name, vr);
         return 1;
     }
+    if (VKIND[vr] == 'j' && m->state == S_CONT) { /* FMI 2 3.2.3, FMI 3 3.3 */
+        fprintf(stderr, "%s: discrete input %u set in Continuous-Time Mode: Illegal call "
+                "sequence\n", m->name, vr);
+        return 1;
+    }
     if (VKIND[vr] == 'p' && m->state != S_INSTANTIATED && m->state != S_INIT) {
         fprintf(stderr, "%s: parameter %u is fixed after initialization\n", m->name, vr);
         return 1;

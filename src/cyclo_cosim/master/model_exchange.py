@@ -14,8 +14,11 @@ as FMI 2/3 prescribe (the sequence follows fmpy's ``simulateME``):
 each followed by Event Mode and the ``newDiscreteStates``/``updateDiscreteStates`` iteration,
 then Continuous-Time Mode and a solver restart. Inputs are held over the communication step
 (as for co-simulation FMUs); when a Real input changed, the solver restarts at t, since its
-history does not hold across the jump. Discrete inputs (Integer, Boolean, discrete Real) of an
-ME instance would need Event Mode to be set and are refused (``check_inputs``).
+history does not hold across the jump. Discrete inputs (Integer, Boolean, Enumeration, discrete
+Real) may only change in Event Mode (FMI 2 3.2.3, FMI 3 3.3): a set of one of them whose value
+changed (and the first) is done as the standard prescribes, ``enterEventMode``, set, the
+event iteration (``newDiscreteStates``/``updateDiscreteStates``), ``enterContinuousTimeMode``,
+and the solver restarts at t (``event_setter``). String inputs are refused (``check_inputs``).
 
 Solvers: ``cvode`` is fmpy's ``CVodeSolver`` (SUNDIALS CVODE, BDF, bundled with fmpy) with the
 scenario's ``rtol`` / ``atol`` / ``max_step``; ``rk4`` is explicit fixed-step RK4 with
@@ -83,16 +86,19 @@ def settings_from_table(table: dict, where: str):
 
 
 def check_inputs(name, model, targets, where):
-    """ME inputs the master sets each step must be continuous Reals; returns error lines."""
+    """ME inputs the master sets each step must be numeric; returns error lines."""
     errors = []
     for var in targets:
         v = model.variables[var]
-        if v.type != "Real" or v.variability != "continuous":
-            kind = v.type if v.type != "Real" else f"a {v.variability} Real"
-            errors.append(f"{where}: {name}.{var} is {kind}: a Model Exchange instance "
-                          "takes only continuous Real inputs from connections or input tables "
-                          "here (discrete inputs need Event Mode); use interface = \"cs\"")
+        if v.type == "String":
+            errors.append(f"{where}: {name}.{var} is a String: a Model Exchange instance takes "
+                          "numeric inputs only here; use interface = \"cs\"")
     return errors
+
+
+def is_discrete(var):
+    """A variable that may change only in Event Mode: every non-Real, and discrete Reals."""
+    return var.type not in ("Real", "Float64", "Float32") or var.variability != "continuous"
 
 
 class _NoInput:
@@ -221,6 +227,8 @@ class MeInstance(FmuInstance):
         self.time = start
         self._inputs = []  # (ctypes buffer) per SET op of this instance, see watch_inputs
         self._last_inputs = None
+        self._restart = False  # a discrete input changed in Event Mode (event_setter)
+        self._terminate = False  # ... and its event iteration asked to terminate
 
     def instantiate(self):
         from fmpy.fmi2 import FMU2Model
@@ -253,6 +261,30 @@ class MeInstance(FmuInstance):
     def watch_inputs(self, buffers):
         """The ctypes buffers the executor's SET ops fill for this instance."""
         self._inputs = list(buffers)
+
+    def event_setter(self, fn):
+        """``fn`` (an fmiNSetX of this FMU) for a SET op that carries discrete inputs: when the
+        values differ from the last ones set (or on the first call) the set is done in Event
+        Mode with the event iteration, and the solver restarts at the current time. Same
+        signature as ``fn``; an FMI failure raises FmuCallError."""
+        last = [None]
+
+        def set_in_event_mode(comp, vr, nvr, buf, *n):
+            now = tuple(buf)
+            if now == last[0]:
+                return 0  # unchanged: the FMU holds the value
+            self._call("enterEventMode", self.slave.enterEventMode)
+            status = fn(comp, vr, nvr, buf, *n)
+            if status > 1:
+                return status
+            last[0] = now
+            if self._event_iteration():
+                self._terminate = True
+            else:
+                self._call("enterContinuousTimeMode", self.slave.enterContinuousTimeMode)
+                self._restart = True
+            return status
+        return set_in_event_mode
 
     # -- integration ----------------------------------------------------------------------------
     def _make_solver(self):
@@ -307,7 +339,12 @@ class MeInstance(FmuInstance):
         (at ``self.time``); FmuCallError on failure (solver error, FMI error status)."""
         if self.rk4 and self.settings.max_step is None:
             self.solver.max_step = (t1 - t) / 10.0
-        if self._inputs and self._inputs_changed() and not self.rk4:
+        if self._terminate:  # requested by the event iteration of a discrete input change
+            self.time = t
+            return True
+        changed = bool(self._inputs) and self._inputs_changed()
+        if self._restart or (changed and not self.rk4):
+            self._restart = False
             self.solver.reset(t)
             self.calls.check()
         needs_step_event = bool(self.model.md.modelExchange.needsCompletedIntegratorStep)

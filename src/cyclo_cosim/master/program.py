@@ -407,11 +407,20 @@ class Executor:
             buf = (ctype * n)()
             fn = slave._functions[prefix + ("Set" if code == OP_SET else "Get")
                                   + api_name(ty, fmi)]
-            self._calls.append((code, fn, slave.component, fmi, idx, (vr, buf, n, nvr), ty, per))
-            if me and code == OP_SET:
+            if me and code == OP_SET and self._discrete_set(inst, len(self._calls)):
+                fn = self.instances[inst].event_setter(fn)  # set in Event Mode
+            elif me and code == OP_SET:
                 watched.setdefault(inst, []).append(buf)
+            self._calls.append((code, fn, slave.component, fmi, idx, (vr, buf, n, nvr), ty, per))
         for inst, bufs in watched.items():
             self.instances[inst].watch_inputs(bufs)
+
+    def _discrete_set(self, inst, o):
+        """Whether SET op ``o`` of ME instance ``inst`` carries a discrete input."""
+        from .model_exchange import is_discrete
+        variables = self.instances[inst].model.variables
+        return any(is_discrete(variables[key.split(".", 1)[1]])
+                   for key in self.prog.op_vars[o] if key.split(".", 1)[1] in variables)
 
     def _pack(self, ty, src, buf):
         """Slot values into ``buf`` (as kernel.c's pack); index of a value that does not fit."""
@@ -524,7 +533,10 @@ class Executor:
                 bad = self._pack(ty, vals[idx].tolist(), buf)
                 if bad >= 0:
                     return Failure(k, o, bad, 7)
-                st = fn(comp, vr, nvr, buf) if fmi == 2 else fn(comp, vr, nvr, buf, n)
+                try:
+                    st = fn(comp, vr, nvr, buf) if fmi == 2 else fn(comp, vr, nvr, buf, n)
+                except FmuCallError as err:  # a discrete ME input set in Event Mode
+                    return Failure(k, o, 0, 5, err.reason)
             else:
                 vr, buf, n, nvr = extra
                 st = fn(comp, vr, nvr, buf) if fmi == 2 else fn(comp, vr, nvr, buf, n)
