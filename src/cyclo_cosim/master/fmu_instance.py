@@ -21,6 +21,7 @@ from dataclasses import dataclass, replace
 from pathlib import Path
 
 from ..errors import MasterError
+from .fp_mode import declares_flush_to_zero
 
 # Type names as the master uses them: FMI 2's names for FMI 2 variables and for FMI 3's
 # Float64/Int32 (Real, Integer, as the rest of the tool always called them), FMI 3's own names
@@ -153,6 +154,7 @@ class FmuModel:
         self.identifier = (md.modelExchange if interface == "me" else
                            md.coSimulation).modelIdentifier
         self.sha256 = sha256_file(self.path)
+        self.flush_to_zero = declares_flush_to_zero(self.path)  # see fp_mode.py
         self._unzipdir = None
         self._library = {}  # fmpy slave class -> [loaded template slave, instances using it]
         self.variables: dict[str, Var] = {}  # scalars and array elements, by name

@@ -16,11 +16,32 @@
  * a multi-rate instance (period m > 1) run once per m base steps: set and doStep (covering m
  * base steps) at k % m == 0, get at k % m == m - 1, so its outputs change exactly at its own
  * communication points and are held in between.
+ *
+ * Floating-point mode (fp_mode.py): an instance with ftz[i] != 0 declares that it sets those
+ * MXCSR bits (flush-to-zero, denormals-are-zero) around its own calls and skips the switch when
+ * called with them set. The kernel sets them once before a run of such calls (doStep, Real
+ * get/set) and gives the caller's mode back before anything that computes: a call into any
+ * other FMU, a non-Real set/get (its range checks and conversions), a connection transform,
+ * and the return. Between them the kernel only moves doubles (copies, isfinite, which give the
+ * same answer under DAZ) and computes t_k = ticks / 1e9, whose operands are integers and whose
+ * result is 0 or >= 1e-9, never subnormal: the mode changes no bit of it. So every FMU computes
+ * under the mode it would have chosen itself, and the master's own results are unchanged;
+ * what is saved is two serialising MXCSR writes per call.
  */
 #include <float.h>
 #include <math.h>
 #include <stdint.h>
 #include <stdlib.h>
+#if defined(__x86_64__) || defined(_M_X64)
+#include <xmmintrin.h>
+#define FP_BATCH 1
+#define FP_FLAGS 0x3Fu /* MXCSR status flags: kept as raised when the mode changes */
+#define FP_ANY 0xFFFFFFFFu /* an op that only copies: runs in whichever mode is set */
+static unsigned int fp_set(unsigned int mode) {
+    _mm_setcsr((mode & ~FP_FLAGS) | (_mm_getcsr() & FP_FLAGS));
+    return mode;
+}
+#endif
 
 typedef int (*get2)(void *, const uint32_t *, size_t, void *);
 typedef int (*get3)(void *, const uint32_t *, size_t, void *, size_t);
@@ -121,7 +142,8 @@ static int64_t unpack(int64_t ty, int fmi, const void *buf, const int64_t *ix, i
     return -1;
 }
 
-int64_t cosim_run(const uint64_t *comp, const int64_t *fmi, const uint64_t *dostep,
+int64_t cosim_run(const uint64_t *comp, const int64_t *fmi, const int64_t *ftz,
+                  const uint64_t *dostep,
                   const uint64_t *getf, const uint64_t *setf, const int64_t *ops, int64_t nops,
                   const uint32_t *vrs, const int64_t *idx, double *vals, int64_t maxn,
                   int64_t start_tick, int64_t step_tick, double ticks_per_s, int64_t k0,
@@ -130,6 +152,21 @@ int64_t cosim_run(const uint64_t *comp, const int64_t *fmi, const uint64_t *dost
     void *buf = malloc(sizeof(double) * (maxn + 1));
     double h = (double)step_tick / ticks_per_s;
     int64_t rc = 0;
+#ifdef FP_BATCH
+    /* per op: the mode it runs in, or FP_ANY (copies only) */
+    const unsigned int fp_caller = _mm_getcsr() & ~FP_FLAGS;
+    unsigned int fp_mode = fp_caller; /* the mode currently set */
+    unsigned int *op_mode = malloc(sizeof(unsigned int) * (nops + 1));
+    for (int64_t o = 0; o < nops; o++) {
+        const int64_t *op = ops + o * OPW;
+        int64_t code = op[0];
+        op_mode[o] = code == OP_EXT ? FP_ANY : fp_caller;
+        if (code == OP_STEP || ((code == OP_SET || code == OP_GET) && op[2] == T_REAL))
+            op_mode[o] |= (unsigned int)ftz[op[1]];
+    }
+#else
+    (void)ftz;
+#endif
     for (int64_t k = k0; k < k1 && rc == 0; k++) {
         double t = (double)(start_tick + k * step_tick) / ticks_per_s;
         /* an instance that asked to stop (FMI 3 terminateSimulation: rc 3; FMI 2 doStep
@@ -138,35 +175,15 @@ int64_t cosim_run(const uint64_t *comp, const int64_t *fmi, const uint64_t *dost
         int64_t stop_rc = 0, stop_op = 0;
         for (int64_t o = 0; o < nops; o++) {
             const int64_t *op = ops + o * OPW;
-            int64_t code = op[0], in = op[1], ty = op[2], n = op[3], nvr = op[6], per = op[7];
-            const uint32_t *vr = vrs + op[4];
+            int64_t code = op[0], in = op[1], ty = op[2], n = op[3], per = op[7];
             const int64_t *ix = idx + op[5];
-            void *c = (void *)comp[in < 0 ? 0 : in];
             int st = 0;
             if (per > 1 && k % per != (code == OP_GET ? per - 1 : 0)) continue;
-            if (code == OP_EXT) {
-                for (int64_t i = 0; i < n; i++) vals[ix[i]] = ext[k * next + op[4] + i];
-                continue;
-            }
-            if (code == OP_LIN) { /* connection transforms: see program.py */
-                for (int64_t i = 0; i < n; i++) {
-                    const int64_t *e = ix + 4 * i;
-                    volatile double p = vals[e[0]] * vals[e[2]]; /* no fused multiply-add */
-                    vals[e[1]] = p + vals[e[3]];
-                }
-                continue;
-            }
-            if (code == OP_MAP) {
-                double x = vals[ix[0]];
-                int64_t i = 0;
-                while (i < n && vals[ix[2 + 2 * i]] != x) i++;
-                if (i == n) { /* rc 6: a value without map entry */
-                    rc = 6; fail[0] = k; fail[1] = o; fail[2] = (int64_t)x; break;
-                }
-                vals[ix[1]] = vals[ix[3 + 2 * i]];
-                continue;
-            }
+#ifdef FP_BATCH
+            if (op_mode[o] != FP_ANY && op_mode[o] != fp_mode) fp_mode = fp_set(op_mode[o]);
+#endif
             if (code == OP_STEP) {
+                void *c = (void *)comp[in];
                 double hh = per > 1 ? (double)(step_tick * per) / ticks_per_s : h;
                 if (fmi[in] == 2) {
                     st = ((step2)dostep[in])(c, t, hh, 1);
@@ -178,20 +195,52 @@ int64_t cosim_run(const uint64_t *comp, const int64_t *fmi, const uint64_t *dost
                     if (st <= 1 && term && !stop_rc) { stop_rc = 3; stop_op = o; }
                 }
             } else if (code == OP_SET) {
-                void *f = (void *)setf[in * NTYPES + ty];
-                int64_t bad = pack(ty, (int)fmi[in], vals, ix, n, buf);
-                if (bad >= 0) { rc = 7; fail[0] = k; fail[1] = o; fail[2] = bad; break; }
+                void *c = (void *)comp[in], *f = (void *)setf[in * NTYPES + ty];
+                const uint32_t *vr = vrs + op[4];
+                int64_t nvr = op[6];
+                if (ty == T_REAL) {
+                    for (int64_t i = 0; i < n; i++) ((double *)buf)[i] = vals[ix[i]];
+                } else {
+                    int64_t bad = pack(ty, (int)fmi[in], vals, ix, n, buf);
+                    if (bad >= 0) { rc = 7; fail[0] = k; fail[1] = o; fail[2] = bad; break; }
+                }
                 st = fmi[in] == 2 ? ((get2)f)(c, vr, nvr, buf) : ((get3)f)(c, vr, nvr, buf, n);
             } else if (code == OP_GET) {
-                void *f = (void *)getf[in * NTYPES + ty];
+                void *c = (void *)comp[in], *f = (void *)getf[in * NTYPES + ty];
+                const uint32_t *vr = vrs + op[4];
+                int64_t nvr = op[6];
                 st = fmi[in] == 2 ? ((get2)f)(c, vr, nvr, buf) : ((get3)f)(c, vr, nvr, buf, n);
-                if (st <= 1) {
+                if (st <= 1 && ty == T_REAL) {
+                    int64_t i = 0;
+                    for (; i < n && isfinite(((double *)buf)[i]); i++)
+                        vals[ix[i]] = ((double *)buf)[i];
+                    if (i < n) { rc = 2; fail[0] = k; fail[1] = o; fail[2] = i; break; }
+                } else if (st <= 1) {
                     int64_t bad = unpack(ty, (int)fmi[in], buf, ix, n, vals);
                     if (bad >= 0) {
                         rc = bad & 1 ? 8 : 2; fail[0] = k; fail[1] = o; fail[2] = bad >> 1;
                         break;
                     }
                 }
+            } else if (code == OP_EXT) {
+                for (int64_t i = 0; i < n; i++) vals[ix[i]] = ext[k * next + op[4] + i];
+                continue;
+            } else if (code == OP_LIN) { /* connection transforms: see program.py */
+                for (int64_t i = 0; i < n; i++) {
+                    const int64_t *e = ix + 4 * i;
+                    volatile double p = vals[e[0]] * vals[e[2]]; /* no fused multiply-add */
+                    vals[e[1]] = p + vals[e[3]];
+                }
+                continue;
+            } else if (code == OP_MAP) {
+                double x = vals[ix[0]];
+                int64_t i = 0;
+                while (i < n && vals[ix[2 + 2 * i]] != x) i++;
+                if (i == n) { /* rc 6: a value without map entry */
+                    rc = 6; fail[0] = k; fail[1] = o; fail[2] = (int64_t)x; break;
+                }
+                vals[ix[1]] = vals[ix[3 + 2 * i]];
+                continue;
             }
             if (st > 1) { rc = 1; fail[0] = k; fail[1] = o; fail[2] = st; break; }
         }
@@ -204,6 +253,10 @@ int64_t cosim_run(const uint64_t *comp, const int64_t *fmi, const uint64_t *dost
             rc = stop_rc; fail[0] = k; fail[1] = stop_op; fail[2] = (k + 1) % decim == 0;
         }
     }
+#ifdef FP_BATCH
+    if (fp_mode != fp_caller) fp_set(fp_caller);
+    free(op_mode);
+#endif
     free(buf);
     return rc;
 }

@@ -26,6 +26,7 @@ import numpy as np
 
 from ..atomic import atomic_path
 from .fmu_instance import CODE_NAMES, TYPE_CODE, FmuCallError
+from .fp_mode import MXCSR_FTZ_DAZ
 
 OP_SET, OP_GET, OP_STEP, OP_EXT = 1, 2, 3, 4
 # Connection transforms (master/transform.py), only emitted for connections that have one:
@@ -343,6 +344,10 @@ class Executor:
         ptrs = [i.fn_pointers() for i in instances]
         self.comp = np.array([p["component"] for p in ptrs], dtype=np.uint64)
         self.fmi = np.array([i.model.fmi for i in instances], dtype=np.int64)
+        # MXCSR bits each instance sets around its own calls (fp_mode.py), 0 when it declares
+        # none: the kernel calls runs of such instances without switching the mode per call
+        self.ftz = np.array([MXCSR_FTZ_DAZ if getattr(i.model, "flush_to_zero", False) else 0
+                             for i in instances], dtype=np.int64)
         self.dostep = np.array([p["doStep"] for p in ptrs], dtype=np.uint64)
         self.getf = np.array([a for p in ptrs for a in p["get"]], dtype=np.uint64)
         self.setf = np.array([a for p in ptrs for a in p["set"]], dtype=np.uint64)
@@ -361,7 +366,8 @@ class Executor:
         rec = self.recorder.data
         u64, i64, f64 = ctypes.c_uint64, ctypes.c_int64, ctypes.c_double
         rc = lib.cosim_run(
-            _ptr(self.comp, u64), _ptr(self.fmi, i64), _ptr(self.dostep, u64),
+            _ptr(self.comp, u64), _ptr(self.fmi, i64), _ptr(self.ftz, i64),
+            _ptr(self.dostep, u64),
             _ptr(self.getf, u64), _ptr(self.setf, u64), _ptr(self.ops, i64),
             i64(len(self.ops)), _ptr(self.vrs, ctypes.c_uint32), _ptr(self.idx, i64),
             _ptr(self.vals, f64), i64(self.prog.maxn), i64(self.start_tick),
