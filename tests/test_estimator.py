@@ -327,8 +327,8 @@ def test_robust_mission_sweep_small_version(tmp_path):
                                      controllers=("pid",))
     summary = pd_read(dirs["pid_estimated"] / "summary.csv")
     assert list(summary["status"]) == ["ok", "ok"]
-    seeds = summary[[c for c in summary.columns if c.endswith(".seed")]]
-    assert seeds.shape[1] == 6 and (seeds.iloc[0] != seeds.iloc[1]).any()
+    seeds = summary[[c for c in summary.columns if c.endswith("seed")]]
+    assert seeds.shape[1] == 7 and (seeds.iloc[0] != seeds.iloc[1]).any()
     # a 12 s run reaches the first waypoints only: the pass flag is 0, the figures are there
     assert list(summary["passed"]) == [0.0, 0.0]
     assert (summary["wp0_m"] < 0.2).all() and (summary["wp6_m"] > 100).all()

@@ -174,7 +174,7 @@ def report(dirs: dict, out: Path) -> Path:
     for label, g in runs.groupby("label"):
         w = g.loc[g["margin"].idxmax()] if np.isfinite(g["margin"]).all() else \
             g[~np.isfinite(g["margin"])].iloc[0]
-        params = {k: int(w[k]) for k in g.columns if k.endswith(".seed")}
+        params = {k: int(w[k]) for k in g.columns if k.endswith("seed")}
         md.append(f"- `{label}`: run {int(w['run'])} ({w['status']}, largest criterion / "
                   f"limit {w['margin']:.3g}), seeds {params}, plots `worst_{label}/`")
         if isinstance(w["csv"], str) and Path(w["csv"]).is_file():
