@@ -1,0 +1,63 @@
+"""ADMM NMPC FMU vs the same OCP solved exactly by IPOPT, both in closed loop with the real
+aerial plant and mixer FMUs (src/cyclo_cosim/analysis/nmpc_exact.py).
+
+    .venv/bin/python benchmarks/nmpc_exact.py [--T 14]
+
+Reference: hover at (0, 0, 2), a (2, 1, 3) + 0.3 rad step at 1 s, a 3 m/s cruise along x from
+6 s for 4 s (``nmpc_exact.reference_profile``). Reported: 3-D tracking RMSE of both closed loops
+(whole run, and from 6 s: the cruise) and their ratio (goal: ADMM within 5 % of IPOPT); the
+per-sample cost gap (the OCP cost of the ADMM plan's inputs rolled out through the model,
+relative to IPOPT's optimum of the same problem at that sample), median / p95 / max; whether
+the ADMM plan's rollout meets the tilt rows; IPOPT's status and solve times.
+"""
+import argparse
+import sys
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__)
+    ap.add_argument("--T", type=float, default=14.0, help="closed-loop duration, s")
+    args = ap.parse_args()
+    from cyclo_cosim.fmu_build.build import build
+    build(["aerial", "mixer_aerial", "nmpc_aerial"], (2,))
+    from cyclo_cosim.analysis import nmpc_exact as E
+    r = E.compare(T=args.T, tmp=tempfile.mkdtemp())
+    a, b = r["admm"], r["ipopt"]
+    print(f"closed loop {args.T:g} s, communication step 0.02 s, one solve per 40 ms; wall "
+          f"{r['wall'][0]:.0f} s (ADMM FMU + IPOPT per sample for the gap) / "
+          f"{r['wall'][1]:.0f} s (IPOPT closed loop)")
+    print(f"{'':28s} {'ADMM FMU':>10s} {'IPOPT':>10s} {'ratio':>8s}")
+    for label, t0 in (("RMSE 3-D, whole run [m]", 0.0), ("RMSE 3-D, cruise (t>=6 s) [m]", 6.0)):
+        ea, eb = E.rmse_3d(a, t0), E.rmse_3d(b, t0)
+        print(f"{label:28s} {ea:10.4f} {eb:10.4f} {ea / eb:8.4f}")
+    ca_, ci = np.array(a["cost_admm"]), np.array(a["cost_ipopt"])
+    gap = (ca_ - ci) / np.abs(ci)
+    feas = np.array(a["tilt_rows_admm"]) <= 1.0
+    print(f"per-sample cost gap (J_ADMM - J_IPOPT) / J_IPOPT over {gap.size} solves: median "
+          f"{np.median(gap):.2e}, p95 {np.percentile(gap, 95):.2e}, max {gap.max():.2e}, min "
+          f"{gap.min():.2e}")
+    print(f"ADMM plan rolled out: tilt rows within bounds in {feas.sum()} of {feas.size} "
+          f"solves (max row {np.max(a['tilt_rows_admm']):.3f}; 1 = the bound); IPOPT "
+          f"converged on {int(np.sum(a['ipopt_ok']))} of {len(a['ipopt_ok'])} gap problems")
+    lg = b["ipopt_log"]
+    ts = np.array([x["time"] for x in lg]) * 1e3
+    print(f"IPOPT closed loop: {len(lg)} solves, converged {sum(x['ok'] for x in lg)}, "
+          f"iterations median {np.median([x['iterations'] for x in lg]):.0f}, solve time "
+          f"median {np.median(ts):.1f} ms, p99 {np.percentile(ts, 99):.1f} ms")
+    its = np.array(a["iterations"])
+    print(f"ADMM FMU: iterations median {np.median(its):.0f}, {int((its >= 25).sum())} of "
+          f"{its.size} at the cap; FMU command = its update evaluated by CasADi to "
+          f"{a['shadow_diff']:.1e}")
+    ea, eb = E.rmse_3d(a), E.rmse_3d(b)
+    print(f"goal (ADMM RMSE within 5 % of IPOPT's): {'met' if abs(ea / eb - 1) <= 0.05 else 'NOT met'}")
+
+
+if __name__ == "__main__":
+    main()
