@@ -28,7 +28,9 @@ rebuilding; ``delay_steps`` (fixed, 0..8 communication steps, default 0 = no com
 the known transport delay of the commands. The FMU keeps the commands it output over the last
 8 communication steps (discrete state ``u_hist``) and, before each solve, predicts the state
 over the delay from the commands still in the pipe with the prediction model, then solves from
-that predicted state (docs/nmpc.md, "Delay compensation").
+that predicted state (docs/nmpc.md, "Delay compensation"); ``tilt_max`` (pi/6) and
+``tilt_margin`` (0.03 rad): the OCP bounds the predicted |roll|, |pitch| at tilt_max -
+tilt_margin (paper eq. 10 with a back-off, the same limit as the PID's in the study).
 """
 import casadi as ca
 
@@ -49,8 +51,9 @@ def define(cfg: Config = Config()) -> Model:
     # order = WEIGHTS); defaults = the Config's weights
     for (name, _, _, desc), value in zip(WEIGHTS, nmpc.weights_default()):
         m.parameter(name, value, "1", desc + " (negative: 0)")
-    # then the other parameters (EXTRA_PARAMS: the known command delay), same p vector
-    for name, value, unit, desc in EXTRA_PARAMS:
+    # then the other parameters (EXTRA_PARAMS: known command delay, tilt limit), same p
+    extra = nmpc.params_default()[len(WEIGHTS):]
+    for (name, _, unit, desc), value in zip(EXTRA_PARAMS, extra):
         m.parameter(name, value, unit, desc)
     for n in INPUTS:
         if n == "active":

@@ -83,13 +83,16 @@ WEIGHTS = (
     ("w_terminal", "terminal", None, "factor of the state cost at the last stage x_N"),
 )
 # FMU parameters after the weights (p vector = weights, then these): (name, default, unit,
-# description). delay_steps: the known transport delay of the commands (communication steps),
+# description; a name that is a Config field takes the Config's value). delay_steps: the known transport delay of the commands (communication steps),
 # compensated by predicting the state over it from the commands in the pipe (0: off).
 DELAY_MAX = 8       # longest compensated delay, communication steps (= transport_delay.MAX_STEPS)
 EXTRA_PARAMS = (
     ("delay_steps", 0.0, "1", f"known command delay in communication steps, 0..{DELAY_MAX} "
      "(rounded, clipped): the state is predicted over it from the commands in the pipe "
      "before the solve; 0: no compensation"),
+    ("tilt_max", math.pi / 6, "rad", "tilt limit |roll|, |pitch| (paper eq. 10)"),
+    ("tilt_margin", 0.03, "rad", "back-off: the OCP bounds the predicted tilt at tilt_max - "
+     "tilt_margin (linearisation, ADMM residual, plant mismatch)"),
 )
 STATUS = {0: "solved", 1: "fallback (non-finite iterate, shifted previous plan applied)",
           2: "inactive", 3: "holding (between solves)"}
@@ -254,6 +257,15 @@ class Nmpc:
         return ca.vertcat((front + d) / 2, (front - d) / 2, (rear + d) / 2, (rear - d) / 2)
 
     @staticmethod
+    def tilt_scales(tilt_max, tilt_margin):
+        """(tan, sin) of the OCP's tilt bound tilt_max - tilt_margin (numeric or MX): the
+        roll row |R32/R33| and the pitch row |R31| are divided by them (bound 1)."""
+        b = tilt_max - tilt_margin
+        if isinstance(b, (ca.MX, ca.SX)):
+            return ca.vertcat(ca.tan(b), ca.sin(b))
+        return np.array([math.tan(b), math.sin(b)])
+
+    @staticmethod
     def tilt_rows(x):
         R = V.quat_to_rot(x[6:10])
         return ca.vertcat(R[2, 1] / R[2, 2], R[2, 0])
@@ -312,12 +324,12 @@ class Nmpc:
         sw = ca.SX.sym("sw", 10)
         self.scost = ca.Function("nmpc_scost", [x, pref, vref, yref, wt, sw],
                                  list(self._gauss_newton(x, pref, vref, yref, wt, sw)))
-        # tilt rows, normalised to [-1, 1]
-        tilt = c.tilt_max - c.tilt_margin
-        sc = np.array([math.tan(tilt), math.sin(tilt)])
-        g = self.tilt_rows(x) / sc
-        self.tilt_scale = sc
-        self.tcon = ca.Function("nmpc_tilt", [x], [ca.jacobian(g, x), g])
+        # tilt rows, normalised to [-1, 1] by the scales (tan, sin of the bound; FMU parameters
+        # tilt_max, tilt_margin: ``tilt_scales``)
+        self.tilt_scale = self.tilt_scales(c.tilt_max, c.tilt_margin)
+        scs = ca.SX.sym("tilt_scale", NC)
+        g = self.tilt_rows(x) / scs
+        self.tcon = ca.Function("nmpc_tilt", [x, scs], [ca.jacobian(g, x), g])
         # input rows, normalised by their half-width
         half = (self.ubD - self.lbD) / 2
         self.Dn = self.D / half[:, None]
@@ -373,6 +385,7 @@ class Nmpc:
         Zu, Lu = ca.MX.sym("zu", nD, N), ca.MX.sym("lu", nD, N)
         dist = ca.MX.sym("dist", 3)
         wp = ca.MX.sym("w", len(WEIGHTS))     # cost weights (FMU parameters, ``WEIGHTS``)
+        tsc = ca.MX.sym("tilt_scale", NC)     # ``tilt_scales`` of the FMU parameters
         W = self.weights(wp)
         # dense 4x4 diagonals, as the former constant matrices (the same C operations)
         Rw = ca.densify(ca.diag(W["r_u"]))
@@ -387,7 +400,7 @@ class Nmpc:
         sw = ca.repmat(self.state_sqrt_weights(wp), 1, N)
         Q, q = self.scost.map(N)(Xb, Pref, ca.repmat(vref, 1, N), ca.repmat(ref[3], 1, N), wts,
                                  sw)
-        G, g = self.tcon.map(N)(Xb)                      # rows at x_1..x_N
+        G, g = self.tcon.map(N)(Xb, ca.repmat(tsc, 1, N))  # rows at x_1..x_N
         R0 = Rw + Rdu
         r = ca.mtimes(Rw, Ub - ca.repmat(ca.DM(self.u_hover), 1, N))
         r = ca.horzcat(r[:, 0] + ca.mtimes(Rdu, Ub[:, 0] - u_last), r[:, 1:])
@@ -467,9 +480,10 @@ class Nmpc:
         Xn, Un = Xb + dX, Ub + dU
         u_cmd = self.make_feasible(Un[:, 0])
         self.rti = ca.Function(
-            "nmpc_rti", [x0, ref, vref, u_last, Xb, Ub, Zx, Lx, Zu, Lu, dist, wp],
+            "nmpc_rti", [x0, ref, vref, u_last, Xb, Ub, Zx, Lx, Zu, Lu, dist, wp, tsc],
             [Xn, Un, *z, u_cmd, res, res_d, n_it],
-            ["x0", "ref", "vref", "u_last", "xbar", "ubar", "zx", "lx", "zu", "lu", "dist", "w"],
+            ["x0", "ref", "vref", "u_last", "xbar", "ubar", "zx", "lx", "zu", "lu", "dist", "w",
+             "tilt_scale"],
             ["xbar1", "ubar1", "zx1", "lx1", "zu1", "lu1", "u", "res", "res_dual", "iterations"])
 
     def _gdx(self, N):
@@ -490,13 +504,13 @@ class Nmpc:
         return ca.DM(self.u_hover) + alpha * (u - ca.DM(self.u_hover))
 
     # -- helpers shared by the FMU update and by Python callers ----------------------------
-    def cold_start(self, x0):
+    def cold_start(self, x0, tilt_scale=None):
         """Hover at the measured state: (xbar, ubar, zx, lx, zu, lu)."""
         N = self.cfg.N
         x0 = ca.DM(x0) if not isinstance(x0, (ca.MX, ca.SX)) else x0
         Xb = ca.repmat(x0, 1, N)
         Ub = ca.repmat(ca.DM(self.u_hover), 1, N)
-        _, g = self.tcon(x0)
+        _, g = self.tcon(x0, self.tilt_scale if tilt_scale is None else tilt_scale)
         Zx = ca.repmat(ca.fmin(ca.fmax(g, -1), 1), 1, N)
         Zu = ca.repmat(ca.DM(self.Dn @ self.u_hover), 1, N)
         return Xb, Ub, Zx, ca.DM.zeros(NC, N), Zu, ca.DM.zeros(self.nD, N)
@@ -512,13 +526,15 @@ class Nmpc:
         s = ca.fmin(1.0, self.cfg.carrot / dist)
         return ca.vertcat(x0[0:3] + s * e, ref_in[3])
 
-    def solve(self, x0, ref, vref, u_last, start, dist=None, w=None):
+    def solve(self, x0, ref, vref, u_last, start, dist=None, w=None, tilt_scale=None):
         """One RTI step (numeric or MX): returns (xbar, ubar, zx, lx, zu, lu, u, res, res_dual,
         iterations): the ADMM stops when both residuals are within ``admm_eps_p`` /
         ``admm_eps_d`` or after ``admm_iter`` iterations.
-        ``w``: cost-weight parameters (``WEIGHTS``; None: the Config's)."""
+        ``w``: cost-weight parameters (``WEIGHTS``; None: the Config's); ``tilt_scale``:
+        ``tilt_scales`` of the tilt bound (None: the Config's)."""
         return self.rti(x0, ref, vref, u_last, *start, ca.DM.zeros(3) if dist is None else dist,
-                        self.weights_default() if w is None else w)
+                        self.weights_default() if w is None else w,
+                        self.tilt_scale if tilt_scale is None else tilt_scale)
 
     # -- the FMU's discrete state and its update ------------------------------------------
     def layout(self):
@@ -550,8 +566,9 @@ class Nmpc:
 
     def params_default(self):
         """The FMU's parameter vector p at the defaults: the weights (``WEIGHTS``), then
-        ``EXTRA_PARAMS``."""
-        return np.r_[self.weights_default(), [v for _, v, *_ in EXTRA_PARAMS]]
+        ``EXTRA_PARAMS`` (tilt_max, tilt_margin from the Config)."""
+        return np.r_[self.weights_default(),
+                     [getattr(self.cfg, k, v) for k, v, *_ in EXTRA_PARAMS]]
 
     def pipe_rollout(self, x, hist, k, d, h, n_max):
         """State after the commands in the pipe: ``hist`` (NU x DELAY_MAX; column i = the
@@ -612,6 +629,7 @@ class Nmpc:
         p_s, h_s = ca.MX.sym("p", npar), ca.MX.sym("h")
         w_s = p_s[:nw]
         k_s = ca.fmin(ca.fmax(ca.floor(p_s[nw] + 0.5), 0), DELAY_MAX)
+        tsc_s = self.tilt_scales(p_s[nw + 1], p_s[nw + 2])
         g_ = lambda k: xd_s[L[k]]
         hist_s = ca.reshape(g_("u_hist"), NU, DELAY_MAX)
         init_s = g_("initialized")[0] > 0.5
@@ -633,10 +651,11 @@ class Nmpc:
                          x0_s, True)
         ref_p = ca.if_else(comp, self.reference(
             x_p, ca.vertcat(ref_s[4:7] + k_s * h_s * vr_s, ref_s[3])), ref_s[:4], True)
-        cold = self.cold_start(x_p)
+        cold = self.cold_start(x_p, tsc_s)
         start = [ca.if_else(init_s, w_, c_) for w_, c_ in zip(warm, cold)]
         Xn, Un, zx, lx, zu, lu, u_new, res, res_d, n_it = self.solve(x_p, ref_p, vr_s, u_last,
-                                                                     start, d_new, w_s)
+                                                                     start, d_new, w_s,
+                                                                     tsc_s)
         sol = ca.vertcat(*[ca.vec(m_) for m_ in (Xn, Un, zx, lx, zu, lu)])
         # a NaN anywhere makes the sum NaN and the comparison false (fmax would drop it)
         ok = ca.sum1(ca.fabs(ca.vertcat(sol, u_new))) <= 1e30
@@ -734,7 +753,7 @@ class Nmpc:
                                                       vref, ref[3], wt, sw))
             H[np.ix_(ix(k), ix(k))] += Q
             gvec[ix(k)] += q.ravel()
-            G, g = (np.array(v) for v in self.tcon(Xb[:, k]))
+            G, g = (np.array(v) for v in self.tcon(Xb[:, k], self.tilt_scale))
             r1 = np.zeros((NC, nv)); r1[:, ix(k)] = G
             Ain.append(r1), lin.append(-1 - g.ravel()), uin.append(1 - g.ravel())
             r2 = np.zeros((nD, nv)); r2[:, iu(k)] = self.Dn

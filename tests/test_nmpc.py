@@ -328,3 +328,24 @@ def test_swap_refuses_incompatible_fmu(nmpc_fmu):
     assert "does not fit instance 'ctrl_aerial'" in msg and "x_ref: missing" in msg
     # the NMPC itself fits
     scenario.load(SCENARIO, swaps=[f"ctrl_aerial={nmpc_fmu}"])
+
+
+@pytest.mark.parametrize("tilt_max", [math.pi / 6, 0.2])
+def test_tilt_limit_is_an_fmu_parameter(nmpc_fmu, tilt_max):
+    """``tilt_max`` / ``tilt_margin`` (rad, fixed; defaults pi/6 and 0.03: paper eq. 10 with
+    the study's back-off) bound the predicted tilt at tilt_max - tilt_margin. On the 2 m
+    aerial step (real plant) the bound binds and the plant stays within tilt_max: measured
+    max tilt 28.29 deg at the default (bound 28.28 deg), 9.78 deg at tilt_max = 0.2 rad
+    (bound 9.74 deg)."""
+    from cyclo_cosim.master import run_scenario
+    from fmpy import read_model_description
+    par = {v.name: v for v in read_model_description(str(nmpc_fmu)).modelVariables
+           if v.causality == "parameter"}
+    assert float(par["tilt_max"].start) == math.pi / 6 and par["tilt_max"].unit == "rad"
+    assert float(par["tilt_margin"].start) == 0.03 and par["tilt_margin"].unit == "rad"
+    r = run_scenario(paths.SCENARIO_DIR / "aerial_step.toml", sets=[f"ctrl.tilt_max={tilt_max!r}"],
+                     swaps=[f"ctrl={nmpc_fmu}"], stop=6.0)
+    assert r.status == "ok", r.failure
+    d = dict(zip(r.columns, np.array(r.data).T))
+    tilt = np.maximum(np.abs(d["aerial.roll"]), np.abs(d["aerial.pitch"])).max()
+    assert tilt_max - 0.03 - 0.01 <= tilt <= tilt_max, (tilt_max, tilt)
