@@ -2,7 +2,7 @@
 0..160 ms of transport delay.
 
     .venv/bin/python benchmarks/delay.py [--max-steps 8] [--controllers PID,NMPC,NMPC+comp]
-                                         [-o results/delay]
+                                         [-o results/delay] [--jobs 3]
 
 scenarios/aerial_delay.toml (the study scenario with the transport_delay FMU between the aerial
 controller and the mixer), delay.delay_steps = 0..8 steps of 20 ms. "NMPC" predicts from the
@@ -41,8 +41,6 @@ def run_one(ctrl, d, tmp):
     swaps = nmpc if ctrl.startswith("NMPC") else ()
     extra = [f"ctrl_aerial.{v}" for v in study.NMPC_EXTRA] if swaps else ()
     sets = [f"delay.delay_steps={d}"]
-    if ctrl == "PID":
-        sets += list(study.PID_SETS)          # the study's tilt limit (same as the NMPC's)
     if ctrl == "NMPC+comp":
         sets.append(f"ctrl_aerial.delay_steps={d}")
     row = dict(ctrl=ctrl, delay_ms=20 * d, rmse=math.nan, max_err=math.nan, tilt=math.nan,
@@ -114,6 +112,7 @@ def main():
     ap.add_argument("--max-steps", type=int, default=8)
     ap.add_argument("--controllers", default=",".join(CONTROLLERS))
     ap.add_argument("-o", "--out", default=str(ROOT / "results" / "delay"))
+    ap.add_argument("--jobs", type=int, default=1, help="runs in parallel (processes)")
     args = ap.parse_args()
     ctrls = args.controllers.split(",")
     bad = [c for c in ctrls if c not in CONTROLLERS]
@@ -127,14 +126,17 @@ def main():
     tmp = tempfile.mkdtemp()
     print(f"{'ctrl':10s} {'delay [ms]':>10s} {'RMSE 3-D [m]':>13s} {'max err [m]':>12s} "
           f"{'max tilt [deg]':>15s} {'touchdown [m]':>14s} {'aerial part':>12s}")
-    rows = []
-    for ctrl in ctrls:
-        for d in range(args.max_steps + 1):
-            r = run_one(ctrl, d, tmp)
-            rows.append(r)
-            print(f"{ctrl:10s} {r['delay_ms']:10d} {r['rmse']:13.3f} {r['max_err']:12.3f} "
-                  f"{r['tilt']:15.1f} {r['touchdown']:14.3f} "
-                  f"{'completed' if r['ok'] else 'LOST':>12s} {r['note']}", flush=True)
+    cases = [(ctrl, d) for ctrl in ctrls for d in range(args.max_steps + 1)]
+    if args.jobs > 1:
+        from concurrent.futures import ProcessPoolExecutor
+        with ProcessPoolExecutor(args.jobs) as ex:
+            rows = list(ex.map(run_one, *zip(*cases), [tmp] * len(cases)))
+    else:
+        rows = [run_one(ctrl, d, tmp) for ctrl, d in cases]
+    for r in rows:
+        print(f"{r['ctrl']:10s} {r['delay_ms']:10d} {r['rmse']:13.3f} {r['max_err']:12.3f} "
+              f"{r['tilt']:15.1f} {r['touchdown']:14.3f} "
+              f"{'completed' if r['ok'] else 'LOST':>12s} {r['note']}", flush=True)
     md = table(rows, args.max_steps)
     print(md)
     with atomic_path(out / "delay_sweep.md") as p:

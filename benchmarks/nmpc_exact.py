@@ -39,6 +39,18 @@ def main():
         print(f"{label:28s} {ea:10.4f} {eb:10.4f} {ea / eb:8.4f}")
     ca_, ci = np.array(a["cost_admm"]), np.array(a["cost_ipopt"])
     gap = (ca_ - ci) / np.abs(ci)
+    big = ci >= np.median(ci)
+    print(f"  absolute gap J_ADMM - J_IPOPT: median {np.median(ca_ - ci):.3e}, p95 "
+          f"{np.percentile(ca_ - ci, 95):.3e}; J_IPOPT median {np.median(ci):.3e}, max "
+          f"{ci.max():.3e}; relative gap on the costlier half of the samples (J_IPOPT >= "
+          f"median): median {np.median(gap[big]):.2e}, p95 {np.percentile(gap[big], 95):.2e}")
+    for lo, hi, label in ((0.0, 1.0, "hover"), (1.0, 6.0, "step"), (6.0, 10.0, "cruise"),
+                          (10.0, 1e9, "stop and hold")):
+        t_s = np.arange(gap.size) * 0.04
+        m = (t_s >= lo) & (t_s < hi)
+        if m.any():
+            print(f"  {label:14s} ({m.sum():3d} solves): relative gap median "
+                  f"{np.median(gap[m]):.2e}, p95 {np.percentile(gap[m], 95):.2e}")
     feas = np.array(a["tilt_rows_admm"]) <= 1.0
     print(f"per-sample cost gap (J_ADMM - J_IPOPT) / J_IPOPT over {gap.size} solves: median "
           f"{np.median(gap):.2e}, p95 {np.percentile(gap, 95):.2e}, max {gap.max():.2e}, min "
