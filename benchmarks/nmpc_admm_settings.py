@@ -1,6 +1,6 @@
 """ADMM settings vs iterations and accuracy (load-independent proxies of the solve time).
 
-    .venv/bin/python benchmarks/nmpc_admm_settings.py
+    .venv/bin/python benchmarks/nmpc_admm_settings.py [--only 0,1,5]
 
 The FMU's solve time is a fixed part (linearisation, cost, Riccati: ~0.29 ms on an idle
 machine: the breakdown of the nmpc benchmark) plus ~0.015 ms per ADMM iteration, so on a shared
@@ -67,10 +67,16 @@ def qp_accuracy(cfg):
 
 
 def main():
+    import argparse
+    ap = argparse.ArgumentParser(description=__doc__)
+    ap.add_argument("--only", default=None, help="indices of CANDIDATES to run (default all)")
+    args = ap.parse_args()
     from models_src.nmpc_formulation import Config, Nmpc
+    pick = range(len(CANDIDATES)) if args.only is None else map(int, args.only.split(","))
     print(f"{'setting':22s} {'it median':>9s} {'mean':>6s} {'at cap':>8s} {'RMSE [m]':>9s}  "
-          "first move vs qpOASES: cap 25 | stopping rule (iterations) on 3 cold QPs")
-    for name, kw in CANDIDATES:
+          "first move vs qpOASES: cap 25 | stopping rule (iterations) on 3 cold QPs",
+          flush=True)
+    for name, kw in (CANDIDATES[i] for i in pick):
         cfg = dataclasses.replace(Config(), **kw)
         its, rmse = closed_loop(Nmpc(cfg))
         acc = qp_accuracy(cfg)
