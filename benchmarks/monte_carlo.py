@@ -11,6 +11,7 @@ seconds, and the client's resident memory (VmRSS, sampled every 0.5 s) at 10 %, 
 """
 import argparse
 import os
+import resource
 import sys
 import tempfile
 import threading
@@ -48,7 +49,7 @@ class Sampler(threading.Thread):
 
     def at(self, n):
         got = [r for k, r in self.samples if k >= n]
-        return got[0] if got else float("nan")
+        return got[0] if got else (self.samples[-1][1] if self.samples else float("nan"))
 
 
 def main():
@@ -78,12 +79,18 @@ def main():
         sampler = Sampler(out / "records.jsonl")
         rss0 = rss_mib()
         sampler.start()
+        ru0 = [resource.getrusage(w) for w in (resource.RUSAGE_SELF, resource.RUSAGE_CHILDREN)]
         try:
             df = run_sweep(sweep, out, client=client, progress=True)
         finally:
             sampler.stop.set()
             client.close()
             cluster.close()
+        # every process of the sweep: this one (client + the LocalCluster's scheduler) and the
+        # workers and their runners (children waited for when the cluster closed)
+        ru1 = [resource.getrusage(w) for w in (resource.RUSAGE_SELF, resource.RUSAGE_CHILDREN)]
+        all_cpu = sum((b.ru_utime - a.ru_utime) + (b.ru_stime - a.ru_stime)
+                      for a, b in zip(ru0, ru1))
     load1 = os.getloadavg()
     n = len(df)
     ok = int((df["status"] == "ok").sum())
@@ -100,6 +107,14 @@ def main():
     print(f"| {n} | {ok} | {start:.1f} | {warm:.1f} | {elapsed:.1f} | {ideal:.1f} | "
           f"{elapsed / ideal:.3f} | {sim / task:.3f} | {sim_cpu / cpu:.3f} | "
           f"{1e3 * df['sim_time_s'].median():.1f} |")
+    call = df["sim_call_s"].sum()
+    print()
+    print(f"the same ratio with simulate = the whole simulate() call (adds the master's checks "
+          f"and plan, {1e3 * (call - sim) / n:.1f} ms per run): "
+          f"{elapsed / (call / args.workers):.3f}")
+    print(f"CPU: all processes of the sweep (client, scheduler, workers, runners) used "
+          f"{all_cpu:.1f} s for {sim_cpu:.1f} s of simulate() CPU: ratio {all_cpu / sim_cpu:.3f} "
+          "(not inflated by other processes on the machine)")
     print()
     print("| client RSS MiB | before sweep | 10 % runs | 50 % runs | 100 % runs | peak |")
     print("|---|---|---|---|---|---|")

@@ -64,7 +64,9 @@ def one(scenario, param, runs, workers, tmp, name, **kw):
         sim, task = list(df["sim_time_s"]), list(df["task_time_s"])
         cpu, sim_cpu = list(df["cpu_time_s"]), list(df["sim_cpu_s"])
     warm = df.attrs.get("warmup_s", 0.0)
+    call = sum(df["sim_call_s"]) if "sim_call_s" in df and not kw.get("command") else None
     return dict(name=name, workers=workers, start=start, elapsed=df.attrs["elapsed_s"],
+                eff_call=call / sum(task) if call else None,
                 warm=warm, run_phase=df.attrs["elapsed_s"] - warm, sim=sum(sim),
                 task=sum(task), eff=sum(sim) / sum(task),
                 eff_cpu=(sum(sim_cpu) / sum(cpu)) if sim_cpu else None,
@@ -95,14 +97,15 @@ def main():
                             "legacy subprocess, 1 worker", command=RUN_CMD))
     print()
     print("| executor | cluster start s | warm-up s | sweep s (after warm-up) | runs/s | "
-          "median task s | median simulate s | efficiency (wall) | efficiency (CPU) | "
-          "load avg |")
-    print("|---|---|---|---|---|---|---|---|---|---|")
+          "median task s | median simulate s | efficiency (wall) | efficiency (wall, "
+          "simulate() call) | efficiency (CPU) | load avg |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|")
     for r in rows:
         cpu = f"{r['eff_cpu']:.3f}" if r["eff_cpu"] is not None else "-"
+        call = f"{r['eff_call']:.3f}" if r["eff_call"] is not None else "-"
         print(f"| {r['name']} | {r['start']:.2f} | {r['warm']:.2f} | {r['run_phase']:.2f} | "
               f"{args.runs / r['run_phase']:.2f} | {r['med_task']:.4f} | {r['med_sim']:.4f} | "
-              f"{r['eff']:.3f} | {cpu} | {r['load']:.2f} |")
+              f"{r['eff']:.3f} | {call} | {cpu} | {r['load']:.2f} |")
     speedup = r1["run_phase"] / r2["run_phase"]
     print()
     print(f"plain `cyclo-cosim run` subprocess: median {statistics.median(walls):.3f} s wall, "
