@@ -224,13 +224,17 @@ def test_every_reader_refuses_a_mismatched_pair(demo, tmp_path, capsys, damage):
     code, _, err = run_cli(capsys, "compare-runs", b, a, "--step", "lag.y:gain.y", "-o",
                            tmp_path / "cr")
     assert code == 2 and "does not match its sidecar" in err
-    # sweep resume never counts it as done
-    from cyclo_cosim import sweep
-    a.with_suffix(".task.json").write_text(json.dumps({"status": "ok", "hash": "h"}))
-    assert sweep._is_complete(b, "h") is None  # no task record
-    b.with_suffix(".task.json").write_text(json.dumps({"status": "ok", "hash": "h"}))
-    assert sweep._is_complete(b, "h") is not None  # the intact pair is
-    assert sweep._is_complete(a, "h") is None
+    # sweep resume never counts it as done: run 0 is the damaged pair, run 1 the intact one,
+    # both recorded ok with the same parameter hash in the sweep's journal
+    from cyclo_cosim.sweep_output import Output
+    out = Output(tmp_path / "sweep", n=2, width=1, keep_csv=True)
+    out.runs.mkdir(parents=True)
+    for i, src in enumerate((a, b)):
+        for ext in (".csv", ".json"):
+            shutil.copy(src.with_suffix(ext), out.csv_path(i).with_suffix(ext))
+    out.journal.write_text("".join(json.dumps({"run": i, "status": "ok", "hash": "h",
+                                               "metrics_spec": None}) + "\n" for i in (0, 1)))
+    assert sorted(out.done(["h", "h"], None)) == [1]
 
 
 def test_golden_check_refuses_an_edited_golden_table(tmp_path):
