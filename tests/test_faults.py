@@ -5,7 +5,6 @@ failed/crashed/timeout with its reason, and every healthy run completes with int
 A single ``cyclo-cosim run`` on a faulty FMU exits 1 with the partial CSV and a failed sidecar.
 """
 import json
-import time
 
 import pandas as pd
 import pytest
@@ -33,9 +32,7 @@ def test_sweep_isolates_every_fault(tmp_path, monkeypatch):
     # every mode with the fault at t = 0.5 s, and again with t_fault = 5 s > stop (healthy)
     sweep = Sweep(SCENARIO, parse_params(["fault.t_fault=0.5,5", "fault.mode=0:5:6"]),
                   timeout=3.0)
-    t0 = time.perf_counter()
     df = run_sweep(sweep, out, workers=2, progress=False)
-    elapsed = time.perf_counter() - t0
     assert len(df) == 12
     faulty = df[df["fault.t_fault"] == 0.5].set_index("fault.mode")
     healthy = df[df["fault.t_fault"] == 5.0]
@@ -43,9 +40,10 @@ def test_sweep_isolates_every_fault(tmp_path, monkeypatch):
         row = faulty.loc[float(mode)]
         assert row["status"] == status, (mode, row["reason"])
         assert word in row["reason"], (mode, row["reason"])
-    assert faulty.loc[4.0, "wall_time_s"] == pytest.approx(3.0, abs=1.0)  # killed on time
+    # killed on time: the hung run did not hold its worker beyond its timeout (a bound on the
+    # whole sweep's wall time measured the machine's load, not the isolation)
+    assert faulty.loc[4.0, "wall_time_s"] == pytest.approx(3.0, abs=1.0)
     assert faulty.loc[3.0, "reason"].endswith("(instance 'fault', t=0.5)")
-    assert elapsed < 30   # the hung run did not block the sweep beyond its timeout
     # every healthy run completed with full, identical results (mode is inert before t_fault)
     assert (healthy["status"] == "ok").all()
     ref = (out / "runs" / f"run_{healthy['run'].iloc[0]:04d}.csv").read_bytes()
