@@ -159,10 +159,10 @@ def _redirect_outputs(argv, tmp_path):
 
 def _check_sweep(argv, tmp_path):
     """Parse like `cyclo-cosim sweep` and check the scenario at the parameter corners."""
-    from cyclo_cosim.cli import sweep as cli_sweep
     from cyclo_cosim.sweep import Sweep, parse_metrics, parse_params
     args = make_parser().parse_args(argv)
-    cli_sweep._sweep_file(args)
+    from cyclo_cosim.sweep_file import merge_sweep_file
+    merge_sweep_file(args)
     params = parse_params(args.param)
     from pathlib import Path
     s = Sweep(Path(args.scenario).resolve(), params, samples=args.samples, seed=args.seed or 0,

@@ -74,7 +74,7 @@ def run_sweeps(out: Path, samples=None, stop=None, workers=2, modes=("estimated"
                progress=True, controllers=tuple(SWEEPS)):
     """Run (or resume) the PID and NMPC sweeps in each navigation mode ("estimated": the
     sweep files as they are, "truth": with nav.use_estimate=0); -> {label: dir}."""
-    from ..cli.sweep import _sweep_file
+    from ..sweep_file import merge_sweep_file
     from ..sweep import Sweep, parse_metrics, parse_params, run_sweep
 
     dirs = {}
@@ -88,7 +88,7 @@ def run_sweeps(out: Path, samples=None, stop=None, workers=2, modes=("estimated"
                                       metric_signals=None, samples=samples, seed=None,
                                       start=None, stop=stop, step=None, timeout=None,
                                       workers=None, output=None)
-            _sweep_file(args)
+            merge_sweep_file(args)
             sets = list(args.sets) + (["nav.use_estimate=0"] if mode == "truth" else [])
             sweep = Sweep(Path(args.scenario), parse_params(args.param), samples=args.samples,
                           seed=args.seed or 0, sets=sets, swaps=list(args.swaps),

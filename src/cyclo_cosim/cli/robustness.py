@@ -76,10 +76,10 @@ def run(args):
                            "only when running the sweep")
         return _print(report(target, args.criteria, args.title), target)
 
-    from ..cli.sweep import _sweep_file
+    from ..sweep_file import merge_sweep_file
     from ..sweep import DEFAULT_TIMEOUT, Sweep, parse_metrics, parse_params, run_sweep
 
-    _sweep_file(args)
+    merge_sweep_file(args)
     metrics = parse_metrics(args.metric) if args.metric else []
     kind = args.criteria or _kind_of(metrics)
     if kind is None:

@@ -77,7 +77,7 @@ def run(args):
         design = Design.load(target) if (target / DESIGN_FILE).is_file() else None
         return _print(report(target, args.targets, args.bins, design)[0], target)
 
-    from ..cli.sweep import _sweep_file
+    from ..sweep_file import merge_sweep_file
     from ..sweep import DEFAULT_TIMEOUT, Sweep, parse_metrics, parse_params, run_sweep
 
     if args.samples is None:
@@ -87,7 +87,7 @@ def run(args):
         args.output = f"results/sensitivity_{target.stem}_{args.method}"
     samples = args.samples
     args.samples = -1  # the sweep file's own `samples` (Monte Carlo) does not apply here
-    _sweep_file(args)
+    merge_sweep_file(args)
     if own_params:
         args.param = own_params
     design = Design.from_params(parse_params(args.param), args.method, samples,
