@@ -24,7 +24,7 @@ trajectory, ADMM slacks and duals. See docs/nmpc.md.
 Parameters: the main cost weights (``nmpc_formulation.WEIGHTS``: w_pos_xy, w_pos_z, w_yaw,
 w_vel_xy, w_vel_z, w_rate, w_thrust, w_torque, w_dthrust, w_dtorque, w_terminal; fixed, unit
 "1", defaults = ``Config``), so ``--set ctrl_aerial.w_pos_xy=8`` or a sweep changes them without
-rebuilding; ``delay_steps`` (fixed, 0..8 communication steps, default 0 = no compensation):
+rebuilding; ``delay_steps`` (fixed, an integer 0..8 communication steps, default 0 = no compensation):
 the known transport delay of the commands. The FMU keeps the commands it output over the last
 8 communication steps (discrete state ``u_hist``) and, before each solve, predicts the state
 over the delay from the commands still in the pipe with the prediction model, then solves from
@@ -35,7 +35,8 @@ tilt_margin (paper eq. 10 with a back-off, the same limit as the PID's in the st
 import casadi as ca
 
 from cyclo_cosim.fmu_build.model import Model
-from models_src.nmpc_formulation import EXTRA_PARAMS, INPUTS, WEIGHTS, Config, Nmpc
+from models_src.vehicle import check_parameters
+from models_src.nmpc_formulation import DELAY_MAX, EXTRA_PARAMS, INPUTS, WEIGHTS, Config, Nmpc
 
 UNITS = dict(x="m", y="m", z="m", vx="m/s", vy="m/s", vz="m/s", roll="rad", pitch="rad",
              yaw="rad", qw="1", qx="1", qy="1", qz="1", wx="rad/s", wy="rad/s", wz="rad/s",
@@ -55,6 +56,8 @@ def define(cfg: Config = Config()) -> Model:
     extra = nmpc.params_default()[len(WEIGHTS):]
     for (name, _, unit, desc), value in zip(EXTRA_PARAMS, extra):
         m.parameter(name, value, unit, desc)
+    # a delay the compensation cannot honour is an error at the first step, not a rounded one
+    check_parameters(m, [("delay_steps", "integer", DELAY_MAX + 1)])
     for n in INPUTS:
         if n == "active":
             m.input(n, 0.0, "1", "1: controller engaged, 0: outputs 0, warm start dropped")

@@ -87,8 +87,8 @@ WEIGHTS = (
 # compensated by predicting the state over it from the commands in the pipe (0: off).
 DELAY_MAX = 8       # longest compensated delay, communication steps (= transport_delay.MAX_STEPS)
 EXTRA_PARAMS = (
-    ("delay_steps", 0.0, "1", f"known command delay in communication steps, 0..{DELAY_MAX} "
-     "(rounded, clipped): the state is predicted over it from the commands in the pipe "
+    ("delay_steps", 0.0, "1", f"known command delay in communication steps, an integer "
+     f"0..{DELAY_MAX} (others fail the first step): the state is predicted over it from the commands in the pipe "
      "before the solve; 0: no compensation"),
     ("tilt_max", math.pi / 6, "rad", "tilt limit |roll|, |pitch| (paper eq. 10)"),
     ("tilt_margin", 0.03, "rad", "back-off: the OCP bounds the predicted tilt at tilt_max - "

@@ -103,3 +103,15 @@ def test_compensation_flies_where_the_uncompensated_nmpc_flips(delay_runs):
     assert tilt_off > math.pi / 3 and e_off > 1.0, (tilt_off, e_off)
     assert tilt_comp <= 0.05 and e_comp <= 0.08, (tilt_comp, e_comp)
     assert delay_runs["comp"]["ctrl_aerial.fallback_count"].max() == 0
+
+
+@pytest.mark.parametrize("k", [2.5, 9, -1])
+def test_a_delay_the_compensation_cannot_honour_fails_the_first_step(k, capfd):
+    """delay_steps is never rounded or clipped: fmpy's own simulation stops at the first step
+    and the FMU's log names the parameter."""
+    import fmpy
+    build(["nmpc_aerial"], (2,))
+    with pytest.raises(Exception, match="DoStep failed"):
+        fmpy.simulate_fmu(str(paths.fmu_path("nmpc_aerial")), stop_time=0.04,
+                          output_interval=0.02, start_values={"delay_steps": k})
+    assert "parameter delay_steps = " in capfd.readouterr().out

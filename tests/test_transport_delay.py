@@ -35,7 +35,16 @@ def _run_delay(steps_param, n=20, h=0.02):
     return np.array(out)
 
 
-@pytest.mark.parametrize("d,expect", [(0, 0), (3, 3), (2.6, 3), (8, 8), (20, 8), (-1, 0)])
+@pytest.mark.parametrize("d", [2.6, 9, 20, -1])
+def test_a_delay_it_cannot_honour_fails_the_first_step(d, capfd):
+    """Not rounded or clipped: the first doStep returns an error and the log names it."""
+    with pytest.raises(Exception, match="DoStep failed with status 3"):
+        _run_delay(d)
+    out = capfd.readouterr().out
+    assert "parameter delay_steps = " in out and "must be an integer in [0, 9)" in out
+
+
+@pytest.mark.parametrize("d,expect", [(0, 0), (3, 3), (8, 8)])
 def test_output_is_the_input_of_delay_steps_ago(d, expect):
     out = _run_delay(d)
     k = np.arange(len(out))
