@@ -27,7 +27,7 @@ import pytest
 
 from cyclo_cosim import paths
 
-RUNS = 10
+RUNS = 40
 PARAMS = ["--param", f"fault.gain=0.5:2.0:{RUNS // 2}", "--param", "lag.tau=0.05,0.2",
           "--stop", "0.3", "--timeout", "120", "-q"]
 SWEEP_CMD = [sys.executable, "-c", "import sys; from cyclo_cosim.cli import main; "
@@ -207,6 +207,10 @@ def test_sweep_on_real_cluster_survives_a_killed_worker(tmp_path, cluster):
         rc = sweep.wait(timeout=600)
     finally:
         kill(sweep)
+    if rc != 0 and (remote / "summary.csv").exists():  # say which runs failed and why
+        s = pd.read_csv(remote / "summary.csv")
+        pytest.fail(f"sweep exit {rc}: " + s[s["status"] != "ok"][["run", "status", "reason"]]
+                    .to_string() + "\n" + sweep_log.read_text()[-3000:])
     assert rc == 0, sweep_log.read_text()[-3000:]
 
     a = pd.read_csv(local / "summary.csv")

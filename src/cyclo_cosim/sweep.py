@@ -759,6 +759,7 @@ def _window(client) -> int:
 
 
 BATCH_MAX = 16
+RESUBMIT_MAX = 5  # a batch cancelled by the cluster (lost dependencies) is submitted again
 
 
 def _batch_size(n_runs: int, threads: int) -> int:
@@ -794,10 +795,18 @@ def _warm_up(client, base_f, blob_f, token) -> float:
     return time.perf_counter() - t0
 
 
+def _task_failed(ts, reason) -> list:
+    """Records of a batch whose Dask task did not give results."""
+    return [{"run": t["run"], "status": "failed", "returncode": None, "reason": reason,
+             "wall_time_s": float("nan"), "hash": t["hash"], "params": t["params"],
+             "metrics": {}, "csv": None} for t in ts]
+
+
 def _execute(client, tasks, n_tasks, base, output, total, skipped, progress):
     """Submit ``tasks`` (an iterator) keeping at most ``_window`` in flight, and hand each
     record to ``output`` as it arrives (memory bounded whatever the number of runs)."""
     import uuid
+    from concurrent.futures import CancelledError
 
     from distributed import as_completed
     from tqdm import tqdm
@@ -807,22 +816,34 @@ def _execute(client, tasks, n_tasks, base, output, total, skipped, progress):
     if base is not None:
         from .sweep_worker import run_batch
         blobs = base.pop("blobs")
-        base_f = client.scatter(base, broadcast=True, hash=False)
-        blob_f = {sha: client.scatter(b, broadcast=True, hash=False) for sha, b in blobs.items()}
-        del blobs
+        deps = {}
+
+        def scatter():
+            """The scenario and FMU bytes on every worker; again after a lost worker took
+            the scheduler's last copy (its dependent tasks are then cancelled)."""
+            deps["base"] = client.scatter(base, broadcast=True, hash=False)
+            deps["blobs"] = {sha: client.scatter(b, broadcast=True, hash=False)
+                             for sha, b in blobs.items()}
+
+        scatter()
         batch = _batch_size(n_tasks, _threads(client))
 
-        def submit(ts):
-            return client.submit(run_batch, ts, base_f, blob_f, pure=False,
-                                 key=f"sweep-run-{ts[0]['run']}-{ts[0]['hash']}-{token}")
+        def submit(ts, attempt=0):
+            return client.submit(run_batch, ts, deps["base"], deps["blobs"], pure=False,
+                                 key=f"sweep-run-{ts[0]['run']}-{ts[0]['hash']}-{token}"
+                                     f"{f'-retry{attempt}' if attempt else ''}")
 
-        output.warmup_s = _warm_up(client, base_f, blob_f, token)
+        output.warmup_s = _warm_up(client, deps["base"], deps["blobs"], token)
     else:
-        def submit(ts):
+        scatter = None
+
+        def submit(ts, attempt=0):
             return client.submit(_run_tasks, ts, pure=False,
-                                 key=f"sweep-run-{ts[0]['run']}-{ts[0]['hash']}-{token}")
+                                 key=f"sweep-run-{ts[0]['run']}-{ts[0]['hash']}-{token}"
+                                     f"{f'-retry{attempt}' if attempt else ''}")
 
     pending = {}
+    attempts = {}  # key -> how often this batch was resubmitted after a cancellation
     ac = as_completed()
     tasks = iter(tasks)
 
@@ -840,13 +861,24 @@ def _execute(client, tasks, n_tasks, base, output, total, skipped, progress):
     try:
         for fut in ac:
             ts = pending.pop(fut.key)
+            attempt = attempts.pop(fut.key, 0)
             try:
                 recs = fut.result()
+            except CancelledError as err:
+                # its inputs went with a lost worker ("lost dependencies"): not the run's
+                # fault, so scatter them again and resubmit; recorded failed only if the
+                # cluster keeps losing them
+                fut.release()
+                if attempt < RESUBMIT_MAX:
+                    if scatter is not None:
+                        scatter()
+                    f = submit(ts, attempt + 1)
+                    pending[f.key], attempts[f.key] = ts, attempt + 1
+                    ac.add(f)
+                    continue
+                recs = _task_failed(ts, f"cancelled by the cluster {attempt + 1} times: {err}")
             except Exception as err:  # the task itself failed (worker lost too often, ...)
-                recs = [{"run": t["run"], "status": "failed", "returncode": None,
-                         "reason": f"task error: {type(err).__name__}: {err}",
-                         "wall_time_s": float("nan"), "hash": t["hash"], "params": t["params"],
-                         "metrics": {}, "csv": None} for t in ts]
+                recs = _task_failed(ts, f"task error: {type(err).__name__}: {err}")
             fut.release()
             del fut
             for t, rec in zip(ts, recs):
