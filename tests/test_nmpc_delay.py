@@ -114,4 +114,5 @@ def test_a_delay_the_compensation_cannot_honour_fails_the_first_step(k, capfd):
     with pytest.raises(Exception, match="DoStep failed"):
         fmpy.simulate_fmu(str(paths.fmu_path("nmpc_aerial")), stop_time=0.04,
                           output_interval=0.02, start_values={"delay_steps": k})
-    assert "parameter delay_steps = " in capfd.readouterr().out
+    cap = capfd.readouterr()  # the FMU log: stdout, or stderr once a logging handler is set
+    assert "parameter delay_steps = " in cap.out + cap.err

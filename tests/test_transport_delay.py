@@ -40,7 +40,8 @@ def test_a_delay_it_cannot_honour_fails_the_first_step(d, capfd):
     """Not rounded or clipped: the first doStep returns an error and the log names it."""
     with pytest.raises(Exception, match="DoStep failed with status 3"):
         _run_delay(d)
-    out = capfd.readouterr().out
+    cap = capfd.readouterr()  # the FMU log: stdout, or stderr once a logging handler is set
+    out = cap.out + cap.err
     assert "parameter delay_steps = " in out and "must be an integer in [0, 9)" in out
 
 
