@@ -19,7 +19,7 @@ import time
 from pathlib import Path
 
 from cyclo_cosim import paths
-from cyclo_cosim.cli.sweep import _sweep_file
+from cyclo_cosim.sweep_file import merge_sweep_file
 from cyclo_cosim.sweep import Sweep, make_client, parse_metrics, parse_params, run_sweep
 
 
@@ -62,7 +62,7 @@ def main():
                             param=[], sets=[], swaps=[], metric=[], metric_signals=None,
                             samples=None, seed=None, start=None, stop=None, step=None,
                             timeout=None, workers=None, output=None, keep_csv=None)
-    _sweep_file(ns)
+    merge_sweep_file(ns)
     sweep = Sweep(Path(ns.scenario), parse_params(ns.param), samples=args.samples,
                   seed=ns.seed, stop=ns.stop, timeout=ns.timeout,
                   metrics=parse_metrics(ns.metric), metric_signals=ns.metric_signals,
