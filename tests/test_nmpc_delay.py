@@ -106,7 +106,7 @@ def test_compensation_flies_where_the_uncompensated_nmpc_flips(delay_runs):
 
 
 @pytest.mark.parametrize("k", [2.5, 9, -1])
-def test_a_delay_the_compensation_cannot_honour_fails_the_first_step(k, capfd):
+def test_a_delay_the_compensation_cannot_honour_fails_the_first_step(k, capfd, caplog):
     """delay_steps is never rounded or clipped: fmpy's own simulation stops at the first step
     and the FMU's log names the parameter."""
     import fmpy
@@ -114,5 +114,5 @@ def test_a_delay_the_compensation_cannot_honour_fails_the_first_step(k, capfd):
     with pytest.raises(Exception, match="DoStep failed"):
         fmpy.simulate_fmu(str(paths.fmu_path("nmpc_aerial")), stop_time=0.04,
                           output_interval=0.02, start_values={"delay_steps": k})
-    cap = capfd.readouterr()  # the FMU log: stdout, or stderr once a logging handler is set
-    assert "parameter delay_steps = " in cap.out + cap.err
+    cap = capfd.readouterr()  # the FMU log: stdout, stderr or logging, by what ran before
+    assert "parameter delay_steps = " in cap.out + cap.err + caplog.text

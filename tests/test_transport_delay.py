@@ -36,12 +36,12 @@ def _run_delay(steps_param, n=20, h=0.02):
 
 
 @pytest.mark.parametrize("d", [2.6, 9, 20, -1])
-def test_a_delay_it_cannot_honour_fails_the_first_step(d, capfd):
+def test_a_delay_it_cannot_honour_fails_the_first_step(d, capfd, caplog):
     """Not rounded or clipped: the first doStep returns an error and the log names it."""
     with pytest.raises(Exception, match="DoStep failed with status 3"):
         _run_delay(d)
-    cap = capfd.readouterr()  # the FMU log: stdout, or stderr once a logging handler is set
-    out = cap.out + cap.err
+    cap = capfd.readouterr()  # the FMU log: stdout, stderr or logging, by what ran before
+    out = cap.out + cap.err + caplog.text
     assert "parameter delay_steps = " in out and "must be an integer in [0, 9)" in out
 
 
