@@ -211,9 +211,10 @@ class Nmpc:
         return np.sqrt(np.concatenate(v))
 
     # -- model pieces ---------------------------------------------------------------------
-    def _dynamics(self):
-        """RK4 step ``Fd(x, u, d)``; d = estimated world-frame acceleration disturbance."""
-        P, h = self.cfg.P, self.cfg.dt
+    def _rk4(self, h):
+        """Symbols ``x, u, d`` and one RK4 step of the prediction model over ``h`` (a number,
+        or a symbol given at run time); d = estimated world-frame acceleration disturbance."""
+        P = self.cfg.P
         x, u, d = ca.SX.sym("x", self.nx), ca.SX.sym("u", NU), ca.SX.sym("d", 3)
         dacc = ca.vertcat(ca.DM.zeros(3), d, ca.DM.zeros(self.nx - 6))
         if self.cfg.motor_lag:  # x = [rigid body (13), actual wrench (4)], u = commanded wrench
@@ -225,28 +226,19 @@ class Nmpc:
         k2 = f(x + h / 2 * k1)
         k3 = f(x + h / 2 * k2)
         k4 = f(x + h * k3)
-        return ca.Function("nmpc_rk4d", [x, u, d], [x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)],
-                           ["x", "u", "d"], ["xf"])
+        return x, u, d, x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+
+    def _dynamics(self):
+        """RK4 step ``Fd(x, u, d)`` over the OCP's sample time."""
+        x, u, d, xf = self._rk4(self.cfg.dt)
+        return ca.Function("nmpc_rk4d", [x, u, d], [xf], ["x", "u", "d"], ["xf"])
 
     def _dynamics_h(self):
-        """RK4 step ``Fh(x, u, d, h)`` of the prediction model over a step h given at run time
-        (the communication step): the prediction over the command delay, one step per
-        command in the pipe."""
-        P = self.cfg.P
-        x, u, d = ca.SX.sym("x", self.nx), ca.SX.sym("u", NU), ca.SX.sym("d", 3)
+        """RK4 step ``Fh(x, u, d, h)`` over a step h given at run time (the communication
+        step): the prediction over the command delay, one step per command in the pipe."""
         h = ca.SX.sym("h")
-        dacc = ca.vertcat(ca.DM.zeros(3), d, ca.DM.zeros(self.nx - 6))
-        if self.cfg.motor_lag:
-            f = lambda x_: ca.vertcat(V.rigid_body_rhs(x_[:NX], x_[NX], x_[NX + 1:NX + 4], P),
-                                      (u - x_[NX:]) / self.tau_act) + dacc
-        else:
-            f = lambda x_: V.rigid_body_rhs(x_, u[0], u[1:4], P) + dacc
-        k1 = f(x)
-        k2 = f(x + h / 2 * k1)
-        k3 = f(x + h / 2 * k2)
-        k4 = f(x + h * k3)
-        return ca.Function("nmpc_rk4h", [x, u, d, h], [x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)],
-                           ["x", "u", "d", "h"], ["xf"])
+        x, u, d, xf = self._rk4(h)
+        return ca.Function("nmpc_rk4h", [x, u, d, h], [xf], ["x", "u", "d", "h"], ["xf"])
 
     def rotor_rows(self, u):
         """Per-rotor thrusts T1..T4 of (thrust, tau) by the mixer's allocation at delta = 0."""
