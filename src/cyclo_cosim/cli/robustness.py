@@ -20,6 +20,7 @@ HOOK = "call:cyclo_cosim.analysis.robustness:"
 
 def register(sub):
     from ..analysis.robustness import KINDS
+    from .sweep_options import add_design_options, add_run_options
     p = sub.add_parser("robustness", help="success rate of the mission criteria and metric "
                        "distributions over a sweep", description=__doc__)
     p.add_argument("scenario", help="sweep directory (report only), sweep file or scenario")
@@ -27,27 +28,9 @@ def register(sub):
                    help="which criteria (default: the call: metric of the sweep file, or the "
                         "columns already in the directory)")
     p.add_argument("--title", help="report title (default: the directory name)")
-    p.add_argument("--param", action="append", default=[], metavar="INST.VAR=START:STOP:N")
-    p.add_argument("--samples", type=int)
-    p.add_argument("--seed", type=int)
-    p.add_argument("--metric", action="append", default=[], metavar="STAT",
-                   help="extra per-run metrics (as sweep --metric)")
-    p.add_argument("--metric-signals", nargs="+", metavar="PATTERN")
-    p.add_argument("--set", dest="sets", action="append", default=[], metavar="INST.VAR=VALUE")
-    p.add_argument("--swap", dest="swaps", action="append", default=[], metavar="INST=FMU")
-    p.add_argument("--start", type=float)
-    p.add_argument("--stop", type=float)
-    p.add_argument("--step", type=float)
-    p.add_argument("--timeout", type=float)
-    p.add_argument("--scheduler", metavar="ADDRESS")
-    p.add_argument("--workers", type=int)
-    keep = p.add_mutually_exclusive_group()
-    keep.add_argument("--keep-csv", dest="keep_csv", action="store_true", default=None,
-                      help="per-run CSVs under DIR/runs (default: as `cyclo-cosim sweep`)")
-    keep.add_argument("--no-keep-csv", dest="keep_csv", action="store_false")
-    p.add_argument("-o", "--output", metavar="DIR",
-                   help="sweep directory (default: as `cyclo-cosim sweep`)")
-    p.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
+    add_design_options(p)
+    add_run_options(p, output_help="sweep directory (default: as `cyclo-cosim sweep`)",
+                    metric_help="extra per-run metrics (as sweep --metric)")
     p.set_defaults(func=run)
 
 
@@ -77,7 +60,8 @@ def run(args):
         return _print(report(target, args.criteria, args.title), target)
 
     from ..sweep_file import merge_sweep_file
-    from ..sweep import DEFAULT_TIMEOUT, Sweep, parse_metrics, parse_params, run_sweep
+    from ..sweep import Sweep, parse_metrics, parse_params, run_sweep
+    from .sweep_options import cluster_settings, sweep_settings
 
     merge_sweep_file(args)
     metrics = parse_metrics(args.metric) if args.metric else []
@@ -93,16 +77,11 @@ def run(args):
         for p in params:
             p.grid()
     sweep = Sweep(Path(args.scenario), params, samples=args.samples,
-                  seed=0 if args.seed is None else args.seed, sets=args.sets,
-                  swaps=args.swaps, start=args.start, stop=args.stop, step=args.step,
-                  timeout=DEFAULT_TIMEOUT if args.timeout is None else args.timeout,
-                  metrics=metrics, metric_signals=args.metric_signals,
-                  keep_csv=args.keep_csv)
+                  seed=0 if args.seed is None else args.seed, metrics=metrics,
+                  **sweep_settings(args))
     out = Path(args.output) if args.output else Path("results") / \
         f"sweep_{Path(args.scenario).stem}"
-    df = run_sweep(sweep, out, scheduler=args.scheduler,
-                   workers=2 if args.workers is None else args.workers,
-                   progress=not args.quiet)
+    df = run_sweep(sweep, out, **cluster_settings(args))
     print(f"{len(df)} runs ({int(df['skipped'].sum())} skipped as complete, "
           f"{df.attrs['executed']} executed in {df.attrs['elapsed_s']:.2f} s) -> {out}")
     return _print(report(out, kind, args.title), out)

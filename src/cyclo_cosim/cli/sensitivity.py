@@ -19,6 +19,7 @@ a grid count N in them is an error (a design samples the range itself). See docs
 
 def register(sub):
     from ..sensitivity import METHODS
+    from .sweep_options import add_run_options
     p = sub.add_parser("sensitivity", help="Sobol' / Morris sensitivity of a sweep metric "
                        "(SALib), with plots", description=__doc__)
     p.add_argument("scenario", help="scenario, sweep file, or an existing sweep directory "
@@ -35,24 +36,8 @@ def register(sub):
     p.add_argument("--levels", type=int, default=4, help="Morris grid levels (default 4)")
     p.add_argument("--bins", type=int, default=8,
                    help="bins of the binned mean in main effects and plots (default 8)")
-    p.add_argument("--sweep-metric", dest="metric", action="append", default=[],
-                   metavar="STAT", help="per-run metrics the sweep computes (as sweep --metric)")
-    p.add_argument("--metric-signals", nargs="+", metavar="PATTERN")
-    p.add_argument("--set", dest="sets", action="append", default=[], metavar="INST.VAR=VALUE")
-    p.add_argument("--swap", dest="swaps", action="append", default=[], metavar="INST=FMU")
-    p.add_argument("--start", type=float)
-    p.add_argument("--stop", type=float)
-    p.add_argument("--step", type=float)
-    p.add_argument("--timeout", type=float, help="per-run wall-clock limit in s")
-    p.add_argument("--scheduler", metavar="ADDRESS")
-    p.add_argument("--workers", type=int, help="local worker processes (default 2)")
-    keep = p.add_mutually_exclusive_group()
-    keep.add_argument("--keep-csv", dest="keep_csv", action="store_true", default=None,
-                      help="per-run CSVs under DIR/runs (default: as `cyclo-cosim sweep`)")
-    keep.add_argument("--no-keep-csv", dest="keep_csv", action="store_false")
-    p.add_argument("-o", "--output", metavar="DIR",
-                   help="sweep directory (default results/sensitivity_<name>_<method>)")
-    p.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
+    add_run_options(p, metric_flag="--sweep-metric",
+                    output_help="sweep directory (default results/sensitivity_<name>_<method>)")
     p.set_defaults(func=run)
 
 
@@ -78,7 +63,8 @@ def run(args):
         return _print(report(target, args.targets, args.bins, design)[0], target)
 
     from ..sweep_file import merge_sweep_file
-    from ..sweep import DEFAULT_TIMEOUT, Sweep, parse_metrics, parse_params, run_sweep
+    from ..sweep import Sweep, parse_metrics, parse_params, run_sweep
+    from .sweep_options import cluster_settings, sweep_settings
 
     if args.samples is None:
         raise CliError("--samples N is required to run a study (Sobol': a power of 2)")
@@ -94,15 +80,9 @@ def run(args):
                                 0 if args.seed is None else args.seed,
                                 second_order=args.second_order, levels=args.levels)
     sweep = Sweep(Path(args.scenario), parse_params(args.param), points=design.points(),
-                  sets=args.sets, swaps=args.swaps, start=args.start, stop=args.stop,
-                  step=args.step,
-                  timeout=DEFAULT_TIMEOUT if args.timeout is None else args.timeout,
-                  metrics=parse_metrics(args.metric), metric_signals=args.metric_signals,
-                  keep_csv=args.keep_csv)
+                  metrics=parse_metrics(args.metric), **sweep_settings(args))
     out = Path(args.output)
-    df = run_sweep(sweep, out, scheduler=args.scheduler,
-                   workers=2 if args.workers is None else args.workers,
-                   progress=not args.quiet)
+    df = run_sweep(sweep, out, **cluster_settings(args))
     from ..sensitivity import write_design
     write_design(out, design, args.targets)
     bad = df[df["status"] != "ok"]

@@ -16,53 +16,20 @@ docs/sweeps.md.
 """
 
 from ..sweep_file import merge_sweep_file
+from .sweep_options import add_design_options, add_run_options, cluster_settings, \
+    sweep_settings
 
 TABLE_MAX = 50  # runs printed as a table; larger sweeps print their runs that are not ok
 
 
 def register(sub):
-    from ..sweep import DEFAULT_TIMEOUT, KEEP_CSV_AUTO_MAX, STATS
     p = sub.add_parser("sweep", help="grid / Monte Carlo parameter sweep on dask.distributed",
                        description=__doc__)
     p.add_argument("scenario", help="scenario file (.toml, .ssp or .ssd) or a sweep file "
                    "(TOML with a [sweep] table)")
-    p.add_argument("--param", action="append", default=[], metavar="INST.VAR=START:STOP:N",
-                   help="swept parameter; START:STOP:N (grid, N values inclusive), START:STOP "
-                        "(Monte Carlo range) or V1,V2,... (explicit values); repeatable")
-    p.add_argument("--samples", type=int, help="Monte Carlo: number of runs")
-    p.add_argument("--seed", type=int, help="Monte Carlo seed (default 0)")
-    p.add_argument("--set", dest="sets", action="append", default=[], metavar="INST.VAR=VALUE",
-                   help="fixed override for every run")
-    p.add_argument("--swap", dest="swaps", action="append", default=[], metavar="INST=FMU",
-                   help="replace an instance's FMU in every run")
-    p.add_argument("--start", type=float)
-    p.add_argument("--stop", type=float)
-    p.add_argument("--step", type=float)
-    p.add_argument("--scheduler", metavar="ADDRESS",
-                   help="run on an existing Dask scheduler (e.g. tcp://host:8786); the workers "
-                        "need cyclo-cosim installed, not the client's files (FMUs are uploaded, "
-                        "results come back through Dask)")
-    p.add_argument("--workers", type=int,
-                   help="worker processes of the local cluster (default 2)")
-    p.add_argument("--timeout", type=float,
-                   help=f"per-run wall-clock limit in s (default {DEFAULT_TIMEOUT:g}); the "
-                        "run's runner process is killed with its process group and replaced")
-    p.add_argument("--metric", action="append", default=[], metavar="STAT",
-                   help=f"per-run metric: {', '.join(STATS)} of every selected signal, or "
-                        "rmse:A:B (RMS of column A - column B), or call:package.module:function "
-                        "(function(df) -> dict[str, float], keys become columns); repeatable or "
-                        "comma-separated (default final,min,max)")
-    p.add_argument("--metric-signals", nargs="+", metavar="PATTERN",
-                   help="signals (glob patterns) the statistics cover (default: all recorded)")
-    keep = p.add_mutually_exclusive_group()
-    keep.add_argument("--keep-csv", dest="keep_csv", action="store_true", default=None,
-                      help="write every run's result CSV (+ sidecar, record, log) under DIR/runs "
-                           f"(default: only for sweeps of up to {KEEP_CSV_AUTO_MAX} runs)")
-    keep.add_argument("--no-keep-csv", dest="keep_csv", action="store_false",
-                      help="metrics and summary only, whatever the number of runs")
-    p.add_argument("-o", "--output", metavar="DIR",
-                   help="output directory (default: results/sweep_<scenario>)")
-    p.add_argument("-q", "--quiet", action="store_true", help="no progress bar, no table")
+    add_design_options(p)
+    add_run_options(p, output_help="output directory (default: results/sweep_<scenario>)",
+                    quiet_help="no progress bar, no table")
     p.set_defaults(func=run)
 
 
@@ -70,25 +37,20 @@ def run(args):
     from pathlib import Path
 
     from ..errors import CliError
-    from ..sweep import DEFAULT_TIMEOUT, Sweep, parse_metrics, parse_params, run_sweep
+    from ..sweep import Sweep, parse_metrics, parse_params, run_sweep
 
     merge_sweep_file(args)
-    args.seed = 0 if args.seed is None else args.seed
-    args.workers = 2 if args.workers is None else args.workers
-    args.timeout = DEFAULT_TIMEOUT if args.timeout is None else args.timeout
     params = parse_params(args.param)
     if args.samples is not None and args.samples < 1:
         raise CliError(f"--samples must be >= 1, got {args.samples}")
     if args.samples is None:
         for p in params:
             p.grid()  # raises for START:STOP without N
-    sweep = Sweep(Path(args.scenario), params, samples=args.samples, seed=args.seed,
-                  sets=args.sets, swaps=args.swaps, start=args.start, stop=args.stop,
-                  step=args.step, timeout=args.timeout, metrics=parse_metrics(args.metric),
-                  metric_signals=args.metric_signals, keep_csv=args.keep_csv)
+    sweep = Sweep(Path(args.scenario), params, samples=args.samples,
+                  seed=0 if args.seed is None else args.seed,
+                  metrics=parse_metrics(args.metric), **sweep_settings(args))
     out = Path(args.output) if args.output else Path("results") / f"sweep_{sweep.scenario.stem}"
-    df = run_sweep(sweep, out, scheduler=args.scheduler, workers=args.workers,
-                   progress=not args.quiet)
+    df = run_sweep(sweep, out, **cluster_settings(args))
     counts = df["status"].value_counts().to_dict()
     skipped = int(df["skipped"].sum())
     if not args.quiet:
