@@ -31,6 +31,7 @@ from pathlib import Path
 
 import numpy as np
 
+from . import markdown
 from .atomic import save_figure, write_atomic
 from .errors import CliError
 
@@ -364,10 +365,9 @@ def report(directory, metrics, bins: int = 8, design: Design | None = None):
 
 def _markdown(t) -> str:
     cols = list(t.columns)
-    out = ["| parameter | " + " | ".join(cols) + " |", "|---" * (len(cols) + 1) + "|"]
-    for name, row in t.iterrows():
-        out.append(f"| {name} | " + " | ".join(_fmt(float(row[c])) for c in cols) + " |")
-    return "\n".join(out)
+    return markdown.table(["parameter", *cols],
+                          ([f"{name}", *(_fmt(float(row[c])) for c in cols)]
+                           for name, row in t.iterrows()))
 
 
 def _sweep_spec(d: Path) -> dict:

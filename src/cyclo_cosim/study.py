@@ -52,7 +52,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from . import paths, results
+from . import markdown, paths, results
 from .atomic import save_figure, write_atomic
 from .analysis import limits
 from .analysis import metrics as M
@@ -433,15 +433,13 @@ def _save(fig, path):
 
 
 def _markdown(table: pd.DataFrame) -> str:
+    """One row per metric (the index), one column per controller; missing values as an em
+    dash."""
     def fmt(v):
         if isinstance(v, (int, np.integer, str)):
             return str(v)
         if v is None or (isinstance(v, float) and math.isnan(v)):
             return "—"
         return f"{v:.4g}"
-    lines = ["| metric | " + " | ".join(table.columns) + " |",
-             "|---|" + "---|" * len(table.columns)]
-    for k, row in table.iterrows():
-        lines.append(f"| {str(k).replace('|', chr(92) + '|')} | "
-                     + " | ".join(fmt(v) for v in row) + " |")
-    return "\n".join(lines)
+    return markdown.table(["metric", *table.columns],
+                          ([markdown.escape(k), *map(fmt, row)] for k, row in table.iterrows()))

@@ -15,6 +15,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from .. import markdown
 from ..atomic import write_atomic
 from . import metrics
 from .columns import MODE_NAMES, Columns
@@ -102,16 +103,12 @@ def mode_table(df: pd.DataFrame, cols: Columns) -> pd.DataFrame:
 
 
 def _md_table(table: pd.DataFrame, floatfmt="{:.3g}") -> str:
+    """Pass flags as yes / **NO**, NaN as an en dash."""
     def fmt(v):
         if isinstance(v, (bool, np.bool_)):
             return "yes" if v else "**NO**"
-        if isinstance(v, (float, np.floating)):
-            return "–" if math.isnan(v) else floatfmt.format(v)
-        return str(v).replace("|", "\\|")
-    head = "| " + " | ".join(table.columns) + " |"
-    sep = "|" + "|".join("---" for _ in table.columns) + "|"
-    body = ["| " + " | ".join(fmt(v) for v in row) + " |" for row in table.itertuples(index=False)]
-    return "\n".join([head, sep, *body])
+        return markdown.number(v, floatfmt)
+    return markdown.frame(table, fmt)
 
 
 def write_report(df: pd.DataFrame, out_dir, cols: Columns, title="Result report",

@@ -34,7 +34,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from .. import paths
+from .. import markdown, paths
 from . import criteria, estimation
 
 SWEEPS = {"pid": "mission_realistic_pid.toml", "nmpc": "mission_realistic_nmpc.toml"}
@@ -130,13 +130,8 @@ def margin(row) -> float:
     return worst
 
 
-def _md(df, fmt="{:.3g}"):
-    cols = list(df.columns)
-    lines = ["| " + " | ".join(cols) + " |", "|" + "---|" * len(cols)]
-    for r in df.itertuples(index=False):
-        lines.append("| " + " | ".join(fmt.format(v) if isinstance(v, float) else str(v)
-                                       for v in r) + " |")
-    return "\n".join(lines)
+def _md(df):
+    return markdown.frame(df, lambda v: f"{v:.3g}" if isinstance(v, float) else str(v))
 
 
 def report(dirs: dict, out: Path) -> Path:

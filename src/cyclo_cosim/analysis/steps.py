@@ -19,6 +19,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from .. import markdown
 from ..atomic import write_atomic
 from ..errors import CliError
 from . import metrics
@@ -118,15 +119,8 @@ def summary(df: pd.DataFrame, specs, efforts=(), source="") -> dict:
 
 
 def md_table(table: pd.DataFrame, index=False) -> str:
-    def fmt(v):
-        if isinstance(v, (float, np.floating)):
-            return "–" if math.isnan(v) else f"{v:.4g}"
-        return str(v).replace("|", "\\|")
-    t = table.reset_index() if index else table
-    head = "| " + " | ".join(map(str, t.columns)) + " |"
-    sep = "|" + "|".join("---" for _ in t.columns) + "|"
-    body = ["| " + " | ".join(fmt(v) for v in row) + " |" for row in t.itertuples(index=False)]
-    return "\n".join([head, sep, *body])
+    """4 significant digits, NaN as an en dash; ``index``: the index as the first column."""
+    return markdown.frame(table.reset_index() if index else table, markdown.number)
 
 
 def _save(fig, path):

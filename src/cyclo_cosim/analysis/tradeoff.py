@@ -33,6 +33,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from .. import markdown as md  # this module has its own markdown() (the report)
 from ..atomic import save_figure, write_atomic
 from .limits import vehicle_params as _vehicle
 
@@ -158,6 +159,10 @@ def _flag(r) -> str:
             "" if r["within_limits"] else "tilt > pi/6")
 
 
+TABLE_HEADER = ["run", "parameters", "RMSE 3-D [m]", "max error [m]", "energy [J]",
+                "above hover [J]", "(T - m g)^2 [N2 s]", "max tilt [deg]", "front"]
+
+
 def markdown(table: pd.DataFrame, scenario, stop) -> str:
     lines = [f"# Trade-off: tracking RMSE vs rotor energy ({Path(scenario).name}, stop {stop:g} s)",
              "", "Metrics over the samples with the aerial controller engaged "
@@ -165,17 +170,12 @@ def markdown(table: pd.DataFrame, scenario, stop) -> str:
              "RMSE vs energy, e = of RMSE vs thrust effort (integral of (thrust - m g)^2); the "
              "fronts are over the runs that kept |roll|, |pitch| <= pi/6 on the plant.", ""]
     for name, df in table.groupby("controller", sort=False):
-        lines += [f"## {name}", "", "| run | parameters | RMSE 3-D [m] | max error [m] | "
-                  "energy [J] | above hover [J] | (T - m g)^2 [N2 s] | max tilt [deg] | front |",
-                  "|---|---|---|---|---|---|---|---|---|"]
-        for _, r in df.sort_values("rmse_3d").iterrows():
-            lines.append(f"| {r['run']} | {_params(r)} | {r['rmse_3d']:.4f} | "
-                         f"{r['max_error']:.3f} | {r['energy_J']:.2f} | "
-                         f"{r['excess_energy_J']:.3f} | {r['effort_thrust']:.4f} | "
-                         f"{r['max_tilt_deg']:.1f} | "
-                         f"{'*' if r['pareto'] else ''}{'e' if r['pareto_effort'] else ''}"
-                         f"{_flag(r)} |")
-        lines.append("")
+        rows = ([f"{r['run']}", _params(r), f"{r['rmse_3d']:.4f}", f"{r['max_error']:.3f}",
+                 f"{r['energy_J']:.2f}", f"{r['excess_energy_J']:.3f}",
+                 f"{r['effort_thrust']:.4f}", f"{r['max_tilt_deg']:.1f}",
+                 f"{'*' if r['pareto'] else ''}{'e' if r['pareto_effort'] else ''}{_flag(r)}"]
+                for _, r in df.sort_values("rmse_3d").iterrows())
+        lines += [f"## {name}", "", md.table(TABLE_HEADER, rows), ""]
     return "\n".join(lines)
 
 

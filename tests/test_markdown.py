@@ -1,0 +1,32 @@
+"""The one Markdown table renderer (cyclo_cosim.markdown) the reports share: its exact bytes,
+written out by hand here, since every report.md / sensitivity.md / tradeoff.md depends on them."""
+import math
+
+import numpy as np
+import pandas as pd
+
+from cyclo_cosim import markdown
+
+
+def test_table_layout_is_pipe_rows_with_a_dash_separator():
+    text = markdown.table(["a", "b c"], [["1", "x"], ["", "2"]])
+    assert text == "| a | b c |\n|---|---|\n| 1 | x |\n|  | 2 |"
+    assert markdown.table(["only"], []) == "| only |\n|---|"
+
+
+def test_frame_formats_every_cell_and_leaves_out_the_index():
+    df = pd.DataFrame({"x": [1.23456, math.nan, np.float32(2.5)], "s": ["p|q", "r", 3]},
+                      index=["i0", "i1", "i2"])
+    assert markdown.frame(df) == ("| x | s |\n|---|---|\n| 1.235 | p\\|q |\n| – | r |\n"
+                                  "| 2.5 | 3 |")
+    assert markdown.frame(df, lambda v: "·") == "| x | s |\n|---|---|\n| · | · |\n" \
+        "| · | · |\n| · | · |"
+    assert markdown.frame(df.reset_index(), str).splitlines()[0] == "| index | x | s |"
+
+
+def test_number_and_escape():
+    assert markdown.number(np.float64(1234567.0)) == "1.235e+06"
+    assert markdown.number(0.5, "{:.3f}", missing="—") == "0.500"
+    assert markdown.number(float("nan"), missing="—") == "—"
+    assert markdown.number(7) == "7" and markdown.number(True) == "True"
+    assert markdown.escape("a|b|c") == "a\\|b\\|c"
