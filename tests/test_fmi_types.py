@@ -1,7 +1,7 @@
 """Every FMI 3 scalar type, FMI 2 String/Enumeration, arrays and unsupported types, on two
-hand-written C FMUs (tests/c_fmus: alltypes3 for FMI 3, strings2 for FMI 2; built with gcc,
-checked with ``fmpy validate``). Their outputs are closed forms of the inputs and the step
-count k (see the C files), so every value below is known exactly."""
+hand-written C FMUs (tests/cfmus: alltypes3 for FMI 3, strings2 for FMI 2; built by
+tests/cfmus/build.py, checked with ``fmpy validate``). Their outputs are closed forms of the
+inputs and the step count k (see the C files), so every value below is known exactly."""
 import json
 import textwrap
 
@@ -9,7 +9,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from _c_fmus import build_c_fmu
+from cfmus.build import build
 from cyclo_cosim import results, scenario
 from cyclo_cosim.cli import main
 from cyclo_cosim.errors import CliError
@@ -25,7 +25,7 @@ def cfmus(tmp_path_factory):
     from fmpy.validation import validate_fmu
 
     d = tmp_path_factory.mktemp("cfmus")
-    out = {n: build_c_fmu(n, d) for n in ("alltypes3", "strings2")}
+    out = {n: build(n, fmi, d) for n, fmi in (("alltypes3", 3), ("strings2", 2))}
     for p in out.values():
         assert validate_fmu(str(p)) == []
     return out

@@ -11,7 +11,7 @@ import shutil
 import numpy as np
 import pytest
 
-from _c_fmus import build_c_fmu
+from cfmus.build import build as build_test_fmu
 from cyclo_cosim import paths, scenario
 from cyclo_cosim.cli import main
 from cyclo_cosim.errors import CliError
@@ -115,7 +115,7 @@ def test_loop_without_fmu_state_iterates_at_the_communication_point(tmp_path, ca
     # alltypes3 (hand-written C, canGetAndSetFMUState="false"): f64_out = gain * f64_in + k
     # after k doSteps. In the loop a.f64_out -> b.f64_in, b.f64_out -> a.f64_in the values
     # at t_k solve u_a = g_b u_b + k, u_b = g_a u_a + k: u_a = k (1 + g_b) / (1 - g_a g_b).
-    c = build_c_fmu("alltypes3", tmp_path)
+    c = build_test_fmu("alltypes3", 3, tmp_path)
     p = tmp_path / "c.toml"
     p.write_text(f"""
 connections = ["a.f64_out -> b.f64_in", "b.f64_out -> a.f64_in"]

@@ -6,7 +6,7 @@ import zipfile
 
 import pytest
 
-from _c_fmus import build_c_fmu
+from cfmus.build import build
 from _ssp_files import component, ssd
 from cyclo_cosim import scenario, ssp
 from cyclo_cosim.master import simulate
@@ -17,7 +17,7 @@ NUMERIC = ["f32", "f64", "i8", "u8", "i16", "u16", "i32", "u32", "i64", "u64"]
 
 @pytest.fixture(scope="module")
 def a3(tmp_path_factory):
-    return build_c_fmu("alltypes3", tmp_path_factory.mktemp("cfmus"))
+    return build("alltypes3", 3, tmp_path_factory.mktemp("cfmus"))
 
 
 def _toml(tmp_path, a3, conns, params):

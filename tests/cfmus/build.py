@@ -19,6 +19,17 @@ classic event test cases, written here from their textbook definitions:
 
 Every model also has a Boolean parameter ``fail_init``: exitInitializationMode then fails,
 which the call-sequence tests use. Calls out of sequence print "Illegal call sequence".
+
+The same ``build`` compiles the hand-written FMUs of this folder, a complete ``NAME.c`` with
+its ``NAME.xml`` (types and names the toolchain does not produce; see tests/test_fmi_types.py):
+
+* ``alltypes3`` -- (FMI 3 CS) an input and an output of every scalar type, arrays (one sized by
+  a structural parameter), a Binary output;
+* ``strings2``  -- (FMI 2 CS) String and Enumeration inputs and outputs.
+
+Either way the FMI functions a C file leaves out are generated into ``stubs.h`` from fmpy's
+FMI headers (returning an error), the library is compiled with the project's compiler flags
+(cyclo_cosim.fmu_build.compile) and zipped into ``out_dir/fmiN/NAME.fmu``.
 """
 from __future__ import annotations
 
@@ -192,44 +203,35 @@ def _functions(model: CModel) -> str:
     return "\n".join(lines) + "\n"
 
 
-def _stubs3(shell_text: str, headers: Path) -> str:
-    """Error-returning definitions of every FMI 3 function shell.c does not define."""
-    defined = set(re.findall(r"^\S.*?\bfmi3(\w+)\(", shell_text, re.M))
-    text = re.sub(r"/\*.*?\*/", "", (headers / "fmi3FunctionTypes.h").read_text(), flags=re.S)
+def _stubs(fmi: int, source: str) -> str:
+    """Error-returning definitions of every FMI ``fmi`` function (from fmpy's
+    fmiNFunctionTypes.h) that ``source`` does not define; the C file includes them as
+    "stubs.h". For shell.c only its section of that FMI version defines fmiN functions."""
+    from cyclo_cosim.fmu_build.compile import fmi_headers
+
+    prefix = f"fmi{fmi}"
+    text = (fmi_headers() / f"{prefix}FunctionTypes.h").read_text()
+    text = re.sub(r"/\*.*?\*/", "", text, flags=re.S)
+    defined = set(re.findall(rf"^[\w \*]*\b{prefix}(\w+)\s*\(", source, re.M))
+    for t in re.findall(r"^NUMERIC\((\w+)", source, re.M):  # macro-made Get/Set pairs
+        defined |= {"Get" + t, "Set" + t}
     out = []
-    for m in re.finditer(r"typedef\s+(\w+)\s+fmi3(\w+)TYPE\s*\((.*?)\);", text, re.S):
-        ret, name, args = m.group(1), m.group(2), " ".join(m.group(3).split())
+    for m in re.finditer(rf"typedef\s+([\w\*]+\s*\*?)\s*{prefix}(\w+)TYPE\s*\((.*?)\);", text,
+                         re.S):
+        ret, name, args = m.group(1).strip(), m.group(2), " ".join(m.group(3).split())
+        args = args.replace("fmi2Byte[]", "fmi2Byte bytes[]")  # the one unnamed parameter
         if name in defined:
             continue
-        names = [re.sub(r"\[\]$", "", a.split()[-1]).lstrip("*") for a in args.split(",")]
+        names = [re.sub(r"\[\]$", "", a.split()[-1]).lstrip("*") for a in args.split(",")
+                 if a.strip() not in ("void", "")]
         body = " ".join(f"(void){a};" for a in names)
-        value = {"void": "", "fmi3Instance": " return NULL;"}.get(ret, " return fmi3Error;")
-        out.append(f"{ret} fmi3{name}({args}) {{ {body}{value} }}")
-    return "\n".join(out) + "\n"
-
-
-def _stubs2(shell_text: str) -> str:
-    """FMI 2 functions shell.c does not define (FMU state, derivatives): return Error."""
-    sigs = {
-        "GetFMUstate": "fmi2Component c, fmi2FMUstate* s",
-        "SetFMUstate": "fmi2Component c, fmi2FMUstate s",
-        "FreeFMUstate": "fmi2Component c, fmi2FMUstate* s",
-        "SerializedFMUstateSize": "fmi2Component c, fmi2FMUstate s, size_t* n",
-        "SerializeFMUstate": "fmi2Component c, fmi2FMUstate s, fmi2Byte b[], size_t n",
-        "DeSerializeFMUstate": "fmi2Component c, const fmi2Byte b[], size_t n, fmi2FMUstate* s",
-        "GetDirectionalDerivative": "fmi2Component c, const fmi2ValueReference a[], size_t na, "
-                                    "const fmi2ValueReference b[], size_t nb, "
-                                    "const fmi2Real dv[], fmi2Real du[]",
-        "SetRealInputDerivatives": "fmi2Component c, const fmi2ValueReference vr[], size_t n, "
-                                   "const fmi2Integer o[], const fmi2Real v[]",
-        "GetRealOutputDerivatives": "fmi2Component c, const fmi2ValueReference vr[], size_t n, "
-                                    "const fmi2Integer o[], fmi2Real v[]",
-    }
-    out = []
-    for name, args in sigs.items():
-        names = [re.sub(r"\[\]$", "", a.split()[-1]).lstrip("*") for a in args.split(",")]
-        body = " ".join(f"(void){a};" for a in names)
-        out.append(f"fmi2Status fmi2{name}({args}) {{ {body} return fmi2Error; }}")
+        if ret == "void":
+            tail = ""
+        elif ret.endswith("*") or ret in ("fmi3Instance", "fmi2Component"):
+            tail = "return 0;"
+        else:
+            tail = f"return {prefix}Error;"
+        out.append(f"{ret} {prefix}{name}({args}) {{ {body} {tail} }}")
     return "\n".join(out) + "\n"
 
 
@@ -316,32 +318,61 @@ def model_description(model: CModel, guid: str, fmi: int) -> str:
 
 
 def build(name: str, fmi: int, out_dir: Path) -> Path:
-    """Compile and zip ``out_dir/fmiN/NAME.fmu`` (cached by content hash)."""
+    """Compile and zip ``out_dir/fmiN/NAME.fmu`` (cached by content hash): a model of MODELS
+    (rendered into shell.c), or a hand-written ``NAME.c`` + ``NAME.xml`` in this folder (whose
+    XML must say FMI ``fmi``)."""
+    if name in MODELS:
+        model = MODELS[name]
+        shell = (HERE / "shell.c").read_text()
+        digest = _digest(shell + repr(model) + str(fmi))
+        guid = "{" + str(uuid.UUID(digest[:32])) + "}"
+        files = {"model.h": _header(model, guid, fmi), "model_fn.h": _functions(model),
+                 "shell.c": f"#define FMI_VERSION {fmi}\n" + shell}
+        source = "shell.c"
+        xml = model_description(model, guid, fmi)
+    elif (HERE / f"{name}.c").is_file() and (HERE / f"{name}.xml").is_file():
+        xml = (HERE / f"{name}.xml").read_text()
+        version = int(re.search(r'fmiVersion="(\d)', xml).group(1))
+        if version != fmi:
+            raise ValueError(f"tests/cfmus/{name}.xml is FMI {version}, not {fmi}")
+        text = (HERE / f"{name}.c").read_text()
+        digest = _digest(text + xml)
+        files, source = {f"{name}.c": text}, f"{name}.c"
+    else:
+        raise KeyError(f"tests/cfmus: no model '{name}' (models: {', '.join(MODELS)}; "
+                       "or a NAME.c + NAME.xml in tests/cfmus)")
+    return _compile_and_zip(name, fmi, files, source, xml, digest, Path(out_dir))
+
+
+def _digest(text: str) -> str:
+    """Content hash of the FMU's sources and of this builder (a change to either rebuilds)."""
+    return hashlib.sha256((text + Path(__file__).read_text()).encode()).hexdigest()
+
+
+def _compile_and_zip(name, fmi, files: dict, source: str, xml: str, digest: str,
+                     out_dir: Path) -> Path:
+    """Write ``files`` (name -> text) and the stubs.h of ``files[source]`` (the C file) into
+    NAME.src, compile it with the project's compiler flags and zip the FMU; skipped when the
+    FMU of ``digest`` is already there."""
     from cyclo_cosim.fmu_build.build import PLATFORM
     from cyclo_cosim.fmu_build.compile import compile_shared, fmi_headers
 
-    model = MODELS[name]
-    shell = (HERE / "shell.c").read_text()
-    digest = hashlib.sha256((shell + repr(model) + str(fmi)).encode()).hexdigest()
-    target = Path(out_dir) / f"fmi{fmi}" / f"{name}.fmu"
+    target = out_dir / f"fmi{fmi}" / f"{name}.fmu"
     if target.exists():
         with zipfile.ZipFile(target) as z:
             if z.comment.decode() == digest:
                 return target
-    guid = "{" + str(uuid.UUID(digest[:32])) + "}"
     work = target.parent / f"{name}.src"
     work.mkdir(parents=True, exist_ok=True)
-    (work / "model.h").write_text(_header(model, guid, fmi))
-    (work / "model_fn.h").write_text(_functions(model))
-    (work / "stubs3.h").write_text(_stubs3(shell, fmi_headers()) if fmi == 3 else "")
-    src = work / "shell.c"
-    text = shell if fmi == 3 else shell.replace("#else\n/* ====", _stubs2(shell) + "#else\n/* ====", 1)
-    src.write_text(f"#define FMI_VERSION {fmi}\n" + text)
+    for fname, text in files.items():
+        (work / fname).write_text(text)
+    (work / "stubs.h").write_text(_stubs(fmi, files[source]))
+    src = work / source
     lib = work / f"{name}.so"
     compile_shared([src], [fmi_headers(), work], lib, f"test FMU {name} (FMI {fmi})")
     tmp = target.with_suffix(".tmp")
     with zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as z:
-        z.writestr("modelDescription.xml", model_description(model, guid, fmi))
+        z.writestr("modelDescription.xml", xml)
         z.writestr(f"binaries/{PLATFORM[fmi]}/{name}.so", lib.read_bytes())
         z.comment = digest.encode()
     tmp.replace(target)

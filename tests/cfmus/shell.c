@@ -372,6 +372,8 @@ fmi2Status fmi2GetStringStatus(fmi2Component c, const fmi2StatusKind s, fmi2Stri
     (void)c; (void)s; (void)v; return fmi2Discard;
 }
 
+/* everything else (generated stubs) */
+#include "stubs.h"
 #else
 /* ============================== FMI 3 ===================================================== */
 #undef INST
@@ -577,5 +579,5 @@ fmi3Status fmi3DoStep(fmi3Instance instance, fmi3Float64 t, fmi3Float64 h, fmi3B
 }
 
 /* everything else (generated stubs) */
-#include "stubs3.h"
+#include "stubs.h"
 #endif
