@@ -132,6 +132,22 @@ class Config:
     P: dict = field(default_factory=lambda: params("aerial"))
 
 
+def lazy_if(name, cond, args, if_true, if_false):
+    """``if_true(*args)`` where ``cond`` holds, else ``if_false(*args)``; the generated C
+    evaluates only the branch taken.
+
+    Not ``ca.if_else(cond, a, b, True)``: CasADi builds that one's branches as Functions of
+    the *leaf symbols* a and b depend on, so everything upstream of a or b is recomputed
+    inside the branch. Where a branch used the command (upstream: the whole RTI solve), the
+    FMU ran the solve four times per sample. Here the branches are Functions of ``args``
+    themselves: what is computed before the branch is computed once."""
+    args = [ca.MX(a) for a in args]
+    syms = [ca.MX.sym(f"a{i}", a.sparsity()) for i, a in enumerate(args)]
+    f_true = ca.Function(f"{name}_true", syms, [if_true(*syms)])
+    f_false = ca.Function(f"{name}_false", syms, [if_false(*syms)])
+    return ca.Function.conditional(name, [f_false], f_true)(ca.if_else(cond, 1, 0), *args)
+
+
 def _cols_rev(M, blk, N):
     """Block columns of width blk in reverse order."""
     return M[:, [k * blk + j for k in reversed(range(N)) for j in range(blk)]]
@@ -461,7 +477,10 @@ class Nmpc:
         keep = ca.Function("nmpc_admm_keep", carry + data, carry)
         self.admm_or_keep = ca.Function.conditional("nmpc_admm_cond", [keep], iterate)
 
-        vals = [q, r, G, g, gu, A_r, B_r, C_r, Pn_r, K_r, Ri_r, A, B, Cdef, K_f]
+        # dense once per sample: the iteration's inputs are dense, and a sparse argument (the
+        # Jacobians' structural zeros) would be densified (cleared and scattered) on every call
+        vals = [ca.densify(v) for v in
+                (q, r, G, g, gu, A_r, B_r, C_r, Pn_r, K_r, Ri_r, A, B, Cdef, K_f)]
         state = [Zx, Lx, Zu, Lu, ca.MX.zeros(self.nx, N), ca.MX.zeros(NU, N), ca.MX(1e30),
                  ca.MX(1e30), ca.MX(0)]
         for _ in range(c.admm_iter):
@@ -566,9 +585,10 @@ class Nmpc:
         """State after the commands in the pipe: ``hist`` (NU x DELAY_MAX; column i = the
         command output i + 1 communication steps ago) applied oldest first, the k most recent
         ones (k <= n_max), one RK4 step of h each, with the disturbance estimate d. The steps
-        beyond k are skipped in the generated C (short-circuit if_else)."""
+        beyond k are skipped in the generated C (``lazy_if``)."""
         for i in reversed(range(n_max)):
-            x = ca.if_else(i < k, self.Fh(x, hist[:, i], d, h), x, True)
+            x = lazy_if("nmpc_pipe_step", i < k, [x, hist[:, i], d, h], self.Fh,
+                        lambda x_, *_: x_)
         return x
 
     def delay_prediction(self, x, hist, k, u_new, d, h):
@@ -582,7 +602,8 @@ class Nmpc:
             cmd = u_new
             for i in range(DELAY_MAX):
                 cmd = ca.if_else(k - 1 - j == i, hist[:, i], cmd)
-            x = ca.if_else(j < n_s, self.Fh(x, cmd, d, h), x, True)
+            x = lazy_if("nmpc_dpred_step", j < n_s, [x, cmd, d, h], self.Fh,
+                        lambda x_, *_: x_)
         return x
 
     def update_function(self):
@@ -639,10 +660,13 @@ class Nmpc:
         # (k communication steps ahead), with the reference advanced by the same time; k = 0:
         # the measured state and reference as they are (the branch is skipped)
         comp = k_s > 0
-        x_p = ca.if_else(comp, self.pipe_rollout(x0_s, hist_s, k_s, d_new, h_s, DELAY_MAX),
-                         x0_s, True)
-        ref_p = ca.if_else(comp, self.reference(
-            x_p, ca.vertcat(ref_s[4:7] + k_s * h_s * vr_s, ref_s[3])), ref_s[:4], True)
+        x_p = lazy_if("nmpc_pipe", comp, [x0_s, hist_s, k_s, d_new, h_s],
+                      lambda x_, hi, k_, d_, h_: self.pipe_rollout(x_, hi, k_, d_, h_, DELAY_MAX),
+                      lambda x_, *_: x_)
+        ref_p = lazy_if("nmpc_ref_ahead", comp, [x_p, ref_s, k_s, h_s, vr_s],
+                        lambda x_, r_, k_, h_, v_: self.reference(
+                            x_, ca.vertcat(r_[4:7] + k_ * h_ * v_, r_[3])),
+                        lambda x_, r_, *_: r_[:4])
         cold = self.cold_start(x_p, tsc_s)
         start = [ca.if_else(init_s, w_, c_) for w_, c_ in zip(warm, cold)]
         Xn, Un, zx, lx, zu, lu, u_new, res, res_d, n_it = self.solve(x_p, ref_p, vr_s, u_last,
@@ -659,9 +683,10 @@ class Nmpc:
                                g_("solve_count")[0] + 1, g_("ref_prev"), g_("v_ref"),
                                g_("ref_valid"), ca.if_else(ok, res, -1), g_("w_act"))
         u_app = ca.if_else(ok, u_new, u_fb)
-        v_pred = ca.if_else(comp, self.delay_prediction(x0_s, hist_s, k_s, u_app, d_new,
-                                                        h_s)[3:6],
-                            self.Fd(x0_s, u_app, d_new)[3:6], True)
+        v_pred = lazy_if("nmpc_vpred", comp, [x0_s, hist_s, k_s, u_app, d_new, h_s],
+                         lambda x_, hi, k_, u_, d_, h_: self.delay_prediction(
+                             x_, hi, k_, u_, d_, h_)[3:6],
+                         lambda x_, hi, k_, u_, d_, h_: self.Fd(x_, u_, d_)[3:6])
         xd_solved = ca.vertcat(xd_solved, d_new, v_pred, 1, ca.if_else(ok, res_d, -1))
         solve_fn = ca.Function("nmpc_solve_step", [xd_s, x0_s, ref_s, vr_s, p_s, h_s],
                                [xd_solved])
@@ -675,20 +700,26 @@ class Nmpc:
         idle = ca.vertcat(xd[:L["u_cmd"].start], ca.DM.zeros(NU), 2, 0, get("fallback_count"),
                           0, 0, 0, get("solve_count"), ca.DM.zeros(3), ca.DM.zeros(3), 0, 0,
                           ca.DM.zeros(NU), ca.DM.zeros(3), ca.DM.zeros(3), 0, 0)
-        xd_active = ca.if_else(due, solve_fn(xd, x0, ca.vertcat(ref, ref_in[:3]), v_ref, p, h),
-                               held, True)
+        xd_active = lazy_if("nmpc_due", due, [xd, x0, ca.vertcat(ref, ref_in[:3]), v_ref, p, h,
+                                              held], lambda *a: solve_fn(*a[:6]),
+                            lambda *a: a[6])
         # the reference-velocity estimate runs every step while active
         # the wrench estimate follows the command the actuators get over [t, t + h] (exact
         # first order): this step's command, or with a delay of k steps the command of k steps
         # ago (from the pipe)
         w_act = get("w_act")
         u_plant = xd_active[L["u_cmd"]]
-        u_plant = ca.if_else(kdel > 0, sum(ca.if_else(kdel == i + 1, hist[:, i], ca.DM.zeros(NU))
-                                           for i in range(DELAY_MAX)), u_plant, True)
+        u_plant = lazy_if("nmpc_u_plant", kdel > 0, [kdel, hist, u_plant],
+                          lambda k_, hi, _: sum(ca.if_else(k_ == i + 1, hi[:, i], ca.DM.zeros(NU))
+                                                for i in range(DELAY_MAX)),
+                          lambda k_, hi, u_: u_)
         w_act = w_act + (1 - ca.exp(-h / self.tau_act)) * (u_plant - w_act)
         xd_active = ca.vertcat(xd_active[:L["ref_prev"].start], ref_in[:3], v_ref, 1,
                                xd_active[L["qp_residual"]], w_act, xd_active[L["dist"].start:])
-        xd1 = ca.if_else(active, xd_active, idle, True)
+        # inactive: nothing of the above is evaluated (the branch is a Function of the inputs)
+        active_fn = ca.Function("nmpc_active_step", [xd, u, p, h], [xd_active])
+        xd1 = lazy_if("nmpc_active", active, [xd, u, p, h, idle],
+                      lambda *a: active_fn(*a[:4]), lambda *a: a[4])
         # the command pipe: this step's output in front, the oldest dropped
         hist1 = ca.horzcat(xd1[L["u_cmd"]], hist[:, :DELAY_MAX - 1])
         xd1 = ca.vertcat(xd1, ca.vec(hist1))

@@ -349,3 +349,21 @@ def test_tilt_limit_is_an_fmu_parameter(nmpc_fmu, tilt_max):
     d = dict(zip(r.columns, np.array(r.data).T))
     tilt = np.maximum(np.abs(d["aerial.roll"]), np.abs(d["aerial.pitch"])).max()
     assert tilt_max - 0.03 - 0.01 <= tilt <= tilt_max, (tilt_max, tilt)
+
+
+def test_generated_c_calls_the_solve_once(nmpc_fmu):
+    """The FMU's C calls the RTI solve from exactly one place. CasADi's short-circuit
+    ``if_else`` rebuilds its branches from the graph's leaf symbols, so a branch that used
+    the command recomputed the whole solve inside it (4 solves per sample, 2.3 ms instead of
+    0.45); ``nmpc_formulation.lazy_if`` passes the branch inputs instead."""
+    import re
+    import zipfile
+    with zipfile.ZipFile(nmpc_fmu) as z:
+        src = z.read("sources/nmpc_aerial_casadi.c").decode()
+    # each generated function is preceded by a comment "/* name:(inputs)->(outputs) */"
+    names = re.findall(r"/\* (\w+):\(.*?\*/\nstatic int (casadi_f\d+)\(", src)
+    index = {name: f for name, f in names}
+    assert "nmpc_rti" in index and "nmpc_solve_step" in index, sorted(index)
+    for fn in ("nmpc_rti", "nmpc_solve_step"):
+        calls = re.findall(rf"\b{index[fn]}\(arg", src)
+        assert len(calls) == 1, f"{fn} ({index[fn]}) is called from {len(calls)} places"
