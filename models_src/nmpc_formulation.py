@@ -326,6 +326,10 @@ class Nmpc:
         xf = Fd(x, u, dist)
         self.lin = ca.Function("nmpc_lin", [x, u, dist],
                                [ca.jacobian(xf, x), ca.jacobian(xf, u), xf])
+        # the Jacobians' structural sparsity (A: 149 of 289 entries, B: 40 of 68), kept by the
+        # Riccati and ADMM stage functions below: they skip the structural zeros (exactly:
+        # only products with a structural 0 are left out of each sum)
+        self.A_sp, self.B_sp = self.lin.sparsity_out(0), self.lin.sparsity_out(1)
         # Gauss-Newton state cost
         pref, vref, yref, wt = ca.SX.sym("pref", 3), ca.SX.sym("vref", 3), ca.SX.sym("yref"), \
             ca.SX.sym("wt")
@@ -348,7 +352,7 @@ class Nmpc:
         nx = self.nx
         M4 = ca.SX.sym("M", NU, NU)
         inv4 = ca.Function("nmpc_inv4", [M4], [ca.inv(M4)])
-        Pn, A, B = ca.MX.sym("P", nx, nx), ca.MX.sym("A", nx, nx), ca.MX.sym("B", nx, NU)
+        Pn, A, B = ca.MX.sym("P", nx, nx), ca.MX.sym("A", self.A_sp), ca.MX.sym("B", self.B_sp)
         Qt, Rt = ca.MX.sym("Qt", nx, nx), ca.MX.sym("Rt", NU, NU)
         PB, PA = ca.mtimes(Pn, B), ca.mtimes(Pn, A)
         Ruu = Rt + ca.mtimes(B.T, PB)
@@ -362,7 +366,7 @@ class Nmpc:
         # ADMM linear backward step p_{k+1} -> p_k, d_k and forward rollout step: run every
         # iteration, so unrolled SX (fastest C; ~100 KB)
         S = ca.SX.sym
-        A, B, Pn = S("A", nx, nx), S("B", nx, NU), S("P", nx, nx)
+        A, B, Pn = S("A", self.A_sp), S("B", self.B_sp), S("P", nx, nx)
         p = S("p", nx)
         cc, qt, rt = S("c", nx), S("qt", nx), S("rt", NU)
         Kk, Ri = S("K", NU, nx), S("Ri", NU, NU)
@@ -435,7 +439,9 @@ class Nmpc:
         # one ADMM iteration as a Function (called admm_iter times: compact C)
         sx = [ca.MX.sym(n, *s.shape) for n, s in (("zx", Zx), ("lx", Lx), ("zu", Zu), ("lu", Lu))]
         zx, lx, zu, lu = sx
-        data = [ca.MX.sym(n, *s.shape) for n, s in
+        sparse = ("A_r", "B_r", "A", "B")        # the Jacobians keep their sparsity
+        data = [ca.MX.sym(n, s.sparsity() if n in sparse else ca.Sparsity.dense(*s.shape))
+                for n, s in
                 (("q", q), ("r", r), ("G", G), ("g", g), ("gu", gu), ("A_r", A_r), ("B_r", B_r),
                  ("C_r", C_r), ("Pn_r", Pn_r), ("K_r", K_r), ("Ri_r", Ri_r), ("A", A),
                  ("B", B), ("C", Cdef), ("K", K_f))]
@@ -477,10 +483,13 @@ class Nmpc:
         keep = ca.Function("nmpc_admm_keep", carry + data, carry)
         self.admm_or_keep = ca.Function.conditional("nmpc_admm_cond", [keep], iterate)
 
-        # dense once per sample: the iteration's inputs are dense, and a sparse argument (the
-        # Jacobians' structural zeros) would be densified (cleared and scattered) on every call
-        vals = [ca.densify(v) for v in
-                (q, r, G, g, gu, A_r, B_r, C_r, Pn_r, K_r, Ri_r, A, B, Cdef, K_f)]
+        # each argument in the iteration's input sparsity (the Jacobians sparse, the rest
+        # dense), made so once per sample: a mismatched argument would be converted (cleared
+        # and scattered) on every one of the admm_iter calls
+        vals = [v if n in sparse else ca.densify(v) for n, v in
+                zip(("q", "r", "G", "g", "gu", "A_r", "B_r", "C_r", "Pn_r", "K_r", "Ri_r", "A",
+                     "B", "C", "K"),
+                    (q, r, G, g, gu, A_r, B_r, C_r, Pn_r, K_r, Ri_r, A, B, Cdef, K_f))]
         state = [Zx, Lx, Zu, Lu, ca.MX.zeros(self.nx, N), ca.MX.zeros(NU, N), ca.MX(1e30),
                  ca.MX(1e30), ca.MX(0)]
         for _ in range(c.admm_iter):
