@@ -169,3 +169,38 @@ def test_the_example_sweeps_carry_their_criteria_hook(name, kind):
     assert _kind_of(metrics) == kind
     hook = next(m for m in metrics if m.startswith("call:"))
     assert metric_function(hook) is getattr(R, R.KINDS[kind])
+
+
+def test_both_reports_name_the_criteria_alike():
+    """analysis/run_criteria.short_name is the one reading of criteria.check's rows: the
+    robust-mission metrics (wp3_m, touchdown_speed_mps, ...) hold the same values as the
+    robustness metrics (crit.wp3, crit.touchdown_speed, ...), for a run that touched down and
+    one that did not."""
+    from cyclo_cosim.analysis import robust_mission, run_criteria
+    from cyclo_cosim.errors import CliError
+
+    ours = {"touchdown_dist_m": "landing", "touchdown_speed_mps": "touchdown_speed",
+            "tilt_max_rad": "tilt", "z_min_m": "z_min", "end_dist_m": "end",
+            **{f"wp{k}_m": f"wp{k}" for k in range(7)}}
+    for path in (mission_path(v_touch=0.4), mission_path(touch=False)):
+        table = criteria.check(path)
+        m = R.mission_criteria(path)
+        values = {robust_mission._key(r["criterion"]): r["value"]
+                  for r in table.to_dict("records") if math.isfinite(r["value"])}
+        assert values and all(values[k] == m[f"crit.{ours[k]}"] for k in values)
+        assert ("touchdown_dist_m" in values) == ("crit.landing" in m)
+    assert set(robust_mission.LIMITS) == set(ours)
+    with pytest.raises(CliError, match="unknown criterion 'wobble'"):
+        run_criteria.short_name("wobble")
+
+
+def test_distribution_and_success_over_runs():
+    from cyclo_cosim.analysis import run_criteria
+
+    x = np.array([3.0, np.nan, 1.0, np.inf, 2.0, 10.0])
+    d = run_criteria.distribution(x)
+    ref = pd.Series([3.0, 1.0, 2.0, 10.0]).quantile([0, 0.05, 0.5, 0.95, 1]).tolist()
+    assert d["n"] == 4 and [d[k] for k in ("min", "p5", "median", "p95", "max")] == ref
+    assert d["mean"] == 4.0 and run_criteria.distribution([np.nan]) == {"n": 0}
+    s = pd.DataFrame({"status": ["ok", "ok", "failed", "ok"], "f": [1.0, 0.0, 1.0, np.nan]})
+    assert run_criteria.succeeded(s, "f").tolist() == [True, False, False, False]

@@ -28,34 +28,34 @@ from __future__ import annotations
 
 import argparse
 import math
-import re
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
 
 from .. import markdown, paths
-from . import criteria, estimation
+from . import criteria, estimation, run_criteria
+from .run_criteria import short_name
 
 SWEEPS = {"pid": "mission_realistic_pid.toml", "nmpc": "mission_realistic_nmpc.toml"}
-# criterion key -> (limit, kind): "max" = value must be <= limit, "min" = >= limit
-LIMITS = {**{f"wp{k}_m": (1.0, "max") for k in range(7)}, "touchdown_dist_m": (0.5, "max"),
-          "touchdown_speed_mps": (0.5, "max"), "tilt_max_rad": (math.pi / 6, "max"),
-          "z_min_m": (0.0, "min"), "end_dist_m": (1.0, "max")}
+# this report's metric names (with their unit) for run_criteria's short names
+COLUMNS = {"landing": "touchdown_dist_m", "no_touchdown": "touchdown_dist_m",
+           "touchdown_speed": "touchdown_speed_mps", "tilt": "tilt_max_rad",
+           "z_min": "z_min_m", "end": "end_dist_m"}
+# metric -> (limit, kind): "max" = value must be <= limit, "min" = >= limit (the 7 waypoints
+# of the paper's mission)
+_L = run_criteria.LIMITS
+LIMITS = {**{f"wp{k}_m": (_L["waypoints"], "max") for k in range(7)},
+          "touchdown_dist_m": (_L["landing"], "max"),
+          "touchdown_speed_mps": (_L["touchdown_speed"], "max"),
+          "tilt_max_rad": (_L["tilt"], "max"), "z_min_m": (_L["z_min"], "min"),
+          "end_dist_m": (_L["end"], "max")}
 
 
-def _key(name: str) -> str:
-    m = re.match(r"waypoint (\d+)", name)
-    if m:
-        return f"wp{m.group(1)}_m"
-    if name.startswith("touchdown at") or name == "touchdown (m)":
-        return "touchdown_dist_m"
-    for start, key in (("touchdown vertical", "touchdown_speed_mps"),
-                       ("max |roll|", "tilt_max_rad"), ("min altitude", "z_min_m"),
-                       ("reached the end", "end_dist_m")):
-        if name.startswith(start):
-            return key
-    raise KeyError(f"robust mission: unknown criterion '{name}' (analysis/criteria.py changed?)")
+def _key(criterion: str) -> str:
+    """criteria.check's row name -> this report's metric name."""
+    name = short_name(criterion)
+    return f"{name}_m" if name.startswith("wp") else COLUMNS[name]
 
 
 def metrics(df: pd.DataFrame) -> dict:
@@ -111,7 +111,7 @@ def collect(dirs: dict) -> pd.DataFrame:
                     s["csv"]]
         if "passed" not in s.columns:
             s["passed"] = 0.0
-        s["passed"] = s["passed"].where(s["status"] == "ok", 0.0).fillna(0.0)
+        s["passed"] = run_criteria.succeeded(s, "passed").astype(float)
         frames.append(s)
     return pd.concat(frames, ignore_index=True)
 
@@ -154,11 +154,10 @@ def report(dirs: dict, out: Path) -> Path:
     rows = []
     for key, (limit, kind) in LIMITS.items():
         for label, g in runs.groupby("label"):
-            v = g[key].dropna() if key in g else pd.Series(dtype=float)
-            q = v.quantile([0, 0.5, 0.95, 1]).to_numpy() if len(v) else [math.nan] * 4
+            dist = run_criteria.distribution(g[key] if key in g else [])
             rows.append({"criterion": key, "limit": f"{'<=' if kind == 'max' else '>='} "
-                         f"{limit:.3g}", "label": label, "n": len(v), "min": q[0],
-                         "median": q[1], "p95": q[2], "max": q[3]})
+                         f"{limit:.3g}", "label": label, "n": dist["n"],
+                         **{q: dist.get(q, math.nan) for q in ("min", "median", "p95", "max")}})
     md += [_md(pd.DataFrame(rows)), "", "## Estimation error (mean over runs)", ""]
     est_cols = [c for c in runs.columns if c.startswith("est_")]
     if est_cols:

@@ -26,9 +26,11 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from .. import markdown
 from ..atomic import save_figure, write_atomic
 from ..errors import CliError
 from . import criteria
+from .run_criteria import LIMITS, distribution, short_name, succeeded
 
 # criterion short name -> (description, unit); the limits are criteria.check's defaults
 CRITERIA = {
@@ -41,16 +43,7 @@ CRITERIA = {
     "hold": ("largest distance from the hover set-point", "m"),
 }
 
-def _limits():
-    """The limits criteria.check applies by default (one source of truth)."""
-    import inspect
-    d = {k: v.default for k, v in inspect.signature(criteria.check).parameters.items()}
-    return {"waypoints": d["wp_tol"], "landing": d["land_tol"],
-            "touchdown_speed": d["v_touch_max"], "tilt": d["tilt_max"], "z_min": 0.0,
-            "end": d["wp_tol"], "hold": d["wp_tol"]}
 
-
-LIMITS = _limits()
 FLOOR = 1e-3  # value / limit below this is drawn at it (log axes)
 KINDS = {"mission": "mission_criteria", "aerial_part": "aerial_part_criteria",
          "hover": "hover_criteria"}
@@ -66,29 +59,17 @@ def _from_check(table: pd.DataFrame, keep_end=True) -> dict:
         passes[name] = passes.get(name, True) and bool(ok)
 
     for row in table.itertuples():
-        c = row.criterion
-        if c.startswith("waypoint "):
-            k = int(c.split()[1])
-            put(f"wp{k}", row.value, row.passed)
+        name = short_name(row.criterion)
+        if name.startswith("wp"):
+            put(name, row.value, row.passed)
             prev = out.get("crit.waypoints", -math.inf)
             if math.isfinite(row.value):
                 out["crit.waypoints"] = max(prev, float(row.value))
             passes["waypoints"] = passes.get("waypoints", True) and bool(row.passed)
-        elif c.startswith("touchdown at"):
-            put("landing", row.value, row.passed)
-        elif c.startswith("touchdown vertical speed"):
-            put("touchdown_speed", row.value, row.passed)
-        elif c.startswith("touchdown (m)"):  # never touched down: neither value exists
+        elif name == "no_touchdown":  # neither value exists
             passes["landing"] = passes["touchdown_speed"] = False
-        elif c.startswith("max |roll|"):
-            put("tilt", row.value, row.passed)
-        elif c.startswith("min altitude"):
-            put("z_min", row.value, row.passed)
-        elif c.startswith("reached the end"):
-            if keep_end:
-                put("end", row.value, row.passed)
-        else:
-            raise CliError(f"robustness: unknown criterion '{c}' from analysis/criteria.py")
+        elif name != "end" or keep_end:
+            put(name, row.value, row.passed)
     out.update({f"pass.{k}": float(v) for k, v in passes.items() if not k.startswith("wp")})
     out["pass.all"] = float(all(v for k, v in passes.items()))
     return out
@@ -185,15 +166,6 @@ def _param_names(directory) -> list:
     return [p["target"] for p in spec.get("params", [])]
 
 
-def _stats(x: np.ndarray) -> dict:
-    x = x[np.isfinite(x)]
-    if not x.size:
-        return {"n": 0}
-    q = np.percentile(x, [5, 50, 95])
-    return {"n": int(x.size), "min": float(x.min()), "p5": float(q[0]), "median": float(q[1]),
-            "p95": float(q[2]), "max": float(x.max()), "mean": float(x.mean())}
-
-
 def _g(v):
     return "" if v is None or (isinstance(v, float) and not math.isfinite(v)) else f"{v:.4g}"
 
@@ -216,7 +188,7 @@ def report(directory, kind: str | None = None, title: str | None = None):
                            f"{'|'.join(KINDS)} to compute them from the per-run CSVs")
         summary = recompute(d, kind, summary)
     n = len(summary)
-    success = ok & (summary["pass.all"].fillna(0) == 1)
+    success = succeeded(summary, "pass.all")
     k = int(success.sum())
     lo, hi = wilson(k, n)
     names = [c[5:] for c in summary.columns if c.startswith("pass.") and c != "pass.all"]
@@ -224,19 +196,19 @@ def report(directory, kind: str | None = None, title: str | None = None):
 
     crit_rows = []
     for c in names:
-        passed = ok & (summary[f"pass.{c}"].fillna(0) == 1)
+        passed = succeeded(summary, f"pass.{c}")
         col = f"crit.{c}"
         vals = summary[col].to_numpy(float) if col in summary.columns else np.array([])
         desc, unit = CRITERIA.get(c, (c, ""))
         crit_rows.append({"criterion": c, "description": desc, "unit": unit,
                           "limit": LIMITS.get(c, math.nan), "passed": int(passed.sum()),
-                          "runs": n, **_stats(vals)})
+                          "runs": n, **distribution(vals)})
     from ..sweep_output import BASE_COLUMNS
     skip = {*BASE_COLUMNS, *params}
     others = [c for c in summary.columns if c not in skip and not c.startswith(("crit.",
                                                                                "pass."))
               and pd.api.types.is_numeric_dtype(summary[c])]
-    metric_rows = [{"metric": c, **_stats(summary[c].to_numpy(float))} for c in others]
+    metric_rows = [{"metric": c, **distribution(summary[c].to_numpy(float))} for c in others]
 
     status_counts = summary["status"].value_counts().to_dict()
     fails = summary[~success]
@@ -255,20 +227,18 @@ def report(directory, kind: str | None = None, title: str | None = None):
     if "hold" in names:
         applies += (" (Aerial hover without waypoints or landing: the waypoint tolerance is "
                     "applied to the distance from the set-point.)")
-    lines += [applies, "", "## Criteria", "",
-              "| criterion | limit | passed | min | p5 | median | p95 | max |",
-              "|---|---|---|---|---|---|---|---|"]
-    for r in crit_rows:
-        lim = ("<= " if r["criterion"] != "z_min" else ">= ") + _g(r["limit"])
-        lines.append(f"| {r['criterion']}: {r['description']} ({r['unit']}) | {lim} | "
-                     f"{r['passed']}/{r['runs']} | " + " | ".join(
-                         _g(r.get(q)) for q in ("min", "p5", "median", "p95", "max")) + " |")
+    quantiles = ("min", "p5", "median", "p95", "max")
+    lines += [applies, "", "## Criteria", "", markdown.table(
+        ["criterion", "limit", "passed", *quantiles],
+        ([f"{r['criterion']}: {r['description']} ({r['unit']})",
+          ("<= " if r["criterion"] != "z_min" else ">= ") + _g(r["limit"]),
+          f"{r['passed']}/{r['runs']}", *(_g(r.get(q)) for q in quantiles)]
+         for r in crit_rows))]
     if others:
-        lines += ["", "## Other metrics", "", "| metric | n | min | p5 | median | p95 | max | "
-                  "mean |", "|---|---|---|---|---|---|---|---|"]
-        for r in metric_rows:
-            lines.append(f"| {r['metric']} | {r['n']} | " + " | ".join(
-                _g(r.get(q)) for q in ("min", "p5", "median", "p95", "max", "mean")) + " |")
+        lines += ["", "## Other metrics", "", markdown.table(
+            ["metric", "n", *quantiles, "mean"],
+            ([r["metric"], f"{r['n']}", *(_g(r.get(q)) for q in (*quantiles, "mean"))]
+             for r in metric_rows))]
     lines += ["", "## Runs that did not succeed", ""]
     if fails.empty:
         lines.append("None.")
