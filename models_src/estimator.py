@@ -40,6 +40,9 @@ import casadi as ca
 from cyclo_cosim.fmu_build.model import Model
 from models_src import estimator_ekf as E
 from models_src import vehicle as V
+from models_src.parameters import params
+
+G_PLANT = params("vehicle")["g"]      # the plants' and the IMU's gravity (9.81, paper eq. 3)
 
 MAX_DELAY = 10
 ERR_NAMES = ("x", "y", "z", "vx", "vy", "vz", "thx", "thy", "thz", "bax", "bay", "baz", "bgx",
@@ -88,7 +91,7 @@ INITIAL = (
     ("std_bg0", 0.01, "rad/s", "initial gyro bias std (each axis)"),
 )
 SENSOR_INPUTS = (
-    [(f"acc_{a}", 9.80665 if a == "z" else 0.0, "m/s2", f"accelerometer specific force {a} "
+    [(f"acc_{a}", G_PLANT if a == "z" else 0.0, "m/s2", f"accelerometer specific force {a} "
       "(body frame; connect imu.acc_" + a + ")") for a in "xyz"]
     + [(f"gyro_{a}", 0.0, "rad/s", f"gyro body rate {a} (connect imu.gyro_{a})") for a in "xyz"]
     + [(f"gnss_{n}", 0.0, u, f"GNSS {n} (connect gnss.gnss_{n})")
@@ -117,7 +120,8 @@ def define() -> Model:
                        ("m2/s4", {"m": 2, "s": -4}), ("rad2", {"rad": 2}),
                        ("rad2/s2", {"rad": 2, "s": -2})):
         m.unit(name, **exps)
-    g = m.parameter("g", 9.80665, "m/s2", "gravity (the IMU's model of it)")
+    g = m.parameter("g", G_PLANT, "m/s2", "gravity (the IMU's model of it; default: the plants' "
+                    "and the IMU's value)")
     N = {n: m.parameter(n, v, u, d) for n, v, u, d in NOISE}
     I0 = {n: m.parameter(n, v, u, d) for n, v, u, d in INITIAL}
     delay = m.parameter("gnss_delay_steps", 0.0, "1", f"GNSS latency in communication steps, "

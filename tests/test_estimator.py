@@ -21,8 +21,9 @@ from scipy.stats import chi2
 from cyclo_cosim import paths
 from cyclo_cosim.fmu_build.build import build
 from cyclo_cosim.master import ExternalInputs, InstanceSpec, System, simulate
+from models_src.parameters import params
 
-G = 9.80665
+G = params("vehicle")["g"]   # the estimator's default gravity (= the plants' and the IMU's)
 SENSORS = ["acc_x", "acc_y", "acc_z", "gyro_x", "gyro_y", "gyro_z", "gnss_x", "gnss_y",
            "gnss_z", "gnss_vx", "gnss_vy", "gnss_vz", "gnss_count", "baro_z", "mag_yaw",
            "odom_speed"]
