@@ -204,3 +204,21 @@ def test_distribution_and_success_over_runs():
     assert d["mean"] == 4.0 and run_criteria.distribution([np.nan]) == {"n": 0}
     s = pd.DataFrame({"status": ["ok", "ok", "failed", "ok"], "f": [1.0, 0.0, 1.0, np.nan]})
     assert run_criteria.succeeded(s, "f").tolist() == [True, False, False, False]
+
+
+def test_failed_runs_table_without_swept_parameters(tmp_path):
+    """A seeds-only sweep (no swept parameter) and a failure reason with a '|': the failing
+    runs' table keeps one cell per column (it had a header of 4 and a separator of 3 cells)."""
+    (tmp_path / "sweep.json").write_text(json.dumps({"params": []}))
+    pd.DataFrame({"run": [0, 1, 2], "status": ["ok", "ok", "error"],
+                  "reason": ["", "", "doStep failed | NaN in aerial.z"],
+                  "pass.all": [1.0, 0.0, np.nan], "pass.hold": [1.0, 0.0, np.nan],
+                  "crit.hold": [0.01, 2.0, np.nan]}).to_parquet(tmp_path / "summary.parquet")
+    text = R.report(tmp_path)
+    part = text.split("## Runs that did not succeed")[1].strip().splitlines()
+    rows = [line for line in part if line.startswith("|")]
+    assert rows[0] == "| run | status | failed criteria |"
+    cells = lambda line: len(line.replace("\\|", "").strip("|").split("|"))
+    assert all(cells(line) == 3 for line in rows), rows
+    assert rows[2] == "| 1 | ok | hold |"
+    assert rows[3] == "| 2 | error | doStep failed \\| NaN in aerial.z |"

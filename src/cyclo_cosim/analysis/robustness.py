@@ -243,15 +243,15 @@ def report(directory, kind: str | None = None, title: str | None = None):
     if fails.empty:
         lines.append("None.")
     else:
-        lines += ["| run | status | " + " | ".join(params) + " | failed criteria |",
-                  "|---" * (len(params) + 3) + "|"]
+        rows = []
         for _, row in fails.head(50).iterrows():
             failed = [c for c in names if not row.get(f"pass.{c}", 0) == 1]
             why = ", ".join(failed) if row["status"] == "ok" else str(row["reason"])[:80]
-            lines.append(f"| {row['run']} | {row['status']} | " + " | ".join(
-                f"{row[p]:.6g}" for p in params) + f" | {why} |")
+            rows.append([str(row["run"]), markdown.escape(row["status"]),
+                         *(f"{row[p]:.6g}" for p in params), markdown.escape(why)])
         if len(fails) > 50:
-            lines.append(f"| ... {len(fails) - 50} more |")
+            rows.append([f"... {len(fails) - 50} more", *[""] * (len(params) + 2)])
+        lines.append(markdown.table(["run", "status", *params, "failed criteria"], rows))
     pngs = _plots(d, summary, names, others, params, success)
     lines += ["", *[f"![{p.stem}]({p.name})" for p in pngs], ""]
     text = "\n".join(lines)
