@@ -40,6 +40,7 @@ import casadi as ca
 from cyclo_cosim.fmu_build.model import Model
 from models_src import estimator_ekf as E
 from models_src import vehicle as V
+from models_src.vehicle import check_parameters
 from models_src.parameters import params
 
 G_PLANT = params("vehicle")["g"]      # the plants' and the IMU's gravity (9.81, paper eq. 3)
@@ -125,7 +126,8 @@ def define() -> Model:
     N = {n: m.parameter(n, v, u, d) for n, v, u, d in NOISE}
     I0 = {n: m.parameter(n, v, u, d) for n, v, u, d in INITIAL}
     delay = m.parameter("gnss_delay_steps", 0.0, "1", f"GNSS latency in communication steps, "
-                        f"0..{MAX_DELAY} (rounded): a fix is compared with the estimate of "
+                        f"an integer 0..{MAX_DELAY} (others fail the first step): a fix is "
+                        "compared with the estimate of "
                         "that many steps ago")
     u = {n: m.input(n, s, un, d) for n, s, un, d in SENSOR_INPUTS}
     mode = m.input("mode", 2, None, "vehicle mode, 1 terrestrial (odometry fused), 2 aerial, "
@@ -168,6 +170,8 @@ def define() -> Model:
     last_surface = m.state("last_surface", 1.0, "1", "1 if the vehicle rested on a surface at "
                            "the last step", discrete=True)
 
+    check_parameters(m, [("gnss_delay_steps", "integer", MAX_DELAY + 1)])
+
     # -- 1. prediction -----------------------------------------------------------------------
     f = ca.vertcat(u["acc_x"], u["acc_y"], u["acc_z"])
     w = ca.vertcat(u["gyro_x"], u["gyro_y"], u["gyro_z"])
@@ -185,7 +189,7 @@ def define() -> Model:
 
     # -- 2. corrections ----------------------------------------------------------------------
     dx = ca.SX.zeros(E.N_ERR)
-    k_delay = ca.fmin(ca.fmax(ca.floor(delay + 0.5), 0), MAX_DELAY)
+    k_delay = delay             # an integer 0..MAX_DELAY (check_parameters)
     # the estimate the fix is compared with: now (k = 0) or k steps ago (the register holds
     # the estimates after the previous steps' updates, so past1 is one step ago)
     ref = [E.gnss_position(x1, i) if i < 3 else x1[i] for i in range(6)]

@@ -12,8 +12,9 @@ atmosphere, multipath), stationary with standard deviation ``pos_gm_std_h`` / ``
 (it starts from that distribution at the first fix); the discretisation is exact for any dt.
 The white part is the fix-to-fix scatter. Latency: the fix and ``gnss_count`` come out
 ``latency_steps`` communication steps after a sensor without latency would show them (a shift
-register of ``MAX_LATENCY_STEPS`` + 1 slots; ``latency_steps`` is rounded and must lie in
-0 .. MAX_LATENCY_STEPS, else the first doStep fails naming ``latency_steps_out_of_range``).
+register of ``MAX_LATENCY_STEPS`` + 1 slots; ``latency_steps`` must be an integer in
+0 .. MAX_LATENCY_STEPS, else the first doStep fails naming ``latency_steps_out_of_range``: a
+latency of 2.6 steps is refused, not rounded).
 ``gnss_count`` increments when a new fix appears at the output. Outputs are 0 before the first
 fix reaches the output (``gnss_count`` = 0).
 """
@@ -32,12 +33,13 @@ def define():
               "error, latency, seeded (MRG32k3a)", solver_step=1.0)
     s = Sampler(m, "gnss", count_output=False)
     P = declare(m, "sensors", "gnss", NOISE)
-    lat = ca.floor(P["latency_steps"] + 0.5)
+    lat = P["latency_steps"]
     m.state("latency_steps_out_of_range", 0.0, "1",
-            f"NaN (doStep fails) unless 0 <= latency_steps <= {MAX_LATENCY_STEPS}")
+            f"NaN (doStep fails) unless latency_steps is an integer 0 .. {MAX_LATENCY_STEPS}")
     m.derivative("latency_steps_out_of_range", 0)
     m.update("latency_steps_out_of_range",
-             ca.if_else(ca.logic_and(lat >= 0, lat <= MAX_LATENCY_STEPS), 0.0, float("nan")))
+             ca.if_else(ca.logic_and(ca.logic_and(lat >= 0, lat <= MAX_LATENCY_STEPS),
+                                     lat == ca.floor(lat)), 0.0, float("nan")))
     p = [m.input(a, 0.0, "m", f"true position {a} (world), bus.{a}") for a in "xyz"]
     v = [m.input(f"v{a}", 0.0, "m/s", f"true velocity {a} (world), bus.v{a}") for a in "xyz"]
     xi = s.rng.normals(9)

@@ -344,3 +344,16 @@ def test_robust_mission_sweep_small_version(tmp_path):
 def pd_read(path):
     import pandas as pd
     return pd.read_csv(path)
+
+
+@pytest.mark.parametrize("d", [2.5, 11, -1])
+def test_a_gnss_delay_it_cannot_honour_fails_the_first_step(fmu, d, capfd, caplog):
+    """gnss_delay_steps is an integer 0..10: 2.5 is refused, not rounded (nor 11 clipped)."""
+    n, h = 5, 0.01
+    system = System(instances=[InstanceSpec("est", fmu, {"gnss_delay_steps": d})],
+                    connections=[], start=0.0, stop=n * h, step=h, record=["est.x"])
+    res = simulate(system)
+    assert res.status == "failed" and res.failure["instance"] == "est"
+    assert res.failure["time"] == 0.0
+    log = capfd.readouterr().out + capfd.readouterr().err + caplog.text
+    assert "parameter gnss_delay_steps = " in log and "must be an integer in [0, 11)" in log

@@ -292,7 +292,8 @@ def test_same_seed_same_bytes_other_seed_other_noise(master, tmp_path):
                                         ("gnss.dt=0.01", "dt_not_multiple_of_step"),
                                         ("gnss.seed=1.5", "seed_not_integer_0_to_2p20"),
                                         ("gnss.seed=-1", "seed_not_integer_0_to_2p20"),
-                                        ("gnss.latency_steps=17", "latency_steps_out_of_range")])
+                                        ("gnss.latency_steps=17", "latency_steps_out_of_range"),
+                                        ("gnss.latency_steps=2.5", "latency_steps_out_of_range")])
 def test_unusable_parameters_fail_the_first_step_naming_them(master, tmp_path, caplog, bad,
                                                             state):
     """dt not a whole multiple of the step (0.05 / 0.02, or shorter than the step), a seed
