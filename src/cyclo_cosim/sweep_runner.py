@@ -61,6 +61,8 @@ def _resident_class():
         instances are still created and freed per run (fmiXInstantiate / FreeInstance), only
         the dlclose and the removal of the extraction are left for the runner's exit."""
 
+        keeps_extraction = True  # simulate()'s cleanup leaves it (no threads started for it)
+
         def release_slave(self, slave):
             entry = self._library.get(type(slave))
             if entry is not None:
@@ -76,12 +78,16 @@ def _resident_class():
 
 
 class ModelCache:
-    """One ResidentModel per (FMU file, interface), and one renamed view per name mapping."""
+    """One ResidentModel per (FMU file, interface), one renamed view per name mapping, and
+    the master's check and plan per system structure (``master.plan_cache``)."""
 
     def __init__(self):
+        from .master.plan_cache import PlanCache
+
         self.cls = _resident_class()
         self.models = {}
         self.views = {}
+        self.plans = PlanCache()  # checked and planned once per structure, not per run
 
     def get(self, path, interface):
         key = (str(path), interface)
@@ -202,7 +208,8 @@ def run_one(cache, base, point, opts) -> dict:
     try:
         system = apply_point(base, point)
         models = cache.for_system(system)
-        result = simulate(system, kernel=opts.get("kernel", "auto"), models=models)
+        result = simulate(system, kernel=opts.get("kernel", "auto"), models=models,
+                          plans=cache.plans)
     except CosimError as err:  # a value the FMU or the master refuses: bad input (exit 2)
         return {"status": "failed", "returncode": 2, "reason": str(err).replace("\n", " | "),
                 "sim_wall_s": time.perf_counter() - t0, "sim_cpu_s": time.process_time() - c0,

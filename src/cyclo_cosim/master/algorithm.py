@@ -196,25 +196,7 @@ class Resolved:
             raise FmuError("FMU check failed:\n  " + "\n  ".join(problems))
         self.me = {s.name: s.me or MeSettings() for s in system.instances
                    if s.interface == "me"}
-        self.values = {}
-        for spec in system.instances:
-            m, vals = self.models[spec.name], []
-            for var, value in spec.values.items():
-                key = f"{w}: instances.{spec.name}.parameters.{var}"
-                if var not in m.variables:
-                    raise MasterError(f"{key}: FMU {m.path.name} {m.describe_missing(var)}")
-                v = m.variables[var]
-                if v.causality == "structuralParameter":
-                    raise MasterError(f"{key}: '{var}' is a structural parameter; changing it "
-                                   "needs FMI 3 Configuration Mode, which the master does not "
-                                   "use (array sizes come from its start value)")
-                if v.causality not in ("parameter", "input") and v.start is None:
-                    raise MasterError(f"{key}: '{var}' is {v.causality}; only parameters and "
-                                   "inputs (or variables with a start value) can be set")
-                x = convert(v, value, key)
-                check_value(v, x, key, system.allow_nonfinite)
-                vals.append((v, x))
-            self.values[spec.name] = vals
+        self.bind(system)  # the values, checked where they always were (message order)
         self.interfaces = {n: m.variables for n, m in self.models.items()}
         errors, self.warnings = check_connections(self.interfaces, system.connections,
                                                   f"{w}: connections", self.models)
@@ -283,6 +265,32 @@ class Resolved:
         self.memory_bytes = 8 * (self.rows * len(self.record) + self.nsteps * len(self.ext_keys))
         _check_memory(self, w)
 
+    def bind(self, system: System):
+        """Check ``system``'s parameter and start values against the FMUs and take them as
+        this run's: the only part of the resolution that depends on values (the plan and
+        the program do not), so a ``PlanCache`` re-runs just this for a run that changes
+        values only. ``system`` must have the structure this was resolved from."""
+        w = system.where
+        values = {}
+        for spec in system.instances:
+            m, vals = self.models[spec.name], []
+            for var, value in spec.values.items():
+                key = f"{w}: instances.{spec.name}.parameters.{var}"
+                if var not in m.variables:
+                    raise MasterError(f"{key}: FMU {m.path.name} {m.describe_missing(var)}")
+                v = m.variables[var]
+                if v.causality == "structuralParameter":
+                    raise MasterError(f"{key}: '{var}' is a structural parameter; changing it "
+                                   "needs FMI 3 Configuration Mode, which the master does not "
+                                   "use (array sizes come from its start value)")
+                if v.causality not in ("parameter", "input") and v.start is None:
+                    raise MasterError(f"{key}: '{var}' is {v.causality}; only parameters and "
+                                   "inputs (or variables with a start value) can be set")
+                x = convert(v, value, key)
+                check_value(v, x, key, system.allow_nonfinite)
+                vals.append((v, x))
+            values[spec.name] = vals
+        self.system, self.values = system, values
 
     def _share_models(self, system, given):
         """One ``FmuModel`` (one read of the modelDescription, one extraction, one loaded
@@ -347,13 +355,17 @@ def _check_memory(r, w):
 
 
 def simulate(system: System, progress=False, kernel="auto", models=None,
-             fmi_logging=None) -> SimResult:
+             fmi_logging=None, plans=None) -> SimResult:
     """Run ``system``; ``kernel`` is "c", "python" or "auto" (C when it can be built, else
     Python with a warning; ``SimResult.executor`` says which ran). ``progress``: False, True
     (a bar on a terminal), "bar", "lines" (see ``progress.py``); ``fmi_logging``: a
-    ``fmu_log.Logging`` to switch the FMUs' debug logging on."""
-    r = Resolved(system, models)
-    prog = build_program(r.plan, r.models, r.connections, r.record, r.ext_keys, r.periods)
+    ``fmu_log.Logging`` to switch the FMUs' debug logging on; ``plans``: a
+    ``plan_cache.PlanCache`` that keeps the check and plan of a structure for later runs."""
+    if plans is not None:
+        r, prog = plans.resolve(system, models)
+    else:
+        r = Resolved(system, models)
+        prog = build_program(r.plan, r.models, r.connections, r.record, r.ext_keys, r.periods)
     executor = choose_executor(kernel, prog, r)
     use_c = executor["name"] == "c"
     solver = None
@@ -424,7 +436,8 @@ def _cleanup(models):
     should end at once."""
     from concurrent.futures import ThreadPoolExecutor
 
-    models = list({id(m): m for m in models if m._unzipdir is not None}.values())
+    models = list({id(m): m for m in models if m._unzipdir is not None
+                   and not getattr(m, "keeps_extraction", False)}.values())
     if len(models) > 1:
         with ThreadPoolExecutor(min(len(models), 8)) as pool:
             list(pool.map(lambda m: m.cleanup(), models))
