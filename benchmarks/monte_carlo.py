@@ -8,16 +8,20 @@ apart and included in the ratio), the ideal time N x simulate / workers (from th
 simulate times measured in the same sweep), their ratio (goal <= 1.15), the same with CPU
 seconds, and the client's resident memory (VmRSS, sampled every 0.5 s) at 10 %, 50 % and
 100 % of the runs and its peak: bounded memory means it does not grow with the runs done.
+
+Per-run overhead in CPU ms (not inflated by other processes on a loaded machine): the CPU of
+every process of the sweep (``sweep_cpu``: client + scheduler, workers, runners) over the
+run phase, minus the runs' own simulate() CPU, divided by the number of runs; and by role.
 """
 import argparse
 import os
-import resource
 import sys
 import tempfile
 import threading
 import time
 from pathlib import Path
 
+import sweep_cpu
 from cyclo_cosim import paths
 from cyclo_cosim.sweep_file import merge_sweep_file
 from cyclo_cosim.sweep import Sweep, make_client, parse_metrics, parse_params, run_sweep
@@ -79,18 +83,14 @@ def main():
         sampler = Sampler(out / "records.jsonl")
         rss0 = rss_mib()
         sampler.start()
-        ru0 = [resource.getrusage(w) for w in (resource.RUSAGE_SELF, resource.RUSAGE_CHILDREN)]
+        cpu0 = sweep_cpu.snapshot()
         try:
             df = run_sweep(sweep, out, client=client, progress=True)
+            roles = sweep_cpu.used(cpu0, sweep_cpu.snapshot())  # runners still alive here
         finally:
             sampler.stop.set()
             client.close()
             cluster.close()
-        # every process of the sweep: this one (client + the LocalCluster's scheduler) and the
-        # workers and their runners (children waited for when the cluster closed)
-        ru1 = [resource.getrusage(w) for w in (resource.RUSAGE_SELF, resource.RUSAGE_CHILDREN)]
-        all_cpu = sum((b.ru_utime - a.ru_utime) + (b.ru_stime - a.ru_stime)
-                      for a, b in zip(ru0, ru1))
     load1 = os.getloadavg()
     n = len(df)
     ok = int((df["status"] == "ok").sum())
@@ -110,11 +110,23 @@ def main():
     call = df["sim_call_s"].sum()
     print()
     print(f"the same ratio with simulate = the whole simulate() call (adds the master's checks "
-          f"and plan, {1e3 * (call - sim) / n:.1f} ms per run): "
-          f"{elapsed / (call / args.workers):.3f}")
-    print(f"CPU: all processes of the sweep (client, scheduler, workers, runners) used "
-          f"{all_cpu:.1f} s for {sim_cpu:.1f} s of simulate() CPU: ratio {all_cpu / sim_cpu:.3f} "
-          "(not inflated by other processes on the machine)")
+          f"and plan, {1e3 * (call - sim) / n:.2f} ms per run): "
+          f"{elapsed / (call / args.workers):.3f}; after the warm-up and before the summary "
+          f"({df.attrs.get('summary_s', 0.0):.1f} s): "
+          f"{(elapsed - warm - df.attrs.get('summary_s', 0.0)) / (call / args.workers):.3f}")
+    total = sum(roles.values())
+    print()
+    print("| CPU ms per run | client + scheduler | workers | runners (all) | runners minus "
+          "simulate() | all processes | simulate() call | overhead (all - simulate) | "
+          "overhead / simulate |")
+    print("|---|---|---|---|---|---|---|---|---|")
+    print(f"| | {1e3 * roles['client'] / n:.2f} | {1e3 * roles['worker'] / n:.2f} | "
+          f"{1e3 * roles['runner'] / n:.2f} | {1e3 * (roles['runner'] - sim_cpu) / n:.2f} | "
+          f"{1e3 * total / n:.2f} | {1e3 * sim_cpu / n:.2f} | "
+          f"{1e3 * (total - sim_cpu) / n:.2f} | {(total - sim_cpu) / sim_cpu:.3f} |")
+    print("(CPU of every process of the sweep from the start of run_sweep to its end, the "
+          "warm-up's runner start included; simulate() call = each run's CPU from its point "
+          "to its SimResult, measured in the runner)")
     print()
     print("| client RSS MiB | before sweep | 10 % runs | 50 % runs | 100 % runs | peak |")
     print("|---|---|---|---|---|---|")

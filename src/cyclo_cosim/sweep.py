@@ -67,6 +67,7 @@ import numpy as np
 
 from .atomic import write_atomic
 from .errors import CliError
+from .sweep_cluster import make_client  # noqa: F401  (the sweep's client; re-exported)
 
 STATS = ("final", "min", "max", "mean", "rms")
 MAX_RUNS = 1_000_000  # a sweep's points, task records and summary rows are held in memory
@@ -653,23 +654,6 @@ def task_hash(spec: dict, params: dict) -> str:
     return hashlib.sha256(text.encode()).hexdigest()[:16]
 
 
-def make_client(scheduler=None, workers=2):
-    """A dask.distributed Client: connected to ``scheduler`` or on a new LocalCluster of
-    ``workers`` single-threaded worker processes. Returns (client, cluster_or_None)."""
-    from distributed import Client, LocalCluster
-
-    if scheduler:
-        try:
-            return Client(scheduler, timeout="10s"), None
-        except (OSError, TimeoutError) as err:
-            raise CliError(f"--scheduler {scheduler}: cannot connect ({err})") from None
-    if workers < 1:
-        raise CliError(f"--workers must be >= 1, got {workers}")
-    cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
-                           dashboard_address=":0", memory_limit=0, silence_logs=40)
-    return Client(cluster), cluster
-
-
 def run_sweep(sweep: Sweep, out_dir, scheduler=None, workers=2, progress=True, client=None):
     """Run (or resume) the sweep into ``out_dir``; returns the summary DataFrame (read back
     from summary.parquet; ``attrs``: elapsed_s, executed, keep_csv)."""
@@ -718,7 +702,9 @@ def run_sweep(sweep: Sweep, out_dir, scheduler=None, workers=2, progress=True, c
             _execute(client, (task(i) for i in todo), len(todo), base, output, len(pts),
                      len(done), progress)
         output.close()
+        t_summary = time.perf_counter()
         output.write_summary(pts)
+        output.summary_s = time.perf_counter() - t_summary
     finally:
         output.close()
         if own and base is not None and todo:
@@ -730,7 +716,8 @@ def run_sweep(sweep: Sweep, out_dir, scheduler=None, workers=2, progress=True, c
     elapsed = time.perf_counter() - t0
     df = pd.read_parquet(out / "summary.parquet")
     df.attrs.update(elapsed_s=elapsed, executed=len(todo), keep_csv=keep_csv,
-                    warmup_s=getattr(output, "warmup_s", 0.0))
+                    warmup_s=getattr(output, "warmup_s", 0.0),
+                    summary_s=getattr(output, "summary_s", 0.0))
     return df
 
 
