@@ -50,6 +50,7 @@ writes its files into the output directory (needs a shared file system).
 from __future__ import annotations
 
 import fnmatch
+import functools
 import hashlib
 import itertools
 import json
@@ -340,13 +341,20 @@ def frame_metrics(df, metrics, signals=None) -> dict:
                          metrics, signals)
 
 
+@functools.lru_cache(maxsize=64)
+def _selected(names: tuple, signals: tuple) -> tuple:
+    """The columns the statistics cover (every run of a sweep has the same: matched once)."""
+    cols = [c for c in names if c != "time"]
+    if signals:
+        cols = [c for c in cols if any(fnmatch.fnmatchcase(c, p) for p in signals)]
+    return tuple(cols)
+
+
 def table_metrics(names, column, frame, metrics, signals=None) -> dict:
     """``frame_metrics`` on any table: ``names`` (``time`` first), ``column(name)`` -> float
     array, ``frame()`` -> the DataFrame, made only if a ``call:`` metric needs it (the runner
     computes the statistics on the arrays it has, without building a DataFrame)."""
-    cols = [c for c in names if c != "time"]
-    if signals:
-        cols = [c for c in cols if any(fnmatch.fnmatchcase(c, p) for p in signals)]
+    cols = _selected(tuple(names), tuple(signals or ()))
     out, owner, df = {}, {}, None
     for m in metrics:
         if m.startswith("call:"):
@@ -792,6 +800,7 @@ def _task_failed(ts, reason) -> list:
 def _execute(client, tasks, n_tasks, base, output, total, skipped, progress):
     """Submit ``tasks`` (an iterator) keeping at most ``_window`` in flight, and hand each
     record to ``output`` as it arrives (memory bounded whatever the number of runs)."""
+    import pickle
     import uuid
     from concurrent.futures import CancelledError
 
@@ -815,8 +824,11 @@ def _execute(client, tasks, n_tasks, base, output, total, skipped, progress):
         scatter()
         batch = _batch_size(n_tasks, _threads(client))
 
-        def submit(ts, attempt=0):
-            return client.submit(run_batch, ts, deps["base"], deps["blobs"], pure=False,
+        def submit(ts, attempt=0):  # the batch as bytes: Dask walks every nested dict of a
+            # task's arguments looking for futures (0.3 ms per run on the client); bytes it
+            # passes as they are
+            return client.submit(run_batch, pickle.dumps(ts, protocol=5), deps["base"],
+                                 deps["blobs"], pure=False,
                                  key=f"sweep-run-{ts[0]['run']}-{ts[0]['hash']}-{token}"
                                      f"{f'-retry{attempt}' if attempt else ''}")
 
@@ -870,7 +882,8 @@ def _execute(client, tasks, n_tasks, base, output, total, skipped, progress):
             del fut
             for t, rec in zip(ts, recs):
                 rec["metrics_spec"] = t["metrics_spec"]
-                output.add(rec)
+                output.add(rec, flush=False)
+            output.flush()  # the batch's journal lines at once
             del recs
             next_task()
             bar.update(len(ts))

@@ -99,22 +99,28 @@ class Output:
         pat = re.compile(r"run_(\d+)\.(csv|json|log|task\.json)$")
         for f in self.runs.iterdir():
             m = pat.match(f.name)
-            if m and (int(m.group(1)) >= self.n or len(m.group(1)) != self.width):
-                f.unlink(missing_ok=True)
+            if m and (int(m.group(1)) >= self.n or len(m.group(1)) != self.width
+                      or not self.keep_csv and int(m.group(1)) not in done):
+                f.unlink(missing_ok=True)  # without CSVs: the files of every run to do, now
         for r in done.values():
             self.counts[r["status"]] = self.counts.get(r["status"], 0) + 1
         self._f = open(self.journal, "a", encoding="utf-8")
 
     # -- one finished run ----------------------------------------------------------------------
-    def add(self, rec: dict):
-        """Write a finished run's files (if kept) and its journal line."""
+    def add(self, rec: dict, flush=True):
+        """Write a finished run's files (if kept) and its journal line (``flush=False``: the
+        caller flushes once for the records that arrived together, ``flush()``)."""
         if not rec.pop("written", False):  # the legacy subprocess task wrote its own files
             self.add_files(rec)
         line = json.dumps({k: _clean(v) for k, v in rec.items()}
                           | {"metrics": {k: _clean(v) for k, v in rec["metrics"].items()}})
         self._f.write(line + "\n")
-        self._f.flush()
+        if flush:
+            self._f.flush()
         self.counts[rec["status"]] = self.counts.get(rec["status"], 0) + 1
+
+    def flush(self):
+        self._f.flush()
 
     def add_files(self, rec: dict):
         """The run's files: old ones removed, CSV + sidecar + log + record when kept (the
@@ -122,17 +128,18 @@ class Output:
         csv = self.csv_path(rec["run"])
         data, side, log = rec.pop("csv_bytes", None), rec.pop("sidecar", None), \
             rec.pop("log", None)
+        if not self.keep_csv:
+            return  # start() removed the old files of every run to do (no unlinks per run)
         for suffix in RUN_FILES:  # never an old run's file beside a new record
             Path(str(csv)[:-4] + suffix).unlink(missing_ok=True)
-        if self.keep_csv:
-            if data is not None:
-                write_atomic(csv, data)
-                write_atomic(csv.with_suffix(".json"), side)
-                rec["csv"] = csv.name
-            if log is not None:
-                write_atomic(csv.with_suffix(".log"), log)
-            write_atomic(csv.with_suffix(".task.json"),
-                         json.dumps(rec, indent=1, allow_nan=True) + "\n")
+        if data is not None:
+            write_atomic(csv, data)
+            write_atomic(csv.with_suffix(".json"), side)
+            rec["csv"] = csv.name
+        if log is not None:
+            write_atomic(csv.with_suffix(".log"), log)
+        write_atomic(csv.with_suffix(".task.json"),
+                     json.dumps(rec, indent=1, allow_nan=True) + "\n")
 
     def close(self):
         if self._f is not None:

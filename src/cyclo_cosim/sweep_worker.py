@@ -343,10 +343,14 @@ def run_remote(task: dict, base: dict, blobs: dict) -> dict:
     return rec
 
 
-def run_batch(tasks: list, base: dict, blobs: dict) -> list:
+def run_batch(tasks, base: dict, blobs: dict) -> list:
     """Several runs in one Dask task (large sweeps: the scheduler's and client's cost per task
     is paid once per batch); each run keeps its own timeout and status, and a run that crashes
-    or hangs replaces the runner before the next run of the batch."""
+    or hangs replaces the runner before the next run of the batch. ``tasks``: a list, or the
+    list pickled (what the sweep sends: opaque to Dask's search for futures in arguments)."""
+    if isinstance(tasks, bytes):
+        import pickle
+        tasks = pickle.loads(tasks)
     return [run_remote(t, base, blobs) for t in tasks]
 
 
