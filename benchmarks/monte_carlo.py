@@ -128,10 +128,14 @@ def main():
           "warm-up's runner start included; simulate() call = each run's CPU from its point "
           "to its SimResult, measured in the runner)")
     print()
-    print("| client RSS MiB | before sweep | 10 % runs | 50 % runs | 100 % runs | peak |")
-    print("|---|---|---|---|---|---|")
+    print("| client RSS MiB | before sweep | 10 % runs | 50 % runs | 90 % runs | 100 % runs "
+          "(summary being written) | peak |")
+    print("|---|---|---|---|---|---|---|")
     print(f"| | {rss0:.0f} | {sampler.at(n // 10):.0f} | {sampler.at(n // 2):.0f} | "
-          f"{sampler.at(n):.0f} | {peak:.0f} |")
+          f"{sampler.at(9 * n // 10):.0f} | {sampler.at(n):.0f} | {peak:.0f} |")
+    print("(the step before 10 % is one-time: pandas and the scenario check are imported and "
+          "loaded when the sweep starts; 10 -> 90 %: what the runs add, Dask's scheduler logs "
+          "until their caps included; the summary imports pyarrow and builds 2000-row chunks)")
     print()
     print(f"ratio sweep / (N x simulate / {args.workers}) = {elapsed / ideal:.3f} "
           f"({'met' if elapsed / ideal <= 1.15 else 'NOT met'}; goal <= 1.15); load average "
