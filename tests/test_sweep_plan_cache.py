@@ -14,7 +14,7 @@ import dataclasses
 
 import pytest
 
-from _c_fmus import build_c_fmu
+from cfmus.build import build
 from _master_fixtures import demo, write_scenario  # noqa: F401  (fixture)
 from cyclo_cosim import paths, results, scenario
 from cyclo_cosim.master import simulate
@@ -80,7 +80,7 @@ def test_reused_plan_gives_the_bytes_of_a_fresh_plan(cache):
 @pytest.fixture(scope="module")
 def cfmus(tmp_path_factory):
     d = tmp_path_factory.mktemp("cfmus")
-    return {n: build_c_fmu(n, d) for n in ("alltypes3", "strings2")}
+    return {n: build(n, fmi, d) for n, fmi in (("alltypes3", 3), ("strings2", 2))}
 
 
 def test_reused_plan_keeps_string_values_per_run(cache, cfmus, tmp_path):
