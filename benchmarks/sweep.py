@@ -16,7 +16,9 @@ efficiency = sum of the runs' simulate times (``SimResult.wall_time``, the sidec
 wall_time_s) / sum of the task wall times (all the worker spent on the run: hand-over to the
 runner, simulate, metrics, results back); the same ratio in CPU seconds (simulate CPU / task
 CPU in worker + runner), which other processes on the machine do not inflate; speed-up =
-sweep time with 1 worker / with 2 (after the warm-up).
+sweep time with 1 worker / with 2 (after the warm-up), also without the summary tables written
+at the end (serial, the same with 1 or 2 workers: about 0.1-0.2 s, a tenth of a 16-run
+mission sweep's run phase on 2 workers).
 """
 import argparse
 import json
@@ -68,6 +70,7 @@ def one(scenario, param, runs, workers, tmp, name, **kw):
     return dict(name=name, workers=workers, start=start, elapsed=df.attrs["elapsed_s"],
                 eff_call=call / sum(task) if call else None,
                 warm=warm, run_phase=df.attrs["elapsed_s"] - warm, sim=sum(sim),
+                summary=df.attrs.get("summary_s", 0.0),
                 task=sum(task), eff=sum(sim) / sum(task),
                 eff_cpu=(sum(sim_cpu) / sum(cpu)) if sim_cpu else None,
                 med_task=statistics.median(task), med_sim=statistics.median(sim),
@@ -107,6 +110,7 @@ def main():
               f"{args.runs / r['run_phase']:.2f} | {r['med_task']:.4f} | {r['med_sim']:.4f} | "
               f"{r['eff']:.3f} | {call} | {cpu} | {r['load']:.2f} |")
     speedup = r1["run_phase"] / r2["run_phase"]
+    runs_only = (r1["run_phase"] - r1["summary"]) / (r2["run_phase"] - r2["summary"])
     print()
     print(f"plain `cyclo-cosim run` subprocess: median {statistics.median(walls):.3f} s wall, "
           f"simulate {statistics.median(sims):.3f} s (sidecar)")
@@ -114,7 +118,9 @@ def main():
           f"(goal >= 0.85: {'met' if r2['eff'] >= 0.85 else 'NOT met'} on wall time)")
     print(f"speed-up 2 vs 1 workers (sweep after warm-up): {speedup:.2f}x (goal >= 1.85x: "
           f"{'met' if speedup >= 1.85 else 'NOT met'}); load average at end "
-          f"{os.getloadavg()[0]:.2f} (other processes on the 2 cores lower the speed-up)")
+          f"{os.getloadavg()[0]:.2f} (other processes on the 2 cores lower the speed-up); "
+          f"without the summary written at the end ({r1['summary']:.2f} / {r2['summary']:.2f} "
+          f"s): {runs_only:.2f}x")
     return 0
 
 

@@ -821,6 +821,7 @@ def _execute(client, tasks, n_tasks, base, output, total, skipped, progress):
             deps["blobs"] = {sha: client.scatter(b, broadcast=True, hash=False)
                              for sha, b in blobs.items()}
 
+        t_setup = time.perf_counter()
         scatter()
         batch = _batch_size(n_tasks, _threads(client))
 
@@ -832,7 +833,8 @@ def _execute(client, tasks, n_tasks, base, output, total, skipped, progress):
                                  key=f"sweep-run-{ts[0]['run']}-{ts[0]['hash']}-{token}"
                                      f"{f'-retry{attempt}' if attempt else ''}")
 
-        output.warmup_s = _warm_up(client, deps["base"], deps["blobs"], token)
+        _warm_up(client, deps["base"], deps["blobs"], token)
+        output.warmup_s = time.perf_counter() - t_setup  # inputs to the workers + warm-up
     else:
         scatter = None
 
