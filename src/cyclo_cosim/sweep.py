@@ -757,11 +757,20 @@ BATCH_MAX = 16
 RESUBMIT_MAX = 5  # a batch cancelled by the cluster (lost dependencies) is submitted again
 
 
+TASKS_PER_THREAD = 4  # at least this many tasks per worker thread before runs are batched
+
+
 def _batch_size(n_runs: int, threads: int) -> int:
-    """Runs per Dask task: 1 for small sweeps (best balance, a lost worker loses one run),
-    up to BATCH_MAX when there are at least 32 tasks per worker thread even so (the
-    scheduler's and client's cost per task is then paid once per batch)."""
-    return max(1, min(BATCH_MAX, n_runs // (32 * threads)))
+    """Runs per Dask task: as many as leave ``TASKS_PER_THREAD`` tasks per worker thread (the
+    load stays balanced to within one batch), at most BATCH_MAX, at least 1.
+
+    Every task wakes the scheduler, the client and a worker process, and on a machine whose
+    cores all run runners those wake-ups cost the runs more than their CPU time (preemption,
+    cold caches): 32 mission runs on 2 workers, one task per run, stepped 5-8 % slower than
+    on 1 worker and the speed-up was 1.73-1.79x; in tasks of 4 runs they stepped as fast as
+    on 1 worker, 1.88-2.00x (benchmarks/sweep.py). Each run keeps its own timeout, status
+    and fresh runner after a failure (``sweep_worker.run_batch``)."""
+    return max(1, min(BATCH_MAX, n_runs // (TASKS_PER_THREAD * threads)))
 
 
 def _run_tasks(tasks):
