@@ -1,6 +1,6 @@
 """Sweep benchmark: per-run overhead (efficiency) and the speed-up of 2 Dask workers over 1.
 
-    python benchmarks/sweep.py [--runs 16] [--scenario scenarios/mission.toml]
+    python benchmarks/sweep.py [--runs 32] [--scenario scenarios/mission.toml]
                                [--param aerial.mass=0.056:0.084] [--no-legacy]
 
 Every run has different parameter values (Monte Carlo, seed 0), so nothing is skipped. Rows:
@@ -17,8 +17,12 @@ wall_time_s) / sum of the task wall times (all the worker spent on the run: hand
 runner, simulate, metrics, results back); the same ratio in CPU seconds (simulate CPU / task
 CPU in worker + runner), which other processes on the machine do not inflate; speed-up =
 sweep time with 1 worker / with 2 (after the warm-up), also without the summary tables written
-at the end (serial, the same with 1 or 2 workers: about 0.1-0.2 s, a tenth of a 16-run
-mission sweep's run phase on 2 workers).
+at the end (serial, the same with 1 or 2 workers: about 0.05-0.1 s).
+
+32 runs by default: 16 mission runs take ~1.3 s on 2 workers, a window in which the dispatch
+of the first tasks and the last results, and the batches of only 2 runs that 16 runs make
+(``sweep._batch_size``), hold the speed-up at 1.69-1.84x (idle, five runs); from 32 runs
+(batches of 4) it was 1.88-2.00x.
 """
 import argparse
 import json
@@ -81,7 +85,7 @@ def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--scenario", default=str(paths.ROOT / "scenarios" / "mission.toml"))
     ap.add_argument("--param", default="aerial.mass=0.056:0.084")
-    ap.add_argument("--runs", type=int, default=16)
+    ap.add_argument("--runs", type=int, default=32)
     ap.add_argument("--no-legacy", action="store_true", help="skip the subprocess-per-run row")
     args = ap.parse_args()
     scenario = Path(args.scenario).resolve()
