@@ -46,3 +46,20 @@ CHAIN = """
 def chain(tmp_path, fmi=2, extra="", name="chain.toml"):
     return write_scenario(tmp_path, CHAIN.replace("{v}", str(fmi)) + textwrap.dedent(extra),
                           name)
+
+
+# oscillator -> integrator at 10 ms, the integrator's own rate at RATE (a step_multiple or
+# step line): the multi-rate tests and the sweep plan cache's re-plan test
+SLOW = """
+    connections = ["osc.x -> integ.u"]
+    [run]
+    stop = 1.0
+    step = 0.01
+    [instances.osc]
+    fmu = "{fmus}/fmi2/demo_oscillator.fmu"
+    [instances.integ]
+    fmu = "{fmus}/fmi2/demo_integrator.fmu"
+    RATE
+    [record]
+    signals = ["osc.x", "integ.y", "integ.steps"]
+"""

@@ -3,25 +3,12 @@
 import numpy as np
 import pytest
 
-from _master_fixtures import demo, write_scenario  # noqa: F401  (fixture)
+from _master_fixtures import SLOW, demo, write_scenario  # noqa: F401  (fixture)
 from cyclo_cosim import scenario
 from cyclo_cosim.cli import main
 from cyclo_cosim.errors import CliError
 from cyclo_cosim.master import simulate
 
-SLOW = """
-    connections = ["osc.x -> integ.u"]
-    [run]
-    stop = 1.0
-    step = 0.01
-    [instances.osc]
-    fmu = "{fmus}/fmi2/demo_oscillator.fmu"
-    [instances.integ]
-    fmu = "{fmus}/fmi2/demo_integrator.fmu"
-    RATE
-    [record]
-    signals = ["osc.x", "integ.y", "integ.steps"]
-"""
 
 
 def run(path, kernel="auto", **kw):

@@ -15,7 +15,7 @@ import dataclasses
 import pytest
 
 from cfmus.build import build
-from _master_fixtures import demo, write_scenario  # noqa: F401  (fixture)
+from _master_fixtures import SLOW as SLOW_RATE, demo, write_scenario  # noqa: F401  (fixture)
 from cyclo_cosim import paths, results, scenario
 from cyclo_cosim.master import simulate
 from cyclo_cosim.master.algorithm import InstanceSpec, System
@@ -104,19 +104,7 @@ fmu = "{cfmus['strings2']}"
     assert cache.plans.hits == 2
 
 
-SLOW = """
-    connections = ["osc.x -> integ.u"]
-    [run]
-    stop = 1.0
-    step = 0.01
-    [instances.osc]
-    fmu = "{fmus}/fmi2/demo_oscillator.fmu"
-    [instances.integ]
-    fmu = "{fmus}/fmi2/demo_integrator.fmu"
-    step = 0.04
-    [record]
-    signals = ["osc.x", "integ.y", "integ.steps"]
-"""
+SLOW = SLOW_RATE.replace("RATE", "step = 0.04")
 
 
 def test_run_step_and_stop_are_planned_again(cache, demo, tmp_path):
