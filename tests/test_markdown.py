@@ -30,3 +30,16 @@ def test_number_and_escape():
     assert markdown.number(float("nan"), missing="—") == "—"
     assert markdown.number(7) == "7" and markdown.number(True) == "True"
     assert markdown.escape("a|b|c") == "a\\|b\\|c"
+
+
+def test_report_cells_with_a_pipe_stay_in_their_column():
+    """The study's and the robust mission's tables escape '|' in text cells (a failure
+    reason or a label with '|' split its row into one cell too many)."""
+    from cyclo_cosim.analysis.robust_mission import _md
+    from cyclo_cosim.study import _markdown
+    cells = lambda line: len(line.replace("\\|", "").strip("|").split("|"))
+    study = _markdown(pd.DataFrame({"PID": ["a|b", 1.5]}, index=["status", "rmse"]))
+    robust = _md(pd.DataFrame({"label": ["x|y"], "n": [2.0]}))
+    for text, n in ((study, 2), (robust, 2)):
+        assert all(cells(line) == n for line in text.splitlines()), text
+    assert "| status | a\\|b |" in study and "| x\\|y | 2 |" in robust

@@ -437,7 +437,7 @@ def _markdown(table: pd.DataFrame) -> str:
     dash."""
     def fmt(v):
         if isinstance(v, (int, np.integer, str)):
-            return str(v)
+            return markdown.escape(v)
         if v is None or (isinstance(v, float) and math.isnan(v)):
             return "—"
         return f"{v:.4g}"

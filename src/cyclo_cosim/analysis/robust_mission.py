@@ -131,7 +131,8 @@ def margin(row) -> float:
 
 
 def _md(df):
-    return markdown.frame(df, lambda v: f"{v:.3g}" if isinstance(v, float) else str(v))
+    return markdown.frame(df, lambda v: f"{v:.3g}" if isinstance(v, float)
+                          else markdown.escape(v))
 
 
 def report(dirs: dict, out: Path) -> Path:
