@@ -24,7 +24,8 @@ ENGINE = textwrap.dedent("""
     import cyclo_cosim.master, cyclo_cosim.scenario, cyclo_cosim.results, cyclo_cosim.ssp
     import cyclo_cosim.compare, cyclo_cosim.sweep, cyclo_cosim.fmu_build.build
     import cyclo_cosim.sweep_file, cyclo_cosim.sweep_runner, cyclo_cosim.sweep_worker
-    import cyclo_cosim.sweep_output, cyclo_cosim.sensitivity
+    import cyclo_cosim.sweep_output, cyclo_cosim.sensitivity, cyclo_cosim.sweep_params
+    import cyclo_cosim.sweep_metrics, cyclo_cosim.sweep_cluster, cyclo_cosim.markdown
     from cyclo_cosim.master import InstanceSpec, System, parse_connection, simulate
 
     fmus = sys.argv[1]

@@ -6,7 +6,7 @@ import time
 import pytest
 
 from _master_fixtures import chain, demo  # noqa: F401  (fixture)
-from cyclo_cosim import sweep
+from cyclo_cosim import sweep, sweep_params
 from cyclo_cosim.cli import main
 from cyclo_cosim.errors import CliError
 from cyclo_cosim.master.fmu_instance import FmuInstance
@@ -72,7 +72,7 @@ def test_huge_sweep_grid_is_refused_before_making_points(monkeypatch):
     with pytest.raises(CliError, match="--samples 10000000 = 10000000 runs"):
         sweep.points(params, samples=10_000_000)
     assert time.perf_counter() - t0 < 1
-    monkeypatch.setattr(sweep, "MAX_RUNS", 100)  # the limit itself is allowed
+    monkeypatch.setattr(sweep_params, "MAX_RUNS", 100)  # the limit itself is allowed
     assert len(sweep.points([sweep.Param("a.x", 0, 1, 10), sweep.Param("a.y", 0, 1, 10)])) == 100
     with pytest.raises(CliError, match="10 x 11 = 110 runs"):
         sweep.points([sweep.Param("a.x", 0, 1, 10), sweep.Param("a.y", 0, 1, 11)])

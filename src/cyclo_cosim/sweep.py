@@ -38,25 +38,19 @@ Rerunning the same sweep skips every run whose journal record has status ``ok``,
 and the same metrics (and, with keep_csv, a CSV that matches its ok sidecar); everything else
 runs again.
 
-Metrics per run are generic statistics of recorded signals (``final``, ``min``, ``max``,
-``mean``, ``rms`` of each signal selected by glob patterns), ``rmse:A:B`` = RMS of (column A -
-column B), and ``call:package.module:function`` (any function of the run's DataFrame returning
-dict[str, float]). They are computed in the runner on the run's arrays (the doubles the CSV
-holds). Nothing here knows the cyclocopter.
+The parameters and points are ``sweep_params``, the metrics per run ``sweep_metrics`` (computed
+in the runner on the run's arrays, the doubles the CSV holds); both are re-exported here.
+Nothing here knows the cyclocopter.
 
 ``Sweep(command=[...])`` keeps the executor of before: a subprocess per run (``run_task``) that
 writes its files into the output directory (needs a shared file system).
 """
 from __future__ import annotations
 
-import fnmatch
-import functools
 import hashlib
 import itertools
 import json
-import math
 import os
-import re
 import signal
 import subprocess
 import sys
@@ -64,15 +58,16 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
-import numpy as np
-
 from .atomic import write_atomic
 from .errors import CliError
 from .sweep_cluster import make_client  # noqa: F401  (the sweep's client; re-exported)
+# the parameter points and the metrics, re-exported: ``from cyclo_cosim.sweep import ...``
+from .sweep_metrics import (DEFAULT_METRICS, STATS, MetricError,  # noqa: F401
+                            call_metric, check_metric_functions, compute_metrics,
+                            frame_metrics, metric_function, parse_metrics, table_metrics)
+from .sweep_params import (MAX_RUNS, Param, explicit_points, parse_param,  # noqa: F401
+                           parse_params, points)
 
-STATS = ("final", "min", "max", "mean", "rms")
-MAX_RUNS = 1_000_000  # a sweep's points, task records and summary rows are held in memory
-DEFAULT_METRICS = ("final", "min", "max")
 DEFAULT_TIMEOUT = 600.0
 KEEP_CSV_AUTO_MAX = 100  # sweeps with more runs keep no per-run CSV unless asked (--keep-csv)
 # What a task runs: ``cyclo-cosim run`` minus the FMU staleness check (the sweep has checked and
@@ -106,298 +101,6 @@ def run_main(argv=None) -> int:
 
     _die_with_parent()
     return main(["run", "--no-build", *(sys.argv[1:] if argv is None else argv)])
-
-
-# -- parameter specifications ----------------------------------------------------------------
-
-@dataclass
-class Param:
-    """``inst.var=start:stop:n`` (grid: n values from start to stop, inclusive),
-    ``inst.var=start:stop`` (Monte Carlo range), or ``inst.var=v1,v2,...`` (explicit values)."""
-    target: str
-    start: float | None = None
-    stop: float | None = None
-    n: int | None = None
-    values: list | None = None
-
-    def grid(self):
-        if self.values is not None:
-            return list(self.values)
-        if self.n is None:
-            raise CliError(f"--param {self.target}: a grid sweep needs start:stop:n "
-                           "(or --samples N for Monte Carlo)")
-        return np.linspace(self.start, self.stop, self.n).tolist() if self.n > 1 \
-            else [self.start]
-
-    def spec(self):
-        if self.values is not None:
-            return {"target": self.target, "values": self.values}
-        return {"target": self.target, "start": self.start, "stop": self.stop, "n": self.n}
-
-
-def _num(text, what):
-    try:
-        v = float(text)
-    except ValueError:
-        raise CliError(f"{what}: '{text}' is not a number") from None
-    if not math.isfinite(v):
-        raise CliError(f"{what}: '{text}' is not finite")
-    return v
-
-
-def parse_param(text: str) -> Param:
-    what = f"--param {text}"
-    if "=" not in text:
-        raise CliError(f"{what}: expected INST.VAR=START:STOP:N")
-    target, rng = (s.strip() for s in text.split("=", 1))
-    inst, dot, var = target.partition(".")
-    if not (inst and dot and var):
-        raise CliError(f"{what}: '{target}' is not INST.VAR")
-    if "," in rng:
-        return Param(target, values=[_num(v, what) for v in rng.split(",")])
-    parts = rng.split(":")
-    if len(parts) not in (2, 3):
-        raise CliError(f"{what}: expected START:STOP:N, START:STOP or V1,V2,...")
-    start, stop = _num(parts[0], what), _num(parts[1], what)
-    n = None
-    if len(parts) == 3:
-        try:
-            n = int(parts[2])
-        except ValueError:
-            raise CliError(f"{what}: N '{parts[2]}' is not an integer") from None
-        if n < 1:
-            raise CliError(f"{what}: N must be >= 1, got {n}")
-    return Param(target, start, stop, n)
-
-
-def parse_params(texts) -> list[Param]:
-    if not texts:
-        raise CliError("no --param given")
-    params = [parse_param(t) for t in texts]
-    seen = set()
-    for p in params:
-        if p.target in seen:
-            raise CliError(f"--param {p.target}: given twice")
-        seen.add(p.target)
-    return params
-
-
-def points(params: list[Param], samples: int | None = None, seed: int = 0) -> list[dict]:
-    """The runs' parameter values. Grid: cartesian product, first parameter slowest.
-    Monte Carlo (``samples``): ``samples`` draws, each parameter uniform in [start, stop)
-    (explicit value lists: uniform choice), from ``numpy.random.default_rng(seed).random``.
-    More than ``MAX_RUNS`` runs are refused before any point is made."""
-    n = samples if samples is not None else math.prod(
-        len(p.values) if p.values is not None else (p.n or 1) for p in params)
-    if n > MAX_RUNS:
-        what = " x ".join(str(len(p.values) if p.values is not None else p.n or 1)
-                          for p in params) if samples is None else f"--samples {samples}"
-        raise CliError(f"sweep: {what} = {n} runs is more than {MAX_RUNS} (each run's point, "
-                       "record and summary row are held in memory); split the sweep")
-    if samples is None:
-        grids = [p.grid() for p in params]
-        return [dict(zip((p.target for p in params), combo))
-                for combo in itertools.product(*grids)]
-    if samples < 1:
-        raise CliError(f"--samples must be >= 1, got {samples}")
-    # one row of uniforms per run (row-major), so the first k runs do not depend on N and a
-    # larger --samples extends a finished sweep (whose runs are then skipped)
-    u = np.random.default_rng(seed).random((samples, len(params)))
-    out = []
-    for row in u:
-        pt = {}
-        for p, ui in zip(params, row):
-            if p.values is not None:
-                pt[p.target] = float(p.values[min(int(ui * len(p.values)), len(p.values) - 1)])
-            else:
-                pt[p.target] = float(p.start + (p.stop - p.start) * ui)
-        out.append(pt)
-    return out
-
-
-def explicit_points(pts, params: list[Param], samples=None) -> list[dict]:
-    """Runs given point by point: each a dict of exactly the ``params`` targets with finite
-    numbers (anything else is an error naming the point and key, never a silent default)."""
-    if samples is not None:
-        raise CliError("sweep: give either explicit points or --samples, not both")
-    if not pts:
-        raise CliError("sweep: the list of explicit points is empty")
-    if len(pts) > MAX_RUNS:
-        raise CliError(f"sweep: {len(pts)} explicit points is more than {MAX_RUNS}")
-    targets = [p.target for p in params]
-    out = []
-    for i, pt in enumerate(pts):
-        if not isinstance(pt, dict) or set(pt) != set(targets):
-            got = sorted(pt) if isinstance(pt, dict) else type(pt).__name__
-            raise CliError(f"sweep: point {i} has keys {got}, expected {sorted(targets)}")
-        row = {}
-        for k in targets:
-            v = pt[k]
-            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
-                raise CliError(f"sweep: point {i}: {k} = {v!r} is not a finite number")
-            row[k] = float(v)
-        out.append(row)
-    return out
-
-
-# -- metrics ---------------------------------------------------------------------------------
-
-CALL_SPEC = re.compile(r"call:([A-Za-z_]\w*(?:\.[A-Za-z_]\w*)*):([A-Za-z_]\w*)$")
-
-
-class MetricError(CliError):
-    """A ``call:`` metric that cannot be used: bad spec, import failure, not callable, or a
-    result that is not a dict of finite numbers keyed by strings. The message names the spec."""
-
-
-def parse_metrics(texts) -> list:
-    """``final``/``min``/``max``/``mean``/``rms``, ``rmse:A:B`` or ``call:package.module:function``;
-    comma-separated allowed."""
-    out = []
-    for t in texts or DEFAULT_METRICS:
-        for item in t.split(","):
-            item = item.strip()
-            if not item:
-                continue
-            if item.startswith("rmse:"):
-                parts = item.split(":")
-                if len(parts) != 3 or not parts[1] or not parts[2]:
-                    raise CliError(f"--metric {item}: expected rmse:SIGNAL:REFERENCE_SIGNAL")
-            elif item.startswith("call:"):
-                if not CALL_SPEC.match(item):
-                    raise MetricError(f"--metric {item}: expected call:package.module:function "
-                                      "(a dotted module path and a function name)")
-            elif item not in STATS:
-                raise CliError(f"--metric {item}: unknown (known: {', '.join(STATS)}, "
-                               "rmse:A:B, call:package.module:function)")
-            if item not in out:
-                out.append(item)
-    return out
-
-
-def metric_function(spec: str):
-    """The function a ``call:package.module:function`` metric names, imported (where the run
-    is computed: the sweep checks it on the client before anything runs, the worker imports it
-    again). Import errors, a missing attribute or a non-callable are a ``MetricError``."""
-    import importlib
-
-    m = CALL_SPEC.match(spec)
-    if not m:
-        raise MetricError(f"--metric {spec}: expected call:package.module:function")
-    module, name = m.groups()
-    try:
-        mod = importlib.import_module(module)
-    except Exception as err:  # ImportError, or whatever the module raises on import
-        raise MetricError(f"--metric {spec}: cannot import module '{module}' "
-                          f"({type(err).__name__}: {err})") from None
-    fn = getattr(mod, name, None)
-    if fn is None:
-        raise MetricError(f"--metric {spec}: module '{module}' ({getattr(mod, '__file__', '?')}) "
-                          f"has no attribute '{name}'")
-    if not callable(fn):
-        raise MetricError(f"--metric {spec}: {module}.{name} is a {type(fn).__name__}, "
-                          "not a function")
-    return fn
-
-
-def check_metric_functions(metrics):
-    """Import every ``call:`` metric now (client side), so a bad one fails the sweep before
-    any run starts."""
-    for spec in metrics:
-        if spec.startswith("call:"):
-            metric_function(spec)
-
-
-def call_metric(spec, df) -> dict:
-    """``function(df)`` of a ``call:`` metric, checked: a dict with str keys and finite real
-    values (bool refused: a flag is not a measurement; use 0.0/1.0)."""
-    fn = metric_function(spec)
-    try:
-        res = fn(df)
-    except Exception as err:
-        raise MetricError(f"--metric {spec}: raised {type(err).__name__}: {err}") from None
-    if not isinstance(res, dict):
-        raise MetricError(f"--metric {spec}: returned {type(res).__name__}, expected "
-                          "dict[str, float]")
-    out = {}
-    for k, v in res.items():
-        if not isinstance(k, str) or not k:
-            raise MetricError(f"--metric {spec}: key {k!r} is not a non-empty string")
-        if isinstance(v, (bool, np.bool_)) or not isinstance(v, (int, float, np.integer,
-                                                                  np.floating)):
-            raise MetricError(f"--metric {spec}: value of '{k}' is {type(v).__name__} "
-                              f"({v!r}), expected a float")
-        if not math.isfinite(float(v)):
-            raise MetricError(f"--metric {spec}: value of '{k}' is {float(v)!r} (not finite)")
-        out[k] = float(v)
-    return out
-
-
-def frame_metrics(df, metrics, signals=None) -> dict:
-    """Metrics of one result table (``time`` + recorded columns, as the result CSV reads
-    back); unknown columns -> NaN for the built-in statistics. A ``call:`` metric that fails
-    raises ``MetricError``; its keys may not repeat another metric's."""
-    return table_metrics(list(df.columns), lambda c: df[c].to_numpy(float), lambda: df,
-                         metrics, signals)
-
-
-@functools.lru_cache(maxsize=64)
-def _selected(names: tuple, signals: tuple) -> tuple:
-    """The columns the statistics cover (every run of a sweep has the same: matched once)."""
-    cols = [c for c in names if c != "time"]
-    if signals:
-        cols = [c for c in cols if any(fnmatch.fnmatchcase(c, p) for p in signals)]
-    return tuple(cols)
-
-
-def table_metrics(names, column, frame, metrics, signals=None) -> dict:
-    """``frame_metrics`` on any table: ``names`` (``time`` first), ``column(name)`` -> float
-    array, ``frame()`` -> the DataFrame, made only if a ``call:`` metric needs it (the runner
-    computes the statistics on the arrays it has, without building a DataFrame)."""
-    cols = _selected(tuple(names), tuple(signals or ()))
-    out, owner, df = {}, {}, None
-    for m in metrics:
-        if m.startswith("call:"):
-            if df is None:
-                df = frame()
-            for k, v in call_metric(m, df).items():
-                if k in out:
-                    raise MetricError(f"--metric {m}: key '{k}' is also a metric of "
-                                      f"{owner[k]}")
-                out[k], owner[k] = v, m
-            continue
-        if m.startswith("rmse:"):
-            _, a, b = m.split(":")
-            key = f"rmse({a},{b})"
-            if a in names and b in names:
-                e = column(a) - column(b)
-                out[key] = float(np.sqrt(np.mean(e ** 2))) if len(e) else float("nan")
-            else:
-                out[key] = float("nan")
-            owner[key] = m
-            continue
-        for c in cols:
-            x = column(c)
-            owner[f"{c}.{m}"] = m
-            if not len(x):
-                out[f"{c}.{m}"] = float("nan")
-                continue
-            with np.errstate(all="ignore"):
-                out[f"{c}.{m}"] = float({"final": lambda: x[-1], "min": lambda: np.min(x),
-                                         "max": lambda: np.max(x), "mean": lambda: np.mean(x),
-                                         "rms": lambda: np.sqrt(np.mean(x * x))}[m]())
-    return out
-
-
-def compute_metrics(csv_path, metrics, signals=None) -> dict:
-    """Metrics of one result CSV; missing CSV or rows -> {} (see ``frame_metrics``)."""
-    import pandas as pd
-
-    try:
-        df = pd.read_csv(csv_path)
-    except (FileNotFoundError, pd.errors.EmptyDataError):
-        return {}
-    return frame_metrics(df, metrics, signals)
 
 
 # -- one run (executed inside a Dask worker) -------------------------------------------------

@@ -182,7 +182,7 @@ def result_metrics(result, metrics, signals):
     columns are left out of the statistics (a ``call:`` metric sees them in its DataFrame)."""
     import numpy as np
 
-    from .sweep import table_metrics
+    from .sweep_metrics import table_metrics
 
     types = result.types or ["Real"] * len(result.columns)
     index = {c: j for j, (c, t) in enumerate(zip(result.columns, types)) if t != "String"}
@@ -202,7 +202,7 @@ def run_one(cache, base, point, opts) -> dict:
     from .errors import CosimError
     from .master import simulate
     from .scenario import scenario_hash
-    from .sweep import MetricError
+    from .sweep_metrics import MetricError
 
     c0, t0 = time.process_time(), time.perf_counter()
     try:
