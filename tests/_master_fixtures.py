@@ -1,4 +1,5 @@
 """Fixtures for the master tests: only the small demo models are built (incrementally)."""
+import contextlib
 import textwrap
 from pathlib import Path
 
@@ -17,6 +18,20 @@ def demo():
 
     build(DEMO, (2, 3))
     return lambda name, fmi=2: paths.fmu_path(name, fmi)
+
+
+@contextlib.contextmanager
+def sweep_client(workers: int):
+    """A Dask client on the sweep's own LocalCluster (``sweep_cluster.make_client``: the
+    configuration ``cyclo-cosim sweep`` runs with), closed afterwards."""
+    from cyclo_cosim.sweep_cluster import make_client
+
+    client, cluster = make_client(None, workers)
+    try:
+        yield client
+    finally:
+        client.close()
+        cluster.close()
 
 
 def write_scenario(tmp_path: Path, text: str, name="s.toml") -> Path:

@@ -7,6 +7,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
+from _master_fixtures import sweep_client
 from cyclo_cosim import paths
 from cyclo_cosim.cli import main
 from cyclo_cosim.errors import CliError
@@ -17,10 +18,7 @@ SCENARIO = paths.ROOT / "scenarios" / "sweeps" / "faults.toml"   # mode 0: a hea
 
 @pytest.fixture(scope="module")
 def client():
-    from distributed import Client, LocalCluster
-    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
-                      dashboard_address=":0", memory_limit=0, silence_logs=40) as cluster, \
-            Client(cluster) as c:
+    with sweep_client(2) as c:
         yield c
 
 

@@ -14,6 +14,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
+from _master_fixtures import sweep_client
 from cyclo_cosim import paths
 from cyclo_cosim.cli import main
 from cyclo_cosim.sweep import Sweep, parse_metrics, parse_params, run_sweep
@@ -24,10 +25,7 @@ FAULTS = paths.ROOT / "scenarios" / "sweeps" / "faults.toml"
 
 @pytest.fixture(scope="module")
 def client():
-    from distributed import Client, LocalCluster
-    with LocalCluster(n_workers=1, threads_per_worker=1, processes=True,
-                      dashboard_address=":0", memory_limit=0, silence_logs=40) as cluster, \
-            Client(cluster) as c:
+    with sweep_client(1) as c:
         yield c
 
 
