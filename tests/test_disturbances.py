@@ -146,14 +146,18 @@ def test_segments_switch_at_their_path_distance(plant):
     assert out["traction_limited"].max() == 1               # the icy segment slips
 
 
+def _run_with(fmu, setting, tmp_path):
+    """``cyclo-cosim run FMU --set SETTING`` for 0.1 s: (exit code, stdout + stderr + run log)."""
+    cmd = [sys.executable, "-m", "cyclo_cosim", "run", str(fmu), "--stop", "0.1", "--no-build",
+           "--set", setting, "-o", str(tmp_path / "bad.csv")]
+    got = subprocess.run(cmd, capture_output=True, text=True, timeout=120)
+    return got.returncode, got.stdout + got.stderr + (tmp_path / "bad.log").read_text()
+
+
 def test_out_of_order_segments_are_an_error_naming_the_parameters(built_fmus, tmp_path):
     """terrain_end2 < terrain_end1 has no meaning: the first doStep fails and says which."""
-    fmu = built_fmus("terrestrial", 2)
-    cmd = [sys.executable, "-m", "cyclo_cosim", "run", str(fmu), "--stop", "0.1", "--no-build",
-           "--set", "terrain_end1=60", "-o", str(tmp_path / "bad.csv")]
-    got = subprocess.run(cmd, capture_output=True, text=True, timeout=120)
-    text = got.stdout + got.stderr + (tmp_path / "bad.log").read_text()
-    assert got.returncode == 1, text
+    code, text = _run_with(built_fmus("terrestrial", 2), "terrain_end1=60", tmp_path)
+    assert code == 1, text
     assert "terrain_end1 = 60 must be <= terrain_end2 = 50" in text
 
 
@@ -266,12 +270,8 @@ def test_wave_phases_come_from_the_seed(plant, seed):
 
 
 def test_a_fractional_wave_seed_is_an_error(built_fmus, tmp_path):
-    fmu = built_fmus("aquatic", 2)
-    cmd = [sys.executable, "-m", "cyclo_cosim", "run", str(fmu), "--stop", "0.1", "--no-build",
-           "--set", "wave_seed=1.5", "-o", str(tmp_path / "bad.csv")]
-    got = subprocess.run(cmd, capture_output=True, text=True, timeout=120)
-    text = got.stdout + got.stderr + (tmp_path / "bad.log").read_text()
-    assert got.returncode == 1 and "parameter wave_seed = 1.5 must be an integer" in text, text
+    code, text = _run_with(built_fmus("aquatic", 2), "wave_seed=1.5", tmp_path)
+    assert code == 1 and "parameter wave_seed = 1.5 must be an integer" in text, text
 
 
 # -- ground effect --------------------------------------------------------------------------
