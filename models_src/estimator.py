@@ -189,12 +189,11 @@ def define() -> Model:
 
     # -- 2. corrections ----------------------------------------------------------------------
     dx = ca.SX.zeros(E.N_ERR)
-    k_delay = delay             # an integer 0..MAX_DELAY (check_parameters)
     # the estimate the fix is compared with: now (k = 0) or k steps ago (the register holds
     # the estimates after the previous steps' updates, so past1 is one step ago)
     ref = [E.gnss_position(x1, i) if i < 3 else x1[i] for i in range(6)]
     for k in range(MAX_DELAY, 0, -1):
-        ref = [ca.if_else(k_delay == k, past[k - 1][i] + (x1[16 + i] if i < 3 else 0), ref[i])
+        ref = [ca.if_else(delay == k, past[k - 1][i] + (x1[16 + i] if i < 3 else 0), ref[i])
                for i in range(6)]
     new_fix = ca.if_else(u["gnss_count"] != last_count, 1, 0)
     gnss = ("gnss_x", "gnss_y", "gnss_z", "gnss_vx", "gnss_vy", "gnss_vz")
