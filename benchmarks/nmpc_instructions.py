@@ -2,9 +2,10 @@
 
     .venv/bin/python benchmarks/nmpc_instructions.py [--steps 60] [--fmu PATH ...]
 
-The same closed loop as benchmarks/nmpc.py (the FMU drives the prediction model through the
-same set-point sequence, one solve per 40 ms sample), run under callgrind with collection
-only inside the FMU's doStep; prints instructions per solve and the ADMM iterations. Several
+The same closed loop as the solve-time benchmark nmpc.py (the FMU drives the prediction
+model through the same set-point sequence, one solve per 40 ms sample), run under callgrind
+with collection only inside the FMU's doStep; prints instructions per solve and the ADMM
+iterations. Several
 ``--fmu`` (e.g. an older build) are measured on the same loop, one after another. Needs
 valgrind (``apt-get install valgrind``).
 """
