@@ -33,9 +33,10 @@ CONTROLLERS = ("PID", "NMPC", "NMPC+comp")
 
 def run_one(ctrl, d, tmp):
     """One run: ``ctrl`` with ``d`` steps of transport delay -> row dict."""
-    from cyclo_cosim import paths, study
-    from cyclo_cosim.analysis import criteria
-    from cyclo_cosim.analysis.columns import mission_columns
+    from cyclo_cosim import paths
+    from cyclo_cosim.vehicle import study
+    from cyclo_cosim.vehicle import criteria
+    from cyclo_cosim.vehicle.columns import mission_columns
     scen = paths.SCENARIO_DIR / "aerial_delay.toml"
     nmpc = (f"ctrl_aerial={paths.fmu_path('nmpc_aerial', 2)}",)
     swaps = nmpc if ctrl.startswith("NMPC") else ()
@@ -119,7 +120,7 @@ def main():
     if bad:
         sys.exit(f"--controllers: unknown {bad}; known: {', '.join(CONTROLLERS)}")
     from cyclo_cosim.atomic import atomic_path
-    from cyclo_cosim.fmu_build.build import build
+    from cyclo_cosim.toolchain.build import build
     build(["nmpc_aerial", "pid_aerial", "transport_delay"], (2,))
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)

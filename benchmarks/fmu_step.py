@@ -14,7 +14,7 @@ from pathlib import Path
 from fmpy import extract, read_model_description
 from fmpy.fmi2 import FMU2Slave
 
-from cyclo_cosim.fmu_build.build import build, discover
+from cyclo_cosim.toolchain.build import build, discover
 
 PLANTS = ["aerial", "terrestrial", "aquatic"]
 

@@ -77,7 +77,7 @@ def main():
     a = ap.parse_args()
     if a.one is not None:
         return one(a.one, a.steps)
-    from cyclo_cosim.fmu_build.build import build
+    from cyclo_cosim.toolchain.build import build
 
     build(["demo_gain", "demo_oscillator"], (2,))
 

@@ -11,7 +11,8 @@ stepping loop alone (no unzip, init, teardown); best of N runs per row.
 import argparse
 import os
 
-from cyclo_cosim import paths, scenario
+from cyclo_cosim import paths
+from cyclo_cosim.scenario import loader as scenario
 from cyclo_cosim.master import simulate
 
 

@@ -33,7 +33,7 @@ from pathlib import Path
 import numpy as np
 
 from cyclo_cosim import paths
-from cyclo_cosim.fmu_build.build import build
+from cyclo_cosim.toolchain.build import build
 from cyclo_cosim.master import InstanceSpec, System, parse_connection, simulate
 from cyclo_cosim.master.fmu_instance import FmuInstance, FmuModel
 from cyclo_cosim.master.observer import Recorder
@@ -154,7 +154,7 @@ def worker(case, n, reps):
     time, then CPU time of the thread (both trees time the loop with time.perf_counter, which
     the second half of the runs reads as time.thread_time: a loaded machine's waits for a core
     are left out, which wall time on 2 cores shared by 9 agents cannot do)."""
-    from cyclo_cosim import scenario
+    from cyclo_cosim.scenario import loader as scenario
     if case == "chain":
         sysm, models = system(n), None
     else:
@@ -196,7 +196,7 @@ def tree_env(tree):
 
 def build_tree(tree):
     """Every model of the tree, FMI 2 (the chain and the mission use FMI 2)."""
-    subprocess.run([sys.executable, "-c", "from cyclo_cosim.fmu_build.build import build; "
+    subprocess.run([sys.executable, "-c", "from cyclo_cosim.toolchain.build import build; "
                     "build(None, (2,))"], cwd=tree, env=tree_env(tree), check=True)
 
 

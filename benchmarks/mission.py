@@ -16,7 +16,8 @@ import argparse
 import os
 import time
 
-from cyclo_cosim import paths, scenario
+from cyclo_cosim import paths
+from cyclo_cosim.scenario import loader as scenario
 from cyclo_cosim.master import simulate
 from cyclo_cosim.master.fmu_instance import FmuInstance, FmuModel
 from cyclo_cosim.master.observer import Recorder

@@ -22,7 +22,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
 
 from cfmus.build import build  # noqa: E402
 from cyclo_cosim import paths  # noqa: E402
-from cyclo_cosim.fmu_build.build import build as build_models  # noqa: E402
+from cyclo_cosim.toolchain.build import build as build_models  # noqa: E402
 from cyclo_cosim.master import InstanceSpec, System, simulate  # noqa: E402
 from cyclo_cosim.master.model_exchange import MeSettings  # noqa: E402
 

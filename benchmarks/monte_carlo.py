@@ -23,8 +23,8 @@ from pathlib import Path
 
 import sweep_cpu
 from cyclo_cosim import paths
-from cyclo_cosim.sweep_file import merge_sweep_file
-from cyclo_cosim.sweep import Sweep, make_client, parse_metrics, parse_params, run_sweep
+from cyclo_cosim.sweep.file import merge_sweep_file
+from cyclo_cosim.sweep.driver import Sweep, make_client, parse_metrics, parse_params, run_sweep
 
 
 def rss_mib() -> float:

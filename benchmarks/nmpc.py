@@ -41,7 +41,7 @@ def main():
     args = ap.parse_args()
     import casadi as ca
     from cyclo_cosim import paths
-    from cyclo_cosim.fmu_build.build import build
+    from cyclo_cosim.toolchain.build import build
     from models_src.nmpc_formulation import Config, Nmpc
     from test_nmpc import Slave, _inputs
 
@@ -203,7 +203,7 @@ def stall_control(n=4000):
 
 def mission(k, tmp):
     from cyclo_cosim import paths
-    from cyclo_cosim.study import CTRL, NMPC_EXTRA, _run
+    from cyclo_cosim.vehicle.study import CTRL, NMPC_EXTRA, _run
     sc = paths.SCENARIO_DIR / "aerial_pid_vs_nmpc.toml"
     runs = []
     for i in range(k):

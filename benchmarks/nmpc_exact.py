@@ -1,5 +1,5 @@
 """ADMM NMPC FMU vs the same OCP solved exactly by IPOPT, both in closed loop with the real
-aerial plant and mixer FMUs (src/cyclo_cosim/analysis/nmpc_exact.py).
+aerial plant and mixer FMUs (src/cyclo_cosim/vehicle/nmpc_exact.py).
 
     .venv/bin/python benchmarks/nmpc_exact.py [--T 14]
 
@@ -25,9 +25,9 @@ def main():
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--T", type=float, default=14.0, help="closed-loop duration, s")
     args = ap.parse_args()
-    from cyclo_cosim.fmu_build.build import build
+    from cyclo_cosim.toolchain.build import build
     build(["aerial", "mixer_aerial", "nmpc_aerial"], (2,))
-    from cyclo_cosim.analysis import nmpc_exact as E
+    from cyclo_cosim.vehicle import nmpc_exact as E
     r = E.compare(T=args.T, tmp=tempfile.mkdtemp())
     a, b = r["admm"], r["ipopt"]
     print(f"closed loop {args.T:g} s, communication step 0.02 s, one solve per 40 ms; wall "

@@ -57,7 +57,7 @@ def main():
     fmus = args.fmu
     if not fmus:
         from cyclo_cosim import paths
-        from cyclo_cosim.fmu_build.build import build
+        from cyclo_cosim.toolchain.build import build
         build(["nmpc_aerial"], (2,))
         fmus = [str(paths.fmu_path("nmpc_aerial", 2))]
     print(f"{args.steps} closed-loop solves under callgrind, instructions inside doStep")

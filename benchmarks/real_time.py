@@ -10,7 +10,8 @@ reached after they were due), lag of the points (wall time when reached - due ti
 import argparse
 import time
 
-from cyclo_cosim import paths, scenario
+from cyclo_cosim import paths
+from cyclo_cosim.scenario import loader as scenario
 from cyclo_cosim.master import simulate
 
 

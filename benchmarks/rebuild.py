@@ -20,7 +20,7 @@ import time
 from pathlib import Path
 
 from cyclo_cosim import paths
-from cyclo_cosim.fmu_build.build import build
+from cyclo_cosim.toolchain.build import build
 
 MODELS = ["aerial", "pid_aerial", "mixer_aerial", "fsm", "terrestrial", "pid_terrestrial"]
 

@@ -47,7 +47,7 @@ def main(argv=None):
     ap.add_argument("--stop", type=float, default=20.0)
     ap.add_argument("--repeat", type=int, default=3)
     args = ap.parse_args(argv)
-    from cyclo_cosim.master import run_scenario
+    from cyclo_cosim.scenario import run_scenario
     with open(ROOT / "scenarios" / "sensors_hover.toml", "rb") as f:
         src = tomllib.load(f)
     base = {"aerial", "ctrl", "mixer"}

@@ -35,7 +35,7 @@ import time
 from pathlib import Path
 
 from cyclo_cosim import paths
-from cyclo_cosim.sweep import CLI_RUN_CMD, RUN_CMD, Sweep, make_client, parse_params, run_sweep
+from cyclo_cosim.sweep.driver import CLI_RUN_CMD, RUN_CMD, Sweep, make_client, parse_params, run_sweep
 
 
 def plain_runs(scenario, n, tmp):

@@ -60,7 +60,7 @@ def idle_cpu(seconds):
     import dask
     import distributed  # noqa: F401  (its configuration defaults)
 
-    from cyclo_cosim.sweep_cluster import QUIET, make_client
+    from cyclo_cosim.sweep.cluster import QUIET, make_client
 
     out = {}
     for name, cfg in (("Dask defaults", {k: dask.config.get(k) for k in QUIET}),

@@ -20,9 +20,9 @@ import time
 from pathlib import Path
 
 from cyclo_cosim import paths
-from cyclo_cosim import sweep_runner as R
-from cyclo_cosim.sweep import Sweep, parse_metrics, parse_params
-from cyclo_cosim.sweep_file import merge_sweep_file
+from cyclo_cosim.sweep import runner as R
+from cyclo_cosim.sweep.driver import Sweep, parse_metrics, parse_params
+from cyclo_cosim.sweep.file import merge_sweep_file
 
 
 def hover_sweep(n):

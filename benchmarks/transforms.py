@@ -12,7 +12,7 @@ import argparse
 import dataclasses
 
 from cyclo_cosim import paths
-from cyclo_cosim.fmu_build.build import build
+from cyclo_cosim.toolchain.build import build
 from cyclo_cosim.master import InstanceSpec, System, parse_connection, simulate
 from cyclo_cosim.master.transform import Linear
 

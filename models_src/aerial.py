@@ -50,7 +50,7 @@ import casadi as ca
 
 from models_src import vehicle as V
 from models_src.parameters import declare
-from cyclo_cosim.fmu_build.model import Model
+from cyclo_cosim.toolchain.model import Model
 
 NAMES = ("g", "mass", "Ixx", "Iyy", "Izz", "l_x", "l_y", "k_T", "k_P", "omega_max", "tau_motor",
          "tau_servo", "servo_rate_max", "servo_max", "kd_x", "kd_y", "kd_z", "c_body", "c_rot",

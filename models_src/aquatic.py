@@ -72,7 +72,7 @@ import casadi as ca
 
 from models_src import vehicle as V
 from models_src.parameters import declare
-from cyclo_cosim.fmu_build.model import Model
+from cyclo_cosim.toolchain.model import Model
 
 WAVES = 3
 WAVE = tuple(f"wave_{q}{k}" for q in ("force", "moment", "period", "dir", "phase")

@@ -1,5 +1,5 @@
 """Demo/test model for the master: an integrator whose 25th doStep returns fmi2Error/fmi3Error."""
-from cyclo_cosim.fmu_build.model import Model
+from cyclo_cosim.toolchain.model import Model
 
 
 def define():

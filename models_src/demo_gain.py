@@ -1,5 +1,5 @@
 """Demo/test model for the master: a static gain, y = k * u (direct feedthrough)."""
-from cyclo_cosim.fmu_build.model import Model
+from cyclo_cosim.toolchain.model import Model
 
 
 def define():

@@ -1,5 +1,5 @@
 """Demo/test model for the master: integrator x' = u, y = x, and a step counter (Integer)."""
-from cyclo_cosim.fmu_build.model import Model
+from cyclo_cosim.toolchain.model import Model
 
 
 def define():

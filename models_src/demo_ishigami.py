@@ -9,7 +9,7 @@ the sweep + SALib pipeline against the closed form both ways. Static output (dir
 feedthrough), so one communication step is a complete run."""
 import casadi as ca
 
-from cyclo_cosim.fmu_build.model import Model
+from cyclo_cosim.toolchain.model import Model
 
 
 def define():

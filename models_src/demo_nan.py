@@ -1,7 +1,7 @@
 """Demo/test model for the master: a clock whose output turns NaN at t >= t_nan (fault test)."""
 import casadi as ca
 
-from cyclo_cosim.fmu_build.model import Model
+from cyclo_cosim.toolchain.model import Model
 
 
 def define():

@@ -1,5 +1,5 @@
 """Demo/test model for the master: a harmonic oscillator with no inputs (a signal source)."""
-from cyclo_cosim.fmu_build.model import Model
+from cyclo_cosim.toolchain.model import Model
 
 
 def define():

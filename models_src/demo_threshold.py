@@ -6,7 +6,7 @@ master.
 """
 import casadi as ca
 
-from cyclo_cosim.fmu_build.model import Model
+from cyclo_cosim.toolchain.model import Model
 
 
 def define():

@@ -42,7 +42,7 @@ import math
 
 import casadi as ca
 
-from cyclo_cosim.fmu_build.model import Model
+from cyclo_cosim.toolchain.model import Model
 from models_src.sensor_common import Sampler, declare
 
 FT = 0.3048

@@ -37,7 +37,7 @@ the NEES of each block), and the normalised innovation squared of the last GNSS 
 """
 import casadi as ca
 
-from cyclo_cosim.fmu_build.model import Model
+from cyclo_cosim.toolchain.model import Model
 from models_src import estimator_ekf as E
 from models_src import vehicle as V
 from models_src.vehicle import check_parameters

@@ -10,7 +10,7 @@ vehicle-bus signals; outputs ``X``. Pure direct feedthrough, no state.
 """
 import casadi as ca
 
-from cyclo_cosim.fmu_build.model import Model
+from cyclo_cosim.toolchain.model import Model
 from models_src.vehicle_bus import SIGNALS
 
 

@@ -22,7 +22,7 @@ The injected C runs as the toolchain's after-step hook (``Model.c_after_step``).
 """
 import casadi as ca
 
-from cyclo_cosim.fmu_build.model import Model
+from cyclo_cosim.toolchain.model import Model
 
 MODES = {"none": 0, "crash": 1, "segv": 2, "error": 3, "hang": 4, "nan": 5}
 

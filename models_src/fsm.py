@@ -22,7 +22,7 @@ The reference stops at every waypoint (trapezoidal speed profile), and the FSM m
 the vehicle is within ``tol_pos`` of it and slower than ``tol_speed``: that is what makes every
 waypoint "visited" rather than cut at a corner. Waypoints are parameters ``wpK_x/y/z``.
 """
-from cyclo_cosim.fmu_build.model import Model
+from cyclo_cosim.toolchain.model import Model
 
 from models_src.fsm_table import (AtLeast, AtMost, Dwell, HardwareReady, Hold, Near, Off, Phase,
                                   RefDone, Segment, Slow, Table, Transition, compile_fsm)

@@ -10,7 +10,7 @@ import casadi as ca
 
 from models_src import vehicle as V
 from models_src.parameters import declare
-from cyclo_cosim.fmu_build.model import Model
+from cyclo_cosim.toolchain.model import Model
 
 
 def define() -> Model:

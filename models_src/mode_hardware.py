@@ -20,7 +20,7 @@ The FSM compares ``gear_pos`` and ``rotor_dir`` with what its phase commands (gu
 """
 import casadi as ca
 
-from cyclo_cosim.fmu_build.model import Model
+from cyclo_cosim.toolchain.model import Model
 from models_src.parameters import declare
 
 NAMES = ("t_gear", "t_reverse", "gear_init", "rotor_dir_init")

@@ -9,7 +9,7 @@ Pure direct feedthrough, no state; a mode outside 1..3 selects all zeros.
 """
 import casadi as ca
 
-from cyclo_cosim.fmu_build.model import Model
+from cyclo_cosim.toolchain.model import Model
 
 MODES = ("terrestrial", "aerial", "aquatic")   # mode codes 1, 2, 3
 SIGNALS = [("omega1", "rad/s"), ("omega2", "rad/s"), ("omega3", "rad/s"), ("omega4", "rad/s"),

@@ -34,7 +34,7 @@ tilt_margin (paper eq. 10 with a back-off, the same limit as the PID's in the st
 """
 import casadi as ca
 
-from cyclo_cosim.fmu_build.model import Model
+from cyclo_cosim.toolchain.model import Model
 from models_src.vehicle import check_parameters
 from models_src.nmpc_formulation import DELAY_MAX, EXTRA_PARAMS, INPUTS, WEIGHTS, Config, Nmpc
 

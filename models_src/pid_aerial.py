@@ -38,7 +38,7 @@ import math
 
 import casadi as ca
 
-from cyclo_cosim.fmu_build.model import Model
+from cyclo_cosim.toolchain.model import Model
 from models_src.ctrl_util import declare_gains, integrate, sat, saturating, wrap
 from models_src.parameters import entry, params
 

@@ -16,7 +16,7 @@ discrete states (no feedthrough); 0 while ``active`` is 0.
 """
 import casadi as ca
 
-from cyclo_cosim.fmu_build.model import Model
+from cyclo_cosim.toolchain.model import Model
 from models_src.ctrl_util import (SURFACE_INPUTS, declare_gains, integrate, line_of_sight, sat,
                                   wrap)
 from models_src.parameters import params

@@ -11,7 +11,7 @@ with std ``gm_std``, drawn from that distribution at the first sample; exact dis
 """
 import casadi as ca
 
-from cyclo_cosim.fmu_build.model import Model
+from cyclo_cosim.toolchain.model import Model
 from models_src.sensor_common import Sampler, declare
 
 

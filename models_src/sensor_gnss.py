@@ -20,7 +20,7 @@ fix reaches the output (``gnss_count`` = 0).
 """
 import casadi as ca
 
-from cyclo_cosim.fmu_build.model import Model
+from cyclo_cosim.toolchain.model import Model
 from models_src.sensor_common import Sampler, declare
 
 MAX_LATENCY_STEPS = 16

@@ -19,7 +19,7 @@ states are compared with). Outputs hold between samples and are 0 before the fir
 """
 import casadi as ca
 
-from cyclo_cosim.fmu_build.model import Model
+from cyclo_cosim.toolchain.model import Model
 from models_src.parameters import params
 from models_src.sensor_common import Sampler, declare
 from models_src.vehicle import quat_to_rot

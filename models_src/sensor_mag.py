@@ -11,7 +11,7 @@ disturbance (constant over a run); wrap to (-pi, pi]. The heading is what a tilt
 """
 import casadi as ca
 
-from cyclo_cosim.fmu_build.model import Model
+from cyclo_cosim.toolchain.model import Model
 from models_src.sensor_common import Sampler, declare
 from models_src.vehicle import wrap_angle
 

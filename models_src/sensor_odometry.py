@@ -12,7 +12,7 @@ the consumer (the estimator) uses it in the terrestrial mode only.
 """
 import casadi as ca
 
-from cyclo_cosim.fmu_build.model import Model
+from cyclo_cosim.toolchain.model import Model
 from models_src.sensor_common import Sampler, declare
 
 

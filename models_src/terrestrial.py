@@ -61,7 +61,7 @@ import casadi as ca
 
 from models_src import vehicle as V
 from models_src.parameters import declare
-from cyclo_cosim.fmu_build.model import Model
+from cyclo_cosim.toolchain.model import Model
 
 SEGMENTS = 4
 TERRAIN = tuple(f"terrain_end{k}" for k in range(1, SEGMENTS)) + tuple(

@@ -14,7 +14,7 @@ static phases, so the buffer holds the real commands by then).
 """
 import casadi as ca
 
-from cyclo_cosim.fmu_build.model import Model
+from cyclo_cosim.toolchain.model import Model
 from models_src.vehicle import check_parameters
 
 MAX_STEPS = 8

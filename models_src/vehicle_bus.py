@@ -8,7 +8,7 @@ switch); the new plant latches it, and from the next step on the bus shows the n
 Inputs ``{mode}_{signal}`` for the three plants, ``mode`` (connect fsm.bus_mode); outputs the
 plain signal names (same as the plant outputs). Pure direct feedthrough, no state.
 """
-from cyclo_cosim.fmu_build.model import Model
+from cyclo_cosim.toolchain.model import Model
 from models_src.mode_switch import MODES, select
 
 SIGNALS = [("x", "m"), ("y", "m"), ("z", "m"), ("vx", "m/s"), ("vy", "m/s"), ("vz", "m/s"),

@@ -19,7 +19,7 @@ import math
 
 import casadi as ca
 
-from cyclo_cosim.fmu_build.model import Model
+from cyclo_cosim.toolchain.model import Model
 
 
 def define() -> Model:

@@ -14,7 +14,7 @@ DEMO = ["demo_gain", "demo_lag", "demo_integrator", "demo_oscillator", "demo_thr
 @pytest.fixture(scope="session")
 def demo():
     """Build the demo FMUs (FMI 2 and 3) once; returns path(name, fmi=2)."""
-    from cyclo_cosim.fmu_build.build import build
+    from cyclo_cosim.toolchain.build import build
 
     build(DEMO, (2, 3))
     return lambda name, fmi=2: paths.fmu_path(name, fmi)
@@ -24,7 +24,7 @@ def demo():
 def sweep_client(workers: int):
     """A Dask client on the sweep's own LocalCluster (``sweep_cluster.make_client``: the
     configuration ``cyclo-cosim sweep`` runs with), closed afterwards."""
-    from cyclo_cosim.sweep_cluster import make_client
+    from cyclo_cosim.sweep.cluster import make_client
 
     client, cluster = make_client(None, workers)
     try:

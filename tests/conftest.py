@@ -4,7 +4,7 @@ import sys
 import pytest
 
 from cyclo_cosim import paths
-from cyclo_cosim.fmu_build.build import build, discover
+from cyclo_cosim.toolchain.build import build, discover
 
 # Tests import the symbolic models (models_src.vehicle, ...) as the build does.
 if str(paths.ROOT) not in sys.path:

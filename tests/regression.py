@@ -19,8 +19,8 @@ from pathlib import Path
 
 import pytest
 
-from cyclo_cosim import golden
-from cyclo_cosim.compare import compare_files, format_report, write_report
+from cyclo_cosim.scenario import golden
+from cyclo_cosim.results.compare import compare_files, format_report, write_report
 
 
 def run_golden(name, tmp_path, sets=(), swaps=()) -> Path:

@@ -3,7 +3,7 @@ import pytest
 from fmpy import read_model_description
 from fmpy.validation import validate_fmu
 
-from cyclo_cosim.fmu_build.build import discover
+from cyclo_cosim.toolchain.build import discover
 
 MODELS = discover()
 

@@ -5,7 +5,8 @@ import numpy as np
 import pytest
 
 from _master_fixtures import chain, demo, write_scenario  # noqa: F401  (fixture)
-from cyclo_cosim import paths, scenario
+from cyclo_cosim import paths
+from cyclo_cosim.scenario import loader as scenario
 from cyclo_cosim.cli import main
 from cyclo_cosim.errors import CliError
 from cyclo_cosim.master import ExternalInputs, InstanceSpec, System, simulate
@@ -109,7 +110,7 @@ def test_bad_input_table_names_file_line_column(demo, tmp_path, capsys, no_insta
 # -- integers: int32, no wrap; both executors agree -------------------------------------------
 @pytest.fixture(scope="module")
 def switch():
-    from cyclo_cosim.fmu_build.build import build
+    from cyclo_cosim.toolchain.build import build
     build(["mode_switch"], (2,))
     return paths.fmu_path("mode_switch", 2)
 

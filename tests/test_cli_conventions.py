@@ -10,7 +10,9 @@ import numpy as np
 import pytest
 from _master_fixtures import chain, demo  # noqa: F401  (fixture)
 
-from cyclo_cosim import __version__, results, scenario
+from cyclo_cosim import __version__
+from cyclo_cosim.results import files as results
+from cyclo_cosim.scenario import loader as scenario
 from cyclo_cosim.cli import main
 
 
@@ -77,7 +79,7 @@ def test_other_scenario_formats_say_what_they_are(tmp_path, capsys):
 def test_a_registered_reader_is_used(demo, tmp_path, monkeypatch):
     """The hook a reader plugs into: READERS[kind](path) -> raw scenario dict (here replacing
     the built-in OSP reader)."""
-    from cyclo_cosim import formats
+    from cyclo_cosim.scenario import formats
 
     osp = tmp_path / "OspSystemStructure.xml"
     osp.write_text("<OspSystemStructure/>")

@@ -5,7 +5,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from cyclo_cosim import compare as C
+from cyclo_cosim.results import compare as C
 from cyclo_cosim.cli import main
 
 

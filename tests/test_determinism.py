@@ -5,9 +5,10 @@ import numpy as np
 import pytest
 from fmpy import read_model_description
 
-from cyclo_cosim import paths, scenario
+from cyclo_cosim import paths
+from cyclo_cosim.scenario import loader as scenario
 from cyclo_cosim.cli import main
-from cyclo_cosim.fmu_build.model import WALL_CLOCK_TAG as TOOLCHAIN_TAG
+from cyclo_cosim.toolchain.model import WALL_CLOCK_TAG as TOOLCHAIN_TAG
 from cyclo_cosim.master import simulate
 from cyclo_cosim.master.observer import WALL_CLOCK_TAG
 

@@ -80,7 +80,7 @@ def _options(sub):
 
 @pytest.fixture
 def fmus_built(built_fmus, monkeypatch):
-    from cyclo_cosim.fmu_build import build
+    from cyclo_cosim.toolchain import build
     monkeypatch.setattr(build, "ensure_built", lambda path: None)
     monkeypatch.chdir(ROOT)
 
@@ -159,9 +159,9 @@ def _redirect_outputs(argv, tmp_path):
 
 def _check_sweep(argv, tmp_path):
     """Parse like `cyclo-cosim sweep` and check the scenario at the parameter corners."""
-    from cyclo_cosim.sweep import Sweep, parse_metrics, parse_params
+    from cyclo_cosim.sweep.driver import Sweep, parse_metrics, parse_params
     args = make_parser().parse_args(argv)
-    from cyclo_cosim.sweep_file import merge_sweep_file
+    from cyclo_cosim.sweep.file import merge_sweep_file
     merge_sweep_file(args)
     params = parse_params(args.param)
     from pathlib import Path
@@ -199,7 +199,7 @@ def test_docs_claims_of_missing_options_are_true():
 def test_sweep_help_states_the_half_open_monte_carlo_range():
     """points() draws start + (stop - start) * U[0, 1): the help says [START, STOP)."""
     from cyclo_cosim.cli import sweep as cli_sweep
-    from cyclo_cosim.sweep import Param, points
+    from cyclo_cosim.sweep.driver import Param, points
     assert "[START, STOP)" in cli_sweep.__doc__ and "[START, STOP]" not in cli_sweep.__doc__
     draws = [p["a.x"] for p in points([Param("a.x", 0.0, 1.0)], samples=2000)]
     assert 0.0 <= min(draws) and max(draws) < 1.0

@@ -12,7 +12,7 @@ import pytest
 from scipy import linalg, signal
 
 from cyclo_cosim import paths
-from cyclo_cosim.fmu_build.build import build
+from cyclo_cosim.toolchain.build import build
 from test_plants import Plant
 from test_sensors import ref
 

@@ -17,15 +17,15 @@ ENGINE = textwrap.dedent("""
 
     class NoVehicle(importlib.abc.MetaPathFinder):
         def find_spec(self, name, path=None, target=None):
-            if name.split(".")[0] == "models_src" or name.startswith("cyclo_cosim.analysis"):
+            if name.split(".")[0] == "models_src" or name.startswith("cyclo_cosim.vehicle"):
                 raise ImportError(f"{name} is not importable in this test")
 
     sys.meta_path.insert(0, NoVehicle())
-    import cyclo_cosim.master, cyclo_cosim.scenario, cyclo_cosim.results, cyclo_cosim.ssp
-    import cyclo_cosim.compare, cyclo_cosim.sweep, cyclo_cosim.fmu_build.build
-    import cyclo_cosim.sweep_file, cyclo_cosim.sweep_runner, cyclo_cosim.sweep_worker
-    import cyclo_cosim.sweep_output, cyclo_cosim.sensitivity, cyclo_cosim.sweep_params
-    import cyclo_cosim.sweep_metrics, cyclo_cosim.sweep_cluster, cyclo_cosim.markdown
+    import cyclo_cosim.master, cyclo_cosim.scenario, cyclo_cosim.results, cyclo_cosim.scenario.ssp
+    import cyclo_cosim.results.compare, cyclo_cosim.sweep, cyclo_cosim.toolchain.build
+    import cyclo_cosim.sweep.file, cyclo_cosim.sweep.runner, cyclo_cosim.sweep.worker
+    import cyclo_cosim.sweep.output, cyclo_cosim.sweep.sensitivity, cyclo_cosim.sweep.params
+    import cyclo_cosim.sweep.metrics, cyclo_cosim.sweep.cluster, cyclo_cosim.results.markdown
     from cyclo_cosim.master import InstanceSpec, System, parse_connection, simulate
 
     fmus = sys.argv[1]
@@ -36,7 +36,7 @@ ENGINE = textwrap.dedent("""
     assert r.status == "ok", r.failure
     x, y = r.column("osc.x"), r.column("gain.y")
     assert (abs(y - 3.0 * x) < 1e-12).all() and abs(x).max() > 0.1
-    bad = [m for m in sys.modules if m.startswith(("models_src", "cyclo_cosim.analysis"))]
+    bad = [m for m in sys.modules if m.startswith(("models_src", "cyclo_cosim.vehicle"))]
     assert not bad, bad
     print("engine ok", r.executor["name"], r.steps)
 """)
@@ -51,8 +51,8 @@ def test_engine_runs_a_system_with_the_vehicle_not_importable(demo, tmp_path):
 
 
 def test_errors_are_named_for_their_layer(demo, tmp_path, capsys):
-    from cyclo_cosim import scenario
-    from cyclo_cosim.fmu_build.build import build
+    from cyclo_cosim.scenario import loader as scenario
+    from cyclo_cosim.toolchain.build import build
     from cyclo_cosim.master import InstanceSpec, System, simulate
 
     with pytest.raises(errors.MasterError, match="run.step must be positive"):
@@ -111,7 +111,7 @@ def test_mission_criteria_read_the_projects_fsm_not_the_cwd(tmp_path):
     (decoy / "__init__.py").write_text("")
     (decoy / "fsm.py").write_text("WAYPOINTS = [(9, 9, 9)]\nPHASE_NAMES = {}\n")
     code = ("import sys; sys.path.insert(0, ''); import models_src.fsm; "
-            "from cyclo_cosim.analysis.criteria import mission_waypoints; "
+            "from cyclo_cosim.vehicle.criteria import mission_waypoints; "
             "print(mission_waypoints()[0][1])")
     env = {k: v for k, v in os.environ.items() if k != "CYCLO_COSIM_ROOT"}
     proc = subprocess.run([sys.executable, "-c", code], cwd=tmp_path, capture_output=True,

@@ -19,7 +19,7 @@ import pytest
 from scipy.stats import chi2
 
 from cyclo_cosim import paths
-from cyclo_cosim.fmu_build.build import build
+from cyclo_cosim.toolchain.build import build
 from cyclo_cosim.master import ExternalInputs, InstanceSpec, System, simulate
 from models_src.parameters import params
 
@@ -302,7 +302,7 @@ def test_select_passes_the_estimate_or_the_truth_and_refuses_other_values(caplog
 @pytest.fixture(scope="module")
 def short_run():
     """The first 40 s of the realistic mission (driving, take-off), estimated mode."""
-    from cyclo_cosim.master import run_scenario
+    from cyclo_cosim.scenario import run_scenario
     build(["estimator", "estimator_select", "sensor_imu", "sensor_gnss", "sensor_baro",
            "sensor_mag", "sensor_odometry", "dryden"], (2,))
     res = run_scenario(str(REALISTIC), stop=40.0)
@@ -312,7 +312,7 @@ def short_run():
 
 def test_estimation_error_on_the_first_40_s_of_the_realistic_mission(short_run):
     import pandas as pd
-    from cyclo_cosim.analysis import estimation
+    from cyclo_cosim.vehicle import estimation
     tab = estimation.table(pd.DataFrame(short_run)).set_index("mode")
     assert set(tab.index) == {"terrestrial", "aerial", "all"}
     assert tab.loc["all", "rmse_pos_m"] < 0.2 and tab.loc["all", "rmse_vel_mps"] < 0.1
@@ -323,7 +323,7 @@ def test_estimation_error_on_the_first_40_s_of_the_realistic_mission(short_run):
 def test_robust_mission_sweep_small_version(tmp_path):
     """CI version of the robust-mission sweep: the PID sweep file with 2 seeds and a 12 s stop,
     through the Dask sweep and the report (the full version: docs/estimation.md)."""
-    from cyclo_cosim.analysis import robust_mission
+    from cyclo_cosim.vehicle import robust_mission
     dirs = robust_mission.run_sweeps(tmp_path, samples=2, stop=12.0, workers=1, progress=False,
                                      controllers=("pid",))
     summary = pd_read(dirs["pid_estimated"] / "summary.csv")

@@ -11,7 +11,7 @@ import pytest
 
 from cyclo_cosim import paths
 from cyclo_cosim.cli import main
-from cyclo_cosim.sweep import Sweep, parse_params, run_sweep
+from cyclo_cosim.sweep.driver import Sweep, parse_params, run_sweep
 
 SCENARIO = paths.ROOT / "scenarios" / "sweeps" / "faults.toml"  # fault_inject -> demo_lag
 EXPECT = {  # mode -> (status, words in the reason)
@@ -95,8 +95,8 @@ def test_run_faulty_fmu_exits_1_with_partial_csv(tmp_path, capsys, mode, reason)
 def test_each_faulty_fmu_through_a_sweep_task(tmp_path, name, status, word):
     """The single-purpose FMUs (fault on by default, no --set needed) fail one sweep task
     each as designed."""
-    from cyclo_cosim.fmu_build.build import build
-    from cyclo_cosim.sweep import run_task
+    from cyclo_cosim.toolchain.build import build
+    from cyclo_cosim.sweep.driver import run_task
     build([name], (2,))
     sc = tmp_path / "one.toml"
     sc.write_text(f'[run]\nstop = 1.0\nstep = 0.01\n[instances.fault]\n'

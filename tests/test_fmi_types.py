@@ -10,7 +10,8 @@ import pandas as pd
 import pytest
 
 from cfmus.build import build
-from cyclo_cosim import results, scenario
+from cyclo_cosim.results import files as results
+from cyclo_cosim.scenario import loader as scenario
 from cyclo_cosim.cli import main
 from cyclo_cosim.errors import CliError
 from cyclo_cosim.master import simulate

@@ -13,7 +13,7 @@ from fmpy import extract, read_model_description
 from fmpy.fmi2 import FMU2Slave
 
 from cyclo_cosim import paths
-from cyclo_cosim.fmu_build.build import build
+from cyclo_cosim.toolchain.build import build
 
 H = 0.01
 SMALL = {"wp1_x": 3.0, "wp2_x": 3.0, "wp2_z": 2.0, "wp3_x": 5.0, "wp3_y": 1.0, "wp3_z": 3.0,

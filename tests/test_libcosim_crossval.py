@@ -18,7 +18,7 @@ import numpy as np
 import pytest
 
 from _master_fixtures import demo, write_scenario  # noqa: F401  (fixture)
-from cyclo_cosim import scenario, ssp
+from cyclo_cosim.scenario import loader as scenario, ssp
 from cyclo_cosim.master import simulate
 
 libcosim = pytest.importorskip("libcosimpy")

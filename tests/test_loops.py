@@ -12,7 +12,8 @@ import numpy as np
 import pytest
 
 from cfmus.build import build as build_test_fmu
-from cyclo_cosim import paths, scenario
+from cyclo_cosim import paths
+from cyclo_cosim.scenario import loader as scenario
 from cyclo_cosim.cli import main
 from cyclo_cosim.errors import CliError
 from cyclo_cosim.master import simulate
@@ -34,7 +35,7 @@ LOOP = """
 
 @pytest.fixture(scope="module")
 def affine(tmp_path_factory):
-    from cyclo_cosim.fmu_build.build import build
+    from cyclo_cosim.toolchain.build import build
 
     root = tmp_path_factory.mktemp("loops")
     shutil.copytree(paths.ROOT / "tests" / "loop_models", root / "loop_models")

@@ -1,11 +1,11 @@
-"""The one Markdown table renderer (cyclo_cosim.markdown) the reports share: its exact bytes,
+"""The one Markdown table renderer (cyclo_cosim.results.markdown) the reports share: its exact bytes,
 written out by hand here, since every report.md / sensitivity.md / tradeoff.md depends on them."""
 import math
 
 import numpy as np
 import pandas as pd
 
-from cyclo_cosim import markdown
+from cyclo_cosim.results import markdown
 
 
 def test_table_layout_is_pipe_rows_with_a_dash_separator():
@@ -35,8 +35,8 @@ def test_number_and_escape():
 def test_report_cells_with_a_pipe_stay_in_their_column():
     """The study's and the robust mission's tables escape '|' in text cells (a failure
     reason or a label with '|' split its row into one cell too many)."""
-    from cyclo_cosim.analysis.robust_mission import _md
-    from cyclo_cosim.study import _markdown
+    from cyclo_cosim.vehicle.robust_mission import _md
+    from cyclo_cosim.vehicle.study import _markdown
     cells = lambda line: len(line.replace("\\|", "").strip("|").split("|"))
     study = _markdown(pd.DataFrame({"PID": ["a|b", 1.5]}, index=["status", "rmse"]))
     robust = _md(pd.DataFrame({"label": ["x|y"], "n": [2.0]}))

@@ -5,7 +5,8 @@ import numpy as np
 import pytest
 
 from _master_fixtures import chain, demo, write_scenario  # noqa: F401  (fixture)
-from cyclo_cosim import results, scenario
+from cyclo_cosim.results import files as results
+from cyclo_cosim.scenario import loader as scenario
 from cyclo_cosim.cli import main
 from cyclo_cosim.master import simulate
 
@@ -172,7 +173,7 @@ def test_fmu_failure_keeps_partial_results(demo, tmp_path, capsys, fmi, model, t
 
 
 def test_run_scenario_api_with_overrides(demo, tmp_path):
-    from cyclo_cosim.master import run_scenario
+    from cyclo_cosim.scenario import run_scenario
 
     out = tmp_path / "api.csv"
     r = run_scenario(chain(tmp_path), sets=["gain.k=-1.0"], output=out, stop=0.1,

@@ -5,7 +5,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from cyclo_cosim.analysis import metrics
+from cyclo_cosim.results import metrics
 
 T = np.linspace(0, 20, 20001)
 

@@ -10,9 +10,9 @@ import pandas as pd
 import pytest
 
 from cyclo_cosim import paths
-from cyclo_cosim.analysis import criteria
-from cyclo_cosim.analysis.columns import mission_columns
-from cyclo_cosim.master import run_scenario
+from cyclo_cosim.vehicle import criteria
+from cyclo_cosim.vehicle.columns import mission_columns
+from cyclo_cosim.scenario import run_scenario
 
 DOCUMENTED = ["time", "fsm.mode", "fsm.substate", "fsm.phase", "fsm.gear", "fsm.done",
               "fsm.x_ref", "fsm.y_ref", "fsm.z_ref", "fsm.yaw_ref", "bus.x", "bus.y", "bus.z",
@@ -137,7 +137,7 @@ def test_report_gives_energy_per_mode(mission):
     """The mission report's mode table carries each mode's rotor energy (the plants' power
     outputs, P = k_P Omega^3, summed over time); flight costs most, roughly 4 k_P Omega_h^3
     (~15 W) over the aerial time."""
-    from cyclo_cosim.analysis.report import mode_table
+    from cyclo_cosim.vehicle.report import mode_table
     _, df = mission
     modes = mode_table(df, mission_columns()).set_index("mode")
     assert (modes["energy_J"] > 0).all()

@@ -10,7 +10,7 @@ from fmpy import extract, read_model_description
 from fmpy.fmi2 import FMU2Slave
 
 from cyclo_cosim import paths
-from cyclo_cosim.fmu_build.build import build
+from cyclo_cosim.toolchain.build import build
 
 if str(paths.ROOT) not in sys.path:
     sys.path.insert(0, str(paths.ROOT))

@@ -12,11 +12,11 @@ import pytest
 from fmpy import read_model_description, simulate_fmu
 from fmpy.validation import validate_fmu
 
-from cyclo_cosim.fmu_build import build as B
-from cyclo_cosim.fmu_build.model import ModelError
+from cyclo_cosim.toolchain import build as B
+from cyclo_cosim.toolchain.model import ModelError
 
 MOTOR = '''
-from cyclo_cosim.fmu_build.model import Model
+from cyclo_cosim.toolchain.model import Model
 
 def define():
     m = Model("motor")
@@ -35,7 +35,7 @@ def define():
 '''
 
 PLAIN = '''
-from cyclo_cosim.fmu_build.model import Model
+from cyclo_cosim.toolchain.model import Model
 
 def define():
     m = Model("plain")
@@ -142,7 +142,7 @@ def test_model_unit_defines_a_unit_for_one_model(tmp_path):
 
 CLOCKED = '''
 import casadi as ca
-from cyclo_cosim.fmu_build.model import Model
+from cyclo_cosim.toolchain.model import Model
 
 def define():
     m = Model("clocked", solver_step=1e-3)

@@ -13,7 +13,8 @@ import pytest
 
 from _master_fixtures import write_scenario
 from cfmus.build import build
-from cyclo_cosim import results, scenario
+from cyclo_cosim.results import files as results
+from cyclo_cosim.scenario import loader as scenario
 from cyclo_cosim.errors import CliError
 from cyclo_cosim.master import InstanceSpec, System, parse_connection, simulate
 from cyclo_cosim.master.model_exchange import MeSettings
@@ -159,7 +160,7 @@ def test_step_events_from_completed_integrator_step(cfmu, fmi, solver):
 def test_ssp_export_marks_model_exchange_and_refuses_solver_settings(cfmu, tmp_path):
     import zipfile
 
-    from cyclo_cosim.ssp.writer import export
+    from cyclo_cosim.scenario.ssp.writer import export
 
     body = f"""
         [run]

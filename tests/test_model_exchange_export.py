@@ -14,8 +14,8 @@ from fmpy.validation import validate_fmu
 
 from _master_fixtures import demo  # noqa: F401  (fixture)
 from cyclo_cosim.errors import CliError
-from cyclo_cosim.fmu_build import build as B
-from cyclo_cosim.fmu_build.model import ModelError
+from cyclo_cosim.toolchain import build as B
+from cyclo_cosim.toolchain.model import ModelError
 from cyclo_cosim.master import InstanceSpec, System, parse_connection, simulate
 from cyclo_cosim.master.model_exchange import MeSettings
 
@@ -75,7 +75,7 @@ def test_interface_me_on_a_cs_only_fmu_is_refused(demo):
 
 
 MODEL = '''
-from cyclo_cosim.fmu_build.model import Model
+from cyclo_cosim.toolchain.model import Model
 
 def define():
     m = Model("latch", solver_step=1e-3, model_exchange=True)

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from _master_fixtures import SLOW, demo, write_scenario  # noqa: F401  (fixture)
-from cyclo_cosim import scenario
+from cyclo_cosim.scenario import loader as scenario
 from cyclo_cosim.cli import main
 from cyclo_cosim.errors import CliError
 from cyclo_cosim.master import simulate
@@ -61,7 +61,7 @@ def test_plan_prints_the_schedule(demo, tmp_path, capsys):
 
 
 def test_export_ssp_refuses_what_ssp_cannot_carry(demo, tmp_path):
-    from cyclo_cosim.ssp.writer import export
+    from cyclo_cosim.scenario.ssp.writer import export
 
     sc = scenario.load(write_scenario(tmp_path, SLOW.replace("RATE", "step_multiple = 4")))
     with pytest.raises(CliError, match="SSP cannot carry a per-instance step"):

@@ -10,11 +10,13 @@ import pandas as pd
 import pytest
 
 from _master_fixtures import chain, demo, write_scenario  # noqa: F401  (fixture)
-from cyclo_cosim import paths, scenario
-from cyclo_cosim.analysis import criteria
-from cyclo_cosim.analysis.columns import mission_columns
+from cyclo_cosim import paths
+from cyclo_cosim.scenario import loader as scenario
+from cyclo_cosim.vehicle import criteria
+from cyclo_cosim.vehicle.columns import mission_columns
 from cyclo_cosim.errors import CliError
-from cyclo_cosim.master import run_scenario, simulate
+from cyclo_cosim.master import simulate
+from cyclo_cosim.scenario import run_scenario
 
 OTHER = paths.ROOT / "tests" / "other_tool"
 
@@ -87,7 +89,7 @@ def test_mapping_with_incompatible_units_is_an_error(demo, tmp_path):
 
 @pytest.fixture(scope="module")
 def renamed_pid(tmp_path_factory):
-    from cyclo_cosim.fmu_build.build import build
+    from cyclo_cosim.toolchain.build import build
 
     root = tmp_path_factory.mktemp("other")
     shutil.copytree(OTHER, root / "other_tool")

@@ -7,7 +7,7 @@ import pytest
 
 from cyclo_cosim import paths
 from cyclo_cosim.errors import CliError
-from cyclo_cosim.fmu_build.build import build
+from cyclo_cosim.toolchain.build import build
 # imported at collection: tests/test_toolchain.py later swaps a temporary package in as
 # `models_src`, so a lazy import inside a test could pick that one up
 from models_src.nmpc_formulation import INPUTS, WEIGHTS, Config, Nmpc
@@ -242,7 +242,7 @@ def test_holds_between_solves_and_idles_when_inactive(nmpc_fmu, nmpc, tmp_path):
 
 @pytest.fixture(scope="module")
 def nmpc_mission(nmpc_fmu, tmp_path_factory):
-    from cyclo_cosim.study import CTRL, NMPC_EXTRA, _run
+    from cyclo_cosim.vehicle.study import CTRL, NMPC_EXTRA, _run
     out = tmp_path_factory.mktemp("nmpc_mission") / "nmpc.csv"
     return _run(SCENARIO, (f"{CTRL}={nmpc_fmu}",), [f"{CTRL}.{v}" for v in NMPC_EXTRA], out)
 
@@ -304,7 +304,7 @@ def test_higher_position_weight_reduces_step_error(nmpc_fmu):
     to (2, 1, 3) at 1 s; plant, mixer, NMPC swapped in): a 16x higher position weight tracks the
     step faster, so the 3-D position RMSE over the first 5 s is lower (measured: 0.94 m with
     weights (1, 2), 0.83 m with (16, 32); defaults (4, 8): 0.84 m)."""
-    from cyclo_cosim.master import run_scenario
+    from cyclo_cosim.scenario import run_scenario
     sc = paths.SCENARIO_DIR / "aerial_step.toml"
 
     def rmse(w):
@@ -320,7 +320,7 @@ def test_higher_position_weight_reduces_step_error(nmpc_fmu):
 
 
 def test_swap_refuses_incompatible_fmu(nmpc_fmu):
-    from cyclo_cosim import scenario
+    from cyclo_cosim.scenario import loader as scenario
     build(["mixer_aerial"], (2,))
     with pytest.raises(CliError) as err:
         scenario.load(SCENARIO, swaps=[f"ctrl_aerial={paths.fmu_path('mixer_aerial', 2)}"])
@@ -337,7 +337,7 @@ def test_tilt_limit_is_an_fmu_parameter(nmpc_fmu, tilt_max):
     aerial step (real plant) the bound binds and the plant stays within tilt_max: measured
     max tilt 28.29 deg at the default (bound 28.28 deg), 9.78 deg at tilt_max = 0.2 rad
     (bound 9.74 deg)."""
-    from cyclo_cosim.master import run_scenario
+    from cyclo_cosim.scenario import run_scenario
     from fmpy import read_model_description
     par = {v.name: v for v in read_model_description(str(nmpc_fmu)).modelVariables
            if v.causality == "parameter"}

@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 from cyclo_cosim import paths
-from cyclo_cosim.fmu_build.build import build
+from cyclo_cosim.toolchain.build import build
 from models_src.nmpc_formulation import EXTRA_PARAMS, WEIGHTS, Config, Nmpc
 
 from test_nmpc import _inputs
@@ -73,7 +73,7 @@ def test_prediction_over_the_delay_matches_the_delayed_plant(k):
 def delay_runs(tmp_path_factory):
     """aerial_delay.toml to t = 46 s (drive, take-off at 35.5 s, climb) with 40 ms of
     transport delay: the NMPC uncompensated and compensated."""
-    from cyclo_cosim import study
+    from cyclo_cosim.vehicle import study
     build(["nmpc_aerial", "transport_delay"], (2,))
     tmp = tmp_path_factory.mktemp("nmpc_delay")
     swap = (f"ctrl_aerial={paths.fmu_path('nmpc_aerial', 2)}",)

@@ -1,11 +1,11 @@
-"""Exact NMPC (src/cyclo_cosim/analysis/nmpc_exact.py): the FMU's OCP solved by IPOPT, in
+"""Exact NMPC (src/cyclo_cosim/vehicle/nmpc_exact.py): the FMU's OCP solved by IPOPT, in
 closed loop with the real aerial plant and mixer FMUs beside the ADMM FMU. Short horizon: a
 (2, 1, 3) + 0.3 rad step from hover at (0, 0, 2) at 0.2 s, 0.8 s of closed loop."""
 import numpy as np
 import pytest
 
 from cyclo_cosim import paths
-from cyclo_cosim.fmu_build.build import build
+from cyclo_cosim.toolchain.build import build
 
 
 def _step(t):
@@ -15,7 +15,7 @@ def _step(t):
 @pytest.fixture(scope="module")
 def loops(tmp_path_factory):
     build(["aerial", "mixer_aerial", "nmpc_aerial"], (2,))
-    from cyclo_cosim.analysis import nmpc_exact as E
+    from cyclo_cosim.vehicle import nmpc_exact as E
     fmus = {k: paths.fmu_path(k, 2) for k in ("aerial", "mixer_aerial", "nmpc_aerial")}
     tmp = str(tmp_path_factory.mktemp("nmpc_exact"))
     ocp = E.ExactOcp(E.Nmpc(E.Config()))

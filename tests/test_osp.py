@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from _master_fixtures import demo  # noqa: F401  (fixture)
-from cyclo_cosim import scenario
+from cyclo_cosim.scenario import loader as scenario
 from cyclo_cosim.cli import main
 from cyclo_cosim.errors import CliError
 from cyclo_cosim.master import simulate

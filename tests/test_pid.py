@@ -15,8 +15,8 @@ import numpy as np
 import pytest
 
 from cyclo_cosim import paths
-from cyclo_cosim.analysis import metrics
-from cyclo_cosim.fmu_build.build import build
+from cyclo_cosim.results import metrics
+from cyclo_cosim.toolchain.build import build
 from cyclo_cosim.master import ExternalInputs, InstanceSpec, System, parse_connection, simulate
 
 H = 0.02

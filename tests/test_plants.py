@@ -523,7 +523,7 @@ def test_skipped_rk4_step_of_an_inactive_plant_would_not_have_moved_it(name):
     returns the state bit for bit; with active = 1 the same step moves it."""
     import importlib
 
-    from cyclo_cosim.fmu_build import codegen
+    from cyclo_cosim.toolchain import codegen
     model = importlib.import_module(f"models_src.{name}").define()
     fns = codegen.make_functions(model)
     inputs = [v.name for v in model.of("input")]

@@ -48,7 +48,7 @@ def test_dc_motor_template_matches_solve_ivp(tmp_path):
     from fmpy import simulate_fmu
     from scipy.integrate import solve_ivp
 
-    from cyclo_cosim.fmu_build.build import build
+    from cyclo_cosim.toolchain.build import build
     root = tmp_path / "m"
     init(root, "dc_motor", "pi")
     build(["dc_motor"], (2,), models_dir=root / "models_src", fmu_dir=root / "fmus")

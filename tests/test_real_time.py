@@ -7,7 +7,7 @@ import time
 import pytest
 
 from _master_fixtures import chain, demo  # noqa: F401  (fixture)
-from cyclo_cosim import scenario
+from cyclo_cosim.scenario import loader as scenario
 from cyclo_cosim.cli import main
 from cyclo_cosim.errors import CliError
 from cyclo_cosim.master import simulate

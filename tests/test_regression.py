@@ -6,7 +6,7 @@ import pandas as pd
 import pytest
 from regression import assert_matches_golden, compare_with_golden, run_golden
 
-from cyclo_cosim import golden
+from cyclo_cosim.scenario import golden
 from cyclo_cosim.cli import main
 
 

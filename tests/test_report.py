@@ -5,8 +5,8 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from cyclo_cosim.analysis import criteria, plots, report
-from cyclo_cosim.analysis.columns import Columns
+from cyclo_cosim.vehicle import criteria, plots, report
+from cyclo_cosim.vehicle.columns import Columns
 from cyclo_cosim.cli import main
 
 WPS = [(0, 0, 0), (10, 0, 0), (10, 0, 10), (20, 0, 0), (30, 0, 0)]

@@ -6,7 +6,7 @@ import time
 import pytest
 
 from _master_fixtures import chain, demo  # noqa: F401  (fixture)
-from cyclo_cosim import sweep, sweep_params
+from cyclo_cosim.sweep import driver as sweep, params as sweep_params
 from cyclo_cosim.cli import main
 from cyclo_cosim.errors import CliError
 from cyclo_cosim.master.fmu_instance import FmuInstance

@@ -16,7 +16,8 @@ import pandas as pd
 import pytest
 
 from _master_fixtures import chain, demo, write_scenario  # noqa: F401  (fixture)
-from cyclo_cosim import golden, results, scenario
+from cyclo_cosim.scenario import golden, loader as scenario
+from cyclo_cosim.results import files as results
 from cyclo_cosim.cli import main
 from cyclo_cosim.errors import CliError
 from cyclo_cosim.master import SimResult, simulate
@@ -155,7 +156,7 @@ def test_file_too_large_keeps_the_old_pair(demo, tmp_path):
     old = {f.name: f.read_bytes() for f in tmp_path.iterdir() if f.suffix in (".csv", ".json")}
     # the limit is set just before the results are written (FMU extraction writes files too)
     code = ("import resource, sys\n"
-            "from cyclo_cosim import results\n"
+            "from cyclo_cosim.results import files as results\n"
             "w = results.write\n"
             "def write(*a, **k):\n"
             "    resource.setrlimit(resource.RLIMIT_FSIZE, (20000, 20000))\n"
@@ -226,7 +227,7 @@ def test_every_reader_refuses_a_mismatched_pair(demo, tmp_path, capsys, damage):
     assert code == 2 and "does not match its sidecar" in err
     # sweep resume never counts it as done: run 0 is the damaged pair, run 1 the intact one,
     # both recorded ok with the same parameter hash in the sweep's journal
-    from cyclo_cosim.sweep_output import Output
+    from cyclo_cosim.sweep.output import Output
     out = Output(tmp_path / "sweep", n=2, width=1, keep_csv=True)
     out.runs.mkdir(parents=True)
     for i, src in enumerate((a, b)):

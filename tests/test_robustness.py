@@ -12,7 +12,7 @@ import pytest
 from scipy.stats import binomtest
 
 from cyclo_cosim import paths
-from cyclo_cosim.analysis import criteria, robustness as R
+from cyclo_cosim.vehicle import criteria, robustness as R
 from cyclo_cosim.cli import main
 
 WAYPOINTS = [(0, 0, 0), (100, 0, 0), (100, 0, 100), (200, 100, 150), (150, 80, 100),
@@ -163,7 +163,7 @@ def test_the_example_sweeps_carry_their_criteria_hook(name, kind):
     import tomllib
 
     from cyclo_cosim.cli.robustness import _kind_of
-    from cyclo_cosim.sweep import metric_function, parse_metrics
+    from cyclo_cosim.sweep.driver import metric_function, parse_metrics
     sw = tomllib.loads((paths.ROOT / "scenarios/sweeps" / f"{name}.toml").read_text())["sweep"]
     metrics = parse_metrics(sw["metric"])
     assert _kind_of(metrics) == kind
@@ -176,7 +176,7 @@ def test_both_reports_name_the_criteria_alike():
     robust-mission metrics (wp3_m, touchdown_speed_mps, ...) hold the same values as the
     robustness metrics (crit.wp3, crit.touchdown_speed, ...), for a run that touched down and
     one that did not."""
-    from cyclo_cosim.analysis import robust_mission, run_criteria
+    from cyclo_cosim.vehicle import robust_mission, run_criteria
     from cyclo_cosim.errors import CliError
 
     ours = {"touchdown_dist_m": "landing", "touchdown_speed_mps": "touchdown_speed",
@@ -195,7 +195,7 @@ def test_both_reports_name_the_criteria_alike():
 
 
 def test_distribution_and_success_over_runs():
-    from cyclo_cosim.analysis import run_criteria
+    from cyclo_cosim.vehicle import run_criteria
 
     x = np.array([3.0, np.nan, 1.0, np.inf, 2.0, 10.0])
     d = run_criteria.distribution(x)

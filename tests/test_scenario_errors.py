@@ -2,7 +2,7 @@
 import pytest
 
 from _master_fixtures import chain, demo, write_scenario  # noqa: F401  (fixture)
-from cyclo_cosim import scenario
+from cyclo_cosim.scenario import loader as scenario
 from cyclo_cosim.cli import main
 
 BASE = """

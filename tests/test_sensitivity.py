@@ -12,8 +12,8 @@ import pytest
 from cyclo_cosim import paths
 from cyclo_cosim.cli import main
 from cyclo_cosim.errors import CliError
-from cyclo_cosim.sensitivity import Design, analyse
-from cyclo_cosim.sweep import Sweep, parse_params
+from cyclo_cosim.sweep.sensitivity import Design, analyse
+from cyclo_cosim.sweep.driver import Sweep, parse_params
 
 
 def test_explicit_points_are_the_runs_and_are_checked():
@@ -96,7 +96,7 @@ def test_sobol_design_extends_and_morris_has_trajectories():
 
 @pytest.fixture(scope="module")
 def ishigami_fmu():
-    from cyclo_cosim.fmu_build.build import build
+    from cyclo_cosim.toolchain.build import build
     build(["demo_ishigami"], (2,))
     return paths.fmu_path("demo_ishigami", 2)
 

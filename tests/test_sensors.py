@@ -15,7 +15,7 @@ from scipy import stats
 from scipy.spatial.transform import Rotation
 
 from cyclo_cosim import paths
-from cyclo_cosim.fmu_build.build import build
+from cyclo_cosim.toolchain.build import build
 from models_src import noise
 from models_src.parameters import params
 from test_plants import Plant
@@ -134,8 +134,8 @@ def master_fmus(fmus):
 def master(master_fmus, monkeypatch):
     """run_scenario with the FMUs built once (master_fmus) and the per-run staleness check
     skipped (as in test_docs_commands), so each run costs its simulation, not source hashes."""
-    from cyclo_cosim.fmu_build import build as b
-    from cyclo_cosim.master import run_scenario
+    from cyclo_cosim.toolchain import build as b
+    from cyclo_cosim.scenario import run_scenario
     monkeypatch.setattr(b, "ensure_built", lambda path: None)
     return run_scenario
 

@@ -3,7 +3,7 @@ import numpy as np
 import pytest
 
 from cyclo_cosim import paths
-from cyclo_cosim.master import run_scenario
+from cyclo_cosim.scenario import run_scenario
 
 
 def test_aerial_step_settles_on_the_new_set_point(built_fmus):

@@ -39,9 +39,9 @@ import pytest  # noqa: E402
 from lxml import etree  # noqa: E402
 
 from _master_fixtures import write_scenario  # noqa: E402
-from cyclo_cosim import scenario, ssp  # noqa: E402
+from cyclo_cosim.scenario import loader as scenario, ssp  # noqa: E402
 from cyclo_cosim.master import simulate  # noqa: E402
-from cyclo_cosim.ssp.schema import NS, load  # noqa: E402
+from cyclo_cosim.scenario.ssp.schema import NS, load  # noqa: E402
 
 
 def _ssd(archive):

@@ -9,7 +9,7 @@ import pytest
 
 from _master_fixtures import demo, write_scenario  # noqa: F401  (fixture)
 from _ssp_files import component, line_of, pack, ssd, ssm, ssv
-from cyclo_cosim import scenario
+from cyclo_cosim.scenario import loader as scenario
 from cyclo_cosim.cli import main
 from cyclo_cosim.errors import CliError
 from cyclo_cosim.master import simulate
@@ -303,7 +303,7 @@ def test_integer_mapping_transformation_runs(demo, tmp_path):
         <ssc:MapEntry source="2" target="1"/></ssc:IntegerMappingTransformation>
       </ssd:Connection></ssd:Connections></ssd:System>
     """
-    from cyclo_cosim.fmu_build.build import build
+    from cyclo_cosim.toolchain.build import build
     build(["mode_switch"], (2,))
     p = ssd(tmp_path, demo, text, stop=0.02, fmus=("demo_threshold", "mode_switch"))
     sc = scenario.load(p, sets=["sw.aquatic_omega1=3.0", "sw.aerial_omega1=2.0",

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from _master_fixtures import demo, write_scenario  # noqa: F401  (fixture)
-from cyclo_cosim import scenario
+from cyclo_cosim.scenario import loader as scenario
 from cyclo_cosim.master import simulate
 
 pyssp = pytest.importorskip("pyssp_standard")

@@ -8,10 +8,10 @@ import numpy as np
 import pytest
 from fmpy.validation import validate_fmu
 
-from cyclo_cosim import scenario as S
-from cyclo_cosim import ssp
-from cyclo_cosim.fmu_build import build as B
-from cyclo_cosim.master import run_scenario
+from cyclo_cosim.scenario import loader as S
+from cyclo_cosim.scenario import ssp
+from cyclo_cosim.toolchain import build as B
+from cyclo_cosim.scenario import run_scenario
 from cyclo_cosim.project import init
 
 

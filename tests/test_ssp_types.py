@@ -8,9 +8,9 @@ import pytest
 
 from cfmus.build import build
 from _ssp_files import component, ssd
-from cyclo_cosim import scenario, ssp
+from cyclo_cosim.scenario import loader as scenario, ssp
 from cyclo_cosim.master import simulate
-from cyclo_cosim.ssp.schema import load
+from cyclo_cosim.scenario.ssp.schema import load
 
 NUMERIC = ["f32", "f64", "i8", "u8", "i16", "u16", "i32", "u32", "i64", "u64"]
 

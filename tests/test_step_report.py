@@ -9,7 +9,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from cyclo_cosim.analysis import steps
+from cyclo_cosim.results import steps
 from cyclo_cosim.cli import main
 
 TAU, ZETA, WN = 0.2, 0.3, 8.0

@@ -1,11 +1,11 @@
-"""The PID-vs-NMPC study's step segment (src/cyclo_cosim/study.py) with the PID: trimmed start,
+"""The PID-vs-NMPC study's step segment (src/cyclo_cosim/vehicle/study.py) with the PID: trimmed start,
 effort metrics, and the ideal-plant variant. (The full study with the NMPC runs for minutes:
 its table is in docs/nmpc.md, made by `cyclo-cosim study ... --ideal`.)"""
 import numpy as np
 import pytest
 
 from cyclo_cosim import paths
-from cyclo_cosim import study
+from cyclo_cosim.vehicle import study
 
 SCENARIO = paths.SCENARIO_DIR / "aerial_pid_vs_nmpc.toml"
 MASS = 0.07
@@ -75,7 +75,7 @@ def test_limit_handling_counts_time_at_each_limit():
     slope of a vz ramp, ground contact (z = 0) left out."""
     import math
 
-    from cyclo_cosim.analysis import limits
+    from cyclo_cosim.vehicle import limits
     v = limits.vehicle_params()
     t = np.round(np.arange(0, 10, 0.02), 10)
     n = t.size
@@ -104,7 +104,7 @@ def test_limit_handling_counts_time_at_each_limit():
 def test_pareto_mask_agrees_with_a_sort_and_sweep():
     """Pareto front (lower is better in both) against an independent algorithm: sort by x,
     keep a point while its y is below every y before it."""
-    from cyclo_cosim.analysis.tradeoff import pareto_mask
+    from cyclo_cosim.vehicle.tradeoff import pareto_mask
     rng = np.random.default_rng(7)
     for _ in range(20):
         x, y = rng.random(30), rng.random(30)
@@ -123,7 +123,7 @@ def test_tradeoff_run_metrics_closed_form():
     time and nothing above hover; only engaged samples count."""
     import pandas as pd
 
-    from cyclo_cosim.analysis import tradeoff
+    from cyclo_cosim.vehicle import tradeoff
     t = np.arange(0, 10.0001, 0.02)
     on = (t >= 4).astype(float)
     p_h = tradeoff.hover_power()
@@ -148,7 +148,7 @@ def test_tradeoff_sweeps_both_controllers(tmp_path):
     own RMSE of the same CSV, the files are written."""
     import pandas as pd
 
-    from cyclo_cosim.analysis import tradeoff
+    from cyclo_cosim.vehicle import tradeoff
     nmpc = paths.fmu_path("nmpc_aerial", 2)
     table = tradeoff.run_tradeoff(SCENARIO, tmp_path, nmpc, ("ctrl_aerial.kp_z=1,4",),
                                   ("ctrl_aerial.w_pos_z=2:2:1",), stop=37.0, workers=2)
@@ -177,9 +177,9 @@ def test_mission_table_of_the_full_mission(mission_pid, tmp_path):
     """The study records what the table needs on top of mission.toml's own list; the table's
     verdict is analysis.criteria's, its per-mode times add up to the run and its energies are
     the mission report's (report.mode_table); the aerial segment figure is written."""
-    from cyclo_cosim.analysis import criteria, report
-    from cyclo_cosim.analysis import mission_compare as MC
-    from cyclo_cosim.analysis.columns import Columns
+    from cyclo_cosim.vehicle import criteria, report
+    from cyclo_cosim.vehicle import mission_compare as MC
+    from cyclo_cosim.vehicle.columns import Columns
     df = mission_pid
     assert MC.has_mission_columns(df) and "fsm.engage_aerial" in df and "aerial.power" in df
     table = MC.mission_table({"PID": df, "PID again": df})

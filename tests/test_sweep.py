@@ -11,7 +11,7 @@ from _master_fixtures import sweep_client
 from cyclo_cosim import paths
 from cyclo_cosim.cli import main
 from cyclo_cosim.errors import CliError
-from cyclo_cosim.sweep import Sweep, parse_metrics, parse_param, parse_params, points, run_sweep
+from cyclo_cosim.sweep.driver import Sweep, parse_metrics, parse_param, parse_params, points, run_sweep
 
 SCENARIO = paths.ROOT / "scenarios" / "sweeps" / "faults.toml"   # mode 0: a healthy lag chain
 
@@ -190,7 +190,7 @@ sys.exit(0)
                                                  ("terminated", "failed")])
 def test_exit_0_counts_as_ok_only_with_an_ok_sidecar(tmp_path, side_status, expect):
     """A run that exits 0 but whose sidecar does not say ok is not counted as ok."""
-    from cyclo_cosim.sweep import run_task
+    from cyclo_cosim.sweep.driver import run_task
     rec = run_task({"run": 0, "csv": str(tmp_path / "run_0.csv"), "scenario": "s.toml",
                     "sets": [], "extra": ["--status", side_status], "timeout": 30,
                     "metrics": ["final"], "hash": "h", "params": {},

@@ -16,8 +16,8 @@ import pytest
 from _master_fixtures import sweep_client
 from cyclo_cosim import paths
 from cyclo_cosim.cli import main
-from cyclo_cosim.sweep import (MetricError, Sweep, frame_metrics, parse_metrics, parse_params,
-                               run_sweep)
+from cyclo_cosim.sweep.driver import (MetricError, Sweep, frame_metrics, parse_metrics, parse_params,
+                                      run_sweep)
 
 SCENARIO = paths.ROOT / "scenarios" / "sweeps" / "faults.toml"   # mode 0: a healthy lag chain
 NOT_CALLABLE = 3.0

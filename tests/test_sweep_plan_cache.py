@@ -16,11 +16,13 @@ import pytest
 
 from cfmus.build import build
 from _master_fixtures import SLOW as SLOW_RATE, demo, write_scenario  # noqa: F401  (fixture)
-from cyclo_cosim import paths, results, scenario
+from cyclo_cosim import paths
+from cyclo_cosim.results import files as results
+from cyclo_cosim.scenario import loader as scenario
 from cyclo_cosim.master import simulate
 from cyclo_cosim.master.algorithm import InstanceSpec, System
 from cyclo_cosim.master.plan_cache import PlanCache, structure_key
-from cyclo_cosim.sweep_runner import ModelCache, apply_point
+from cyclo_cosim.sweep.runner import ModelCache, apply_point
 
 GUST = paths.ROOT / "scenarios" / "aerial_gust.toml"
 VOLATILE = ("wall_time_s", "versions")

@@ -17,7 +17,7 @@ import pytest
 from _master_fixtures import sweep_client
 from cyclo_cosim import paths
 from cyclo_cosim.cli import main
-from cyclo_cosim.sweep import Sweep, parse_metrics, parse_params, run_sweep
+from cyclo_cosim.sweep.driver import Sweep, parse_metrics, parse_params, run_sweep
 
 MISSION = paths.ROOT / "scenarios" / "mission.toml"
 FAULTS = paths.ROOT / "scenarios" / "sweeps" / "faults.toml"

@@ -14,7 +14,8 @@ import pytest
 
 from _master_fixtures import write_scenario
 from cfmus.build import build
-from cyclo_cosim import results, scenario
+from cyclo_cosim.results import files as results
+from cyclo_cosim.scenario import loader as scenario
 from cyclo_cosim.master import simulate
 
 

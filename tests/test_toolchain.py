@@ -12,11 +12,11 @@ from fmpy.fmi2 import FMU2Slave
 from fmpy.fmi3 import FMU3Slave
 from fmpy.validation import validate_fmu
 
-from cyclo_cosim.fmu_build import build as B
-from cyclo_cosim.fmu_build.model import ModelError
+from cyclo_cosim.toolchain import build as B
+from cyclo_cosim.toolchain.model import ModelError
 
 LAG = '''
-from cyclo_cosim.fmu_build.model import Model
+from cyclo_cosim.toolchain.model import Model
 from models_src import shared
 
 def define():
@@ -239,7 +239,7 @@ def test_a_change_that_alters_no_generated_text_keeps_the_fmu_bytes(tmp_path):
     ('m.output("x", x, "m")', "duplicate variable 'x'"),
     ('m.parameter("gain", 2.0)', "variable 'gain' has no unit"),
     ('m.input("w", 0.0, "furlong")', "variable 'w' has unknown unit 'furlong'"),
-    ('m.variables.append(__import__("cyclo_cosim.fmu_build.model", fromlist=["V"]).Variable('
+    ('m.variables.append(__import__("cyclo_cosim.toolchain.model", fromlist=["V"]).Variable('
      '"bad", "local", "Real", "m"))', "variable 'bad' has bad causality 'local'"),
     ('m.hold_while(m.h > 0)', "hold condition uses 'h'"),
 ])
@@ -290,7 +290,7 @@ def test_same_sources_in_another_folder_give_the_same_fmu_bytes(tmp_path):
 
 
 HELD = '''
-from cyclo_cosim.fmu_build.model import Model
+from cyclo_cosim.toolchain.model import Model
 
 def define():
     m = Model("held", description="a unit ramp whose RK4 sub-steps are skipped while held",
@@ -346,7 +346,7 @@ def test_discover_and_imports_see_every_edit(tmp_path):
     a new file and a removed define() are seen on the next call, not a stale memo."""
     import os
 
-    from cyclo_cosim.fmu_build import build as B
+    from cyclo_cosim.toolchain import build as B
     models = tmp_path / "models_src"
     models.mkdir()
     a = models / "a.py"

@@ -9,8 +9,8 @@ from fmpy import extract, read_model_description
 from fmpy.fmi2 import FMU2Slave
 
 from cyclo_cosim import paths
-from cyclo_cosim.fmu_build.build import build
-from cyclo_cosim.master import run_scenario
+from cyclo_cosim.toolchain.build import build
+from cyclo_cosim.scenario import run_scenario
 
 
 def _run_delay(steps_param, n=20, h=0.02):

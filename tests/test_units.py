@@ -11,7 +11,7 @@ import pytest
 
 from _master_fixtures import demo, write_scenario  # noqa: F401  (fixture)
 from _unit_fmus import unit_gains
-from cyclo_cosim import scenario
+from cyclo_cosim.scenario import loader as scenario
 from cyclo_cosim.cli import main
 from cyclo_cosim.errors import CliError
 from cyclo_cosim.master import simulate

@@ -15,9 +15,9 @@ from fmpy import read_model_description
 from scipy.integrate import solve_ivp
 
 from cyclo_cosim import paths
-from cyclo_cosim.fmu_build.build import build
-from cyclo_cosim.master import run_scenario
-from cyclo_cosim.sweep import Sweep, parse_metrics, parse_params, run_sweep
+from cyclo_cosim.toolchain.build import build
+from cyclo_cosim.scenario import run_scenario
+from cyclo_cosim.sweep.driver import Sweep, parse_metrics, parse_params, run_sweep
 from models_src import vehicle as V
 from models_src.parameters import operating_point, params
 from test_plants import Plant, run

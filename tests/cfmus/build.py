@@ -29,7 +29,7 @@ its ``NAME.xml`` (types and names the toolchain does not produce; see tests/test
 
 Either way the FMI functions a C file leaves out are generated into ``stubs.h`` from fmpy's
 FMI headers (returning an error), the library is compiled with the project's compiler flags
-(cyclo_cosim.fmu_build.compile) and zipped into ``out_dir/fmiN/NAME.fmu``.
+(cyclo_cosim.toolchain.compile) and zipped into ``out_dir/fmiN/NAME.fmu``.
 """
 from __future__ import annotations
 
@@ -207,7 +207,7 @@ def _stubs(fmi: int, source: str) -> str:
     """Error-returning definitions of every FMI ``fmi`` function (from fmpy's
     fmiNFunctionTypes.h) that ``source`` does not define; the C file includes them as
     "stubs.h". For shell.c only its section of that FMI version defines fmiN functions."""
-    from cyclo_cosim.fmu_build.compile import fmi_headers
+    from cyclo_cosim.toolchain.compile import fmi_headers
 
     prefix = f"fmi{fmi}"
     text = (fmi_headers() / f"{prefix}FunctionTypes.h").read_text()
@@ -354,8 +354,8 @@ def _compile_and_zip(name, fmi, files: dict, source: str, xml: str, digest: str,
     """Write ``files`` (name -> text) and the stubs.h of ``files[source]`` (the C file) into
     NAME.src, compile it with the project's compiler flags and zip the FMU; skipped when the
     FMU of ``digest`` is already there."""
-    from cyclo_cosim.fmu_build.build import PLATFORM
-    from cyclo_cosim.fmu_build.compile import compile_shared, fmi_headers
+    from cyclo_cosim.toolchain.build import PLATFORM
+    from cyclo_cosim.toolchain.compile import compile_shared, fmi_headers
 
     target = out_dir / f"fmi{fmi}" / f"{name}.fmu"
     if target.exists():

@@ -1,5 +1,5 @@
 """Test model for algebraic loops: y = k*u + b (direct feedthrough) and its integral."""
-from cyclo_cosim.fmu_build.model import Model
+from cyclo_cosim.toolchain.model import Model
 
 
 def define():

@@ -7,7 +7,7 @@ in degrees would), so a mapped connection from the plant's rad outputs needs a u
 import math
 
 import models_src.pid_aerial as base
-from cyclo_cosim.fmu_build.model import Model
+from cyclo_cosim.toolchain.model import Model
 
 RENAME = {"x": "meas_px", "y": "meas_py", "z": "meas_pz", "vx": "meas_vx", "vy": "meas_vy",
           "vz": "meas_vz", "roll": "phi", "pitch": "theta", "yaw": "psi", "qw": "q0",

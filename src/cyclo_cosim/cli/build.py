@@ -14,7 +14,7 @@ def register(sub):
 
 def run(args):
     from ..errors import CliError
-    from ..fmu_build.build import BuildError, CompileError, ModelError, build
+    from ..toolchain.build import BuildError, CompileError, ModelError, build
     versions = (2, 3) if args.fmi == "both" else (int(args.fmi),)
     try:
         results = build(args.names or None, versions, force=args.force, jobs=args.jobs)

@@ -8,7 +8,7 @@ Writes report.md, summary.json and worst_signal.png into the output directory.
 
 
 def register(sub):
-    from ..compare import DEFAULT_ATOL, DEFAULT_RTOL
+    from ..results.compare import DEFAULT_ATOL, DEFAULT_RTOL
     p = sub.add_parser("compare", help="compare a result CSV against a reference CSV",
                        description=__doc__)
     p.add_argument("result", metavar="RESULT.csv")
@@ -30,7 +30,7 @@ def register(sub):
 def run(args):
     from pathlib import Path
 
-    from ..compare import compare_files, format_report, write_report
+    from ..results.compare import compare_files, format_report, write_report
     cmp = compare_files(args.result, args.reference, args.rtol, args.atol, args.signals)
     out = Path(args.output) if args.output else \
         Path(args.result).with_name(Path(args.result).stem + ".compare")

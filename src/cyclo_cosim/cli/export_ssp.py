@@ -18,7 +18,7 @@ def register(sub):
 
 
 def run(args):
-    from .. import ssp
+    from ..scenario import ssp
     from .run import load
     sc = load(args)
     out = ssp.export(sc, args.output, parameters=getattr(args, "parameters", "inline"))

@@ -35,7 +35,7 @@ def register(sub):
 def run(args):
     from pathlib import Path
 
-    from .. import golden
+    from ..scenario import golden
     from ..errors import CliError
     if args.action == "add":
         if len(args.names) != 2 or not args.signals:

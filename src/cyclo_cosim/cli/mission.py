@@ -35,14 +35,16 @@ def run(args):
     from pathlib import Path
 
 
-    from .. import log, results, scenario
+    from .. import log
+    from ..results import files as results
+    from ..scenario import loader as scenario
     from ..master.fmu_log import Logging
     from .run import progress_mode
-    from ..analysis import criteria
-    from ..analysis.columns import mission_columns
+    from ..vehicle import criteria
+    from ..vehicle.columns import mission_columns
     from ..master import simulate
     from ..paths import SCENARIO_DIR
-    from .report import make_report
+    from ..vehicle.report import make_report
 
     t0 = time.perf_counter()
     out = Path(args.output)

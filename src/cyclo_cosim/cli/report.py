@@ -5,7 +5,7 @@ result.
 With ``--step`` (repeatable; REF a column or a number) the report is generic: per reference step
 the overshoot, 10-90 % rise, 2 % settling time, final error, RMSE and the effort of each
 ``--effort`` signal, in DIR/report.md + DIR/steps.csv, with a plot per signal
-(``cyclo_cosim.analysis.steps``). Without it, the mission report: the CSV must hold the mission columns of docs/mission.md (time, fsm.mode, bus.x/y/z,
+(``cyclo_cosim.results.steps``). Without it, the mission report: the CSV must hold the mission columns of docs/mission.md (time, fsm.mode, bus.x/y/z,
 fsm.x_ref/y_ref/z_ref; phase, attitude and actuator columns are used when present). With
 ``--criteria`` the mission's pass criteria are checked too (exit 1 if any fails).
 """
@@ -29,64 +29,16 @@ def register(sub):
     p.set_defaults(func=run)
 
 
-def read_csv(path):
-    """Any result CSV as a DataFrame (needs a time column and two rows)."""
-    from pathlib import Path
-
-    import pandas as pd
-
-    from ..errors import CliError
-    from ..results import verify
-    path = Path(path)
-    if not path.is_file():
-        raise CliError(f"{path}: result file not found")
-    verify(path)  # refuse a CSV that does not match its sidecar (truncated, another run)
-    try:
-        df = pd.read_csv(path)
-    except (pd.errors.ParserError, pd.errors.EmptyDataError, UnicodeDecodeError) as err:
-        raise CliError(f"{path}: not a readable CSV ({err})") from None
-    if "time" not in df.columns:
-        raise CliError(f"{path}: no 'time' column (not a cyclo-cosim result?)")
-    if len(df) < 2:
-        raise CliError(f"{path}: needs at least two rows, has {len(df)}")
-    return df
-
-
-def load_result(path):
-    """A mission result CSV as (DataFrame, Columns); CliError naming the file when unreadable,
-    incomplete or lacking the mission columns."""
-    from ..analysis.columns import mission_columns
-    from ..errors import CliError
-
-    df = read_csv(path)
-    cols = mission_columns()
-    missing = cols.missing(df)
-    if missing:
-        raise CliError(f"{path}: missing column(s) {', '.join(missing)} (a mission result "
-                       "needs them; see docs/mission.md). For any other result use "
-                       "--step SIGNAL:REF (e.g. --step plant.y:ctrl.ref)")
-    return df, cols
-
-
-def make_report(df, cols, out_dir, source, with_criteria, plots=True):
-    """Tables, plots and (optionally) criteria; returns (paths dict, criteria table or None)."""
-    from ..analysis import criteria, plots as plotting, report
-
-    checks = criteria.check(df, cols) if with_criteria else None
-    paths = report.write_report(df, out_dir, cols, title=f"Report: {source}", checks=checks,
-                                source=str(source))
-    if plots:
-        paths.update(plotting.plot_all(df, cols, out_dir, criteria.mission_waypoints()[0]))
-    return paths, checks
-
-
 def run(args):
     from pathlib import Path
+
+    from ..results.files import read_csv
+    from ..vehicle.report import load_result, make_report
 
     res = Path(args.result)
     out = Path(args.output) if args.output else res.with_name(f"{res.stem}_report")
     if args.step:
-        from ..analysis import steps
+        from ..results import steps
         from ..errors import CliError
         if args.criteria:
             raise CliError("--criteria is the mission's; it does not combine with --step")

@@ -2,7 +2,7 @@
 and metric distributions over a sweep.
 
 DIR: an existing sweep directory whose runs carry the criteria metrics of
-`call:cyclo_cosim.analysis.robustness:mission_criteria` (or aerial_part_criteria,
+`call:cyclo_cosim.vehicle.robustness:mission_criteria` (or aerial_part_criteria,
 hover_criteria); for a sweep made without them, --criteria KIND computes them from the per-run
 CSVs. SWEEP.toml (or a scenario with --param): runs the sweep first (complete runs are
 skipped, as with `cyclo-cosim sweep`), with the criteria metric of --criteria KIND added (a
@@ -15,11 +15,11 @@ Kinds: mission (the whole paper mission), aerial_part (scenarios that stop after
 hover (aerial hover without the FSM). See docs/sweeps.md "Sensitivity and robustness".
 """
 
-HOOK = "call:cyclo_cosim.analysis.robustness:"
+HOOK = "call:cyclo_cosim.vehicle.robustness:"
 
 
 def register(sub):
-    from ..analysis.robustness import KINDS
+    from ..vehicle.robustness import KINDS
     from .sweep_options import add_design_options, add_run_options
     p = sub.add_parser("robustness", help="success rate of the mission criteria and metric "
                        "distributions over a sweep", description=__doc__)
@@ -35,7 +35,7 @@ def register(sub):
 
 
 def _kind_of(metrics):
-    from ..analysis.robustness import KINDS
+    from ..vehicle.robustness import KINDS
     by_fn = {fn: k for k, fn in KINDS.items()}
     kinds = {by_fn[m[len(HOOK):]] for m in metrics
              if m.startswith(HOOK) and m[len(HOOK):] in by_fn}
@@ -45,7 +45,7 @@ def _kind_of(metrics):
 def run(args):
     from pathlib import Path
 
-    from ..analysis.robustness import KINDS, report
+    from ..vehicle.robustness import KINDS, report
     from ..errors import CliError
 
     target = Path(args.scenario)
@@ -59,8 +59,8 @@ def run(args):
                            "only when running the sweep")
         return _print(report(target, args.criteria, args.title), target)
 
-    from ..sweep_file import merge_sweep_file
-    from ..sweep import Sweep, parse_metrics, parse_params, run_sweep
+    from ..sweep.file import merge_sweep_file
+    from ..sweep.driver import Sweep, parse_metrics, parse_params, run_sweep
     from .sweep_options import cluster_settings, sweep_settings
 
     merge_sweep_file(args)

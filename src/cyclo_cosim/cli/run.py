@@ -55,7 +55,7 @@ def progress_mode(args):
 
 
 def load(args):
-    from .. import scenario
+    from ..scenario import loader as scenario
     return scenario.load(args.scenario, sets=args.sets, swaps=args.swaps,
                          algorithm=args.algorithm, start=args.start, stop=args.stop,
                          step=args.step, build=not getattr(args, "no_build", False),
@@ -93,7 +93,7 @@ def register(sub):
 def run(args):
     from pathlib import Path
 
-    from .. import results
+    from ..results import files as results
     from ..errors import CliError
 
     if args.timeout is not None and not args.timeout > 0:
@@ -126,7 +126,7 @@ def _run_isolated(args, sc, out):
     import signal
     import time
 
-    from .. import results
+    from ..results import files as results
     from ..errors import CliError
     from ..master import scratch
     from . import Terminated
@@ -202,7 +202,8 @@ def die_with_parent(parent_pid):
 def _run(args, sc, out):
     import logging
 
-    from .. import log, results
+    from .. import log
+    from ..results import files as results
     from ..master import simulate
     from ..master.fmu_log import Logging
 

@@ -18,7 +18,7 @@ a grid count N in them is an error (a design samples the range itself). See docs
 
 
 def register(sub):
-    from ..sensitivity import METHODS
+    from ..sweep.sensitivity import METHODS
     from .sweep_options import add_run_options
     p = sub.add_parser("sensitivity", help="Sobol' / Morris sensitivity of a sweep metric "
                        "(SALib), with plots", description=__doc__)
@@ -45,7 +45,7 @@ def run(args):
     from pathlib import Path
 
     from ..errors import CliError
-    from ..sensitivity import DESIGN_FILE, Design, report
+    from ..sweep.sensitivity import DESIGN_FILE, Design, report
 
     if args.bins < 1:
         raise CliError(f"--bins must be >= 1, got {args.bins}")
@@ -62,8 +62,8 @@ def run(args):
         design = Design.load(target) if (target / DESIGN_FILE).is_file() else None
         return _print(report(target, args.targets, args.bins, design)[0], target)
 
-    from ..sweep_file import merge_sweep_file
-    from ..sweep import Sweep, parse_metrics, parse_params, run_sweep
+    from ..sweep.file import merge_sweep_file
+    from ..sweep.driver import Sweep, parse_metrics, parse_params, run_sweep
     from .sweep_options import cluster_settings, sweep_settings
 
     if args.samples is None:
@@ -83,7 +83,7 @@ def run(args):
                   metrics=parse_metrics(args.metric), **sweep_settings(args))
     out = Path(args.output)
     df = run_sweep(sweep, out, **cluster_settings(args))
-    from ..sensitivity import write_design
+    from ..sweep.sensitivity import write_design
     write_design(out, design, args.targets)
     bad = df[df["status"] != "ok"]
     print(f"{len(df)} runs ({int(df['skipped'].sum())} skipped as complete, "

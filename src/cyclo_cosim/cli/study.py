@@ -9,7 +9,7 @@ tracking error against time, both controllers and the reference), DIR/errors_xyz
 error panels), DIR/path3d.png (3-D overlay of the paths), DIR/steps.png and
 DIR/steps/*.csv, DIR/aerial_xyz.png (the aerial segment's x, y, z with per-axis error panels)
 and, for a scenario that runs the whole mission, DIR/mission.md + mission.csv (pass criteria,
-per-mode time, energy, RMSE of both runs). Metric definitions: ``cyclo_cosim.study``; results:
+per-mode time, energy, RMSE of both runs). Metric definitions: ``cyclo_cosim.vehicle.study``; results:
 docs/nmpc.md, docs/controllers.md. Examples:
 
     cyclo-cosim study scenarios/aerial_pid_vs_nmpc.toml -o results/study
@@ -20,7 +20,7 @@ docs/nmpc.md, docs/controllers.md. Examples:
 ``--ideal`` adds both controllers on the paper's ideal plant model (the plants' parameter
 ``ideal`` = 1, the printed eqs. 3-5; docs/plants.md): columns PID, PID ideal, NMPC, NMPC ideal.
 
-``--tradeoff`` runs, instead, the trade-off study (``cyclo_cosim.analysis.tradeoff``): a sweep
+``--tradeoff`` runs, instead, the trade-off study (``cyclo_cosim.vehicle.tradeoff``): a sweep
 of PID gains and one of NMPC weights (default 3 x 3 each, ``--pid-param`` / ``--nmpc-param``
 in the sweep's INST.VAR=V1,V2,... syntax replace them), every run stopped at ``--stop``
 (default 70 s: take-off, climb and cruise), scored by tracking RMSE and rotor energy while the
@@ -59,7 +59,7 @@ def run(args):
     from pathlib import Path
 
     from ..errors import CliError
-    from ..study import _markdown, run_study
+    from ..vehicle.study import _markdown, run_study
     if not Path(args.scenario).exists():
         raise CliError(f"{args.scenario}: no such scenario file")
     if args.output is None:
@@ -84,7 +84,7 @@ def _tradeoff(args):
     from pathlib import Path
 
     from .. import paths
-    from ..analysis import tradeoff as T
+    from ..vehicle import tradeoff as T
     from ..errors import CliError
     if args.ideal:
         raise CliError("--ideal and --tradeoff: give one of them")

@@ -15,7 +15,7 @@ options given on the command line are added to its lists and override its values
 docs/sweeps.md.
 """
 
-from ..sweep_file import merge_sweep_file
+from ..sweep.file import merge_sweep_file
 from .sweep_options import add_design_options, add_run_options, cluster_settings, \
     sweep_settings
 
@@ -37,7 +37,7 @@ def run(args):
     from pathlib import Path
 
     from ..errors import CliError
-    from ..sweep import Sweep, parse_metrics, parse_params, run_sweep
+    from ..sweep.driver import Sweep, parse_metrics, parse_params, run_sweep
 
     merge_sweep_file(args)
     params = parse_params(args.param)

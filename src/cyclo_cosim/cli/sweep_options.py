@@ -23,7 +23,7 @@ def add_run_options(p, *, output_help, metric_flag="--metric", metric_help=None,
     ``metric_flag``: ``sensitivity`` names the sweep's metrics --sweep-metric (its --metric is
     the summary column it analyses); the attribute stays ``metric`` for merge_sweep_file.
     ``metric_help``: ``robustness`` adds its criteria metric, so its default is not sweep's."""
-    from ..sweep import DEFAULT_TIMEOUT, KEEP_CSV_AUTO_MAX, STATS
+    from ..sweep.driver import DEFAULT_TIMEOUT, KEEP_CSV_AUTO_MAX, STATS
     p.add_argument(metric_flag, dest="metric", action="append", default=[], metavar="STAT",
                    help=metric_help or
                    f"per-run metric: {', '.join(STATS)} of every selected signal, or "
@@ -61,7 +61,7 @@ def add_run_options(p, *, output_help, metric_flag="--metric", metric_help=None,
 def sweep_settings(args):
     """Keyword arguments of sweep.Sweep that come straight from the shared options (with the
     defaults a sweep file did not set)."""
-    from ..sweep import DEFAULT_TIMEOUT
+    from ..sweep.driver import DEFAULT_TIMEOUT
     return dict(sets=args.sets, swaps=args.swaps, start=args.start, stop=args.stop,
                 step=args.step,
                 timeout=DEFAULT_TIMEOUT if args.timeout is None else args.timeout,

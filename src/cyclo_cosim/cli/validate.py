@@ -19,7 +19,7 @@ def run(args):
     r = sc.resolved
     from pathlib import Path
 
-    from .. import results
+    from ..results import files as results
     # the disk check `run` makes for its default output (the memory check is the master's)
     results.check_capacity(r, Path("results") / f"{sc.path.stem}.csv",
                            warn=lambda m: print(f"warning: {m}"))

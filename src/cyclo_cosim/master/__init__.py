@@ -8,27 +8,23 @@ Modules, in the order data flows through them:
 * ``observer``     -- which signals are recorded, and the buffer they go into
 * ``algorithm``    -- ``simulate(System) -> SimResult``: initialize, step, terminate
 
-Entry points for other code: ``simulate`` (a ``System`` in memory) and
-``cyclo_cosim.master.run_scenario`` (a scenario file, with ``--set``/``--swap`` style overrides).
+Entry point for other code: ``simulate`` (a ``System`` in memory). Scenario files are read one
+layer up: ``cyclo_cosim.scenario.run_scenario`` (a file, with ``--set``/``--swap`` overrides).
+
+May import: the foundation (``errors``, ``paths``, ``atomic``, ``log``). Never a scenario
+reader, the results files, the sweep or the vehicle.
 """
 from .algorithm import ExternalInputs, InstanceSpec, SimResult, System, simulate
 from .graph import Connection, parse_connection
 
 
-def run_scenario(path, sets=(), swaps=(), output=None, progress=False, kernel="auto",
-                 maps=(), **run_overrides):
-    """Load a scenario file (.toml/.ssp/.ssd), apply overrides, run it, and optionally write
-    ``output`` (CSV + ``.json`` sidecar). ``run_overrides``: start, stop, step, algorithm.
-    Returns the ``SimResult``. Bad input raises a ``cyclo_cosim.errors.CosimError`` (``ScenarioError``,
-    ``MasterError``)."""
-    from .. import results, scenario
-
-    sc = scenario.load(path, sets=sets, swaps=swaps, maps=maps, **run_overrides)
-    result = simulate(sc.system, progress=progress, kernel=kernel)
-    if output is not None:
-        results.write(output, result, sc)
-    return result
+def __getattr__(name):
+    # run_scenario reads a file, so it moved up to the scenario layer; say where, not just "no".
+    if name == "run_scenario":
+        raise AttributeError("cyclo_cosim.master.run_scenario moved: use "
+                             "'from cyclo_cosim.scenario import run_scenario'")
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
 __all__ = ["Connection", "ExternalInputs", "InstanceSpec", "SimResult", "System", "simulate",
-           "parse_connection", "run_scenario"]
+           "parse_connection"]

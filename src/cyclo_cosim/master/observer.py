@@ -14,7 +14,7 @@ from ..errors import MasterError
 
 
 # Outputs whose modelDescription description carries this tag are wall-clock measurements
-# (fmu_build.model.Model.timer_output writes it): they differ on every run, so the default
+# (toolchain.model.Model.timer_output writes it): they differ on every run, so the default
 # record and wildcard patterns leave them out; a pattern naming one records it.
 WALL_CLOCK_TAG = "[wall-clock]"
 

@@ -1,0 +1,359 @@
+"""Compare a result table against a reference with tolerance bands.
+
+A signal passes when at every reference time point ``|a - b| <= atol + rtol * |b|`` where ``a``
+is the result and ``b`` the reference. Tables are wide CSVs with a first column ``time`` (the
+format ``cyclo-cosim run`` writes). Where the time grids differ, the result is linearly
+interpolated onto the reference's time points (``numpy.interp``); step-like signals (modes,
+integers) therefore need grids that match or a band wide enough for the interpolation.
+
+Rules:
+
+* every compared signal must exist in both tables (default: every reference column); a
+  ``--signals`` entry may be a glob pattern (``aerial.*``) and must match at least one column;
+* the time ranges must overlap, otherwise the comparison is refused (bad input);
+* a result that stops before the end of the reference (a failed run) fails the comparison
+  (``coverage``), the overlap is still compared so the report shows where it went wrong;
+* NaN in the result where the reference is finite is a violation; NaN in both is equal.
+
+``compare_files`` returns a ``Comparison``; ``write_report`` writes ``report.md``,
+``summary.json`` and ``worst_signal.png`` (the signal with the largest deviation/band ratio).
+Bad input raises ``CompareError`` (a ``CliError``: exit code 2) naming the file and signal.
+"""
+from __future__ import annotations
+
+import fnmatch
+import json
+import math
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from ..atomic import save_figure, write_atomic
+from ..errors import CliError
+
+DEFAULT_RTOL = 1e-3
+DEFAULT_ATOL = 1e-6
+
+
+class CompareError(CliError):
+    """A table cannot be compared (missing file/column, no overlap); names file and signal."""
+
+
+@dataclass
+class SignalResult:
+    signal: str
+    passed: bool
+    n_points: int
+    rtol: float
+    atol: float
+    max_abs_dev: float  # max |a - b| over the compared points (nan if none finite)
+    max_dev_time: float
+    max_ratio: float  # max |a - b| / band; > 1 means a violation
+    worst_time: float  # where max_ratio occurs
+    n_violations: int
+    first_violation: dict | None = None  # time, value, reference, band, deviation
+
+
+@dataclass
+class Comparison:
+    result_path: str
+    reference_path: str
+    rtol: float
+    atol: float
+    interpolated: bool
+    t_range_result: tuple
+    t_range_reference: tuple
+    t_range_compared: tuple
+    coverage_ok: bool
+    signals: list = field(default_factory=list)
+
+    @property
+    def passed(self) -> bool:
+        return self.coverage_ok and all(s.passed for s in self.signals)
+
+    @property
+    def worst(self) -> SignalResult | None:
+        """The signal with the largest deviation/band ratio (failed ones first)."""
+        if not self.signals:
+            return None
+        return max(self.signals, key=lambda s: (not s.passed, _finite_or(s.max_ratio, math.inf)))
+
+    def to_dict(self):
+        d = asdict(self)
+        d["passed"] = self.passed
+        d["worst_signal"] = self.worst.signal if self.worst else None
+        return d
+
+
+def _finite_or(x, default):
+    return x if np.isfinite(x) else default
+
+
+# -- reading ---------------------------------------------------------------------------------
+
+def read_table(path):
+    """A wide CSV as a pandas DataFrame with a numeric, non-decreasing ``time`` column."""
+    import pandas as pd
+
+    from .files import verify
+
+    path = Path(path)
+    if not path.is_file():
+        raise CompareError(f"{path}: no such file")
+    verify(path)  # a CSV beside a sidecar must be the one the sidecar describes
+    try:
+        df = pd.read_csv(path)
+    except Exception as err:  # pandas raises many types for malformed files
+        raise CompareError(f"{path}: cannot read as CSV ({err})") from None
+    if "time" not in df.columns:
+        raise CompareError(f"{path}: no 'time' column (columns: {', '.join(map(str, df.columns[:8]))})")
+    if len(df) == 0:
+        raise CompareError(f"{path}: no rows")
+    for col in df.columns:
+        if not np.issubdtype(df[col].dtype, np.number) and df[col].dtype != bool:
+            try:
+                df[col] = pd.to_numeric(df[col])
+            except (TypeError, ValueError):
+                raise CompareError(f"{path}: column '{col}' is not numeric") from None
+    t = df["time"].to_numpy(float)
+    if not np.all(np.isfinite(t)):
+        raise CompareError(f"{path}: column 'time' has non-finite values")
+    if np.any(np.diff(t) < 0):
+        i = int(np.argmax(np.diff(t) < 0))
+        raise CompareError(f"{path}: column 'time' decreases at row {i + 2} "
+                           f"({t[i]!r} -> {t[i + 1]!r})")
+    return df
+
+
+def select_signals(result, reference, signals, result_path="result", reference_path="reference"):
+    """Resolve ``signals`` (names or glob patterns; None = all reference columns) to names that
+    exist in both tables; raise ``CompareError`` naming file and signal otherwise."""
+    ref_cols = [c for c in reference.columns if c != "time"]
+    if not signals:
+        names = ref_cols
+        if not names:
+            raise CompareError(f"{reference_path}: no signal columns besides 'time'")
+    else:
+        names = []
+        for pat in signals:
+            if any(ch in pat for ch in "*?["):
+                hits = [c for c in ref_cols if fnmatch.fnmatchcase(c, pat)]
+                if not hits:
+                    raise CompareError(f"{reference_path}: no signal matches '{pat}'")
+            else:
+                if pat not in reference.columns or pat == "time":
+                    raise CompareError(f"{reference_path}: no signal '{pat}'")
+                hits = [pat]
+            names += [h for h in hits if h not in names]
+    missing = [n for n in names if n not in result.columns]
+    if missing:
+        more = f" (and {len(missing) - 1} more)" if len(missing) > 1 else ""
+        raise CompareError(f"{result_path}: no signal '{missing[0]}'{more} that "
+                           f"{reference_path} has")
+    return names
+
+
+# -- comparing -------------------------------------------------------------------------------
+
+def _tol(tol, name):
+    if isinstance(tol, dict):
+        for pat, val in tol.items():
+            if fnmatch.fnmatchcase(name, pat):
+                return float(val)
+        return float(tol.get("*", 0.0))
+    return float(tol)
+
+
+def compare_tables(result, reference, rtol=DEFAULT_RTOL, atol=DEFAULT_ATOL, signals=None,
+                   result_path="result", reference_path="reference") -> Comparison:
+    """Compare two DataFrames (see module doc). ``rtol``/``atol`` are floats or dicts mapping
+    glob patterns to values (first match wins; ``"*"`` is the default)."""
+    for name, tol in (("rtol", rtol), ("atol", atol)):
+        vals = tol.values() if isinstance(tol, dict) else [tol]
+        for v in vals:
+            if not (np.isfinite(float(v)) and float(v) >= 0):
+                raise CompareError(f"--{name} must be a finite number >= 0, got {v!r}")
+    names = select_signals(result, reference, signals, result_path, reference_path)
+    t_res = result["time"].to_numpy(float)
+    t_ref = reference["time"].to_numpy(float)
+    span = max(abs(t_ref[-1] - t_ref[0]), abs(t_res[-1] - t_res[0]), 1.0)
+    eps = 1e-9 * span
+    lo, hi = max(t_res[0], t_ref[0]), min(t_res[-1], t_ref[-1])
+    if lo > hi + eps or (hi - lo <= eps and len(t_res) > 1 and len(t_ref) > 1):
+        raise CompareError(f"{result_path}: time range [{t_res[0]:g}, {t_res[-1]:g}] does not "
+                           f"overlap {reference_path} [{t_ref[0]:g}, {t_ref[-1]:g}]")
+    same_grid = len(t_res) == len(t_ref) and np.allclose(t_res, t_ref, rtol=0, atol=eps)
+    coverage_ok = t_res[0] <= t_ref[0] + eps and t_res[-1] >= t_ref[-1] - eps
+    if same_grid:
+        mask = np.ones(len(t_ref), bool)
+    else:
+        mask = (t_ref >= lo - eps) & (t_ref <= hi + eps)
+        if not mask.any():
+            raise CompareError(f"{result_path}: no reference time point of {reference_path} "
+                               f"lies inside the result's time range "
+                               f"[{t_res[0]:g}, {t_res[-1]:g}]")
+    tc = t_ref[mask]
+    cmp = Comparison(str(result_path), str(reference_path),
+                     rtol if not isinstance(rtol, dict) else float("nan"),
+                     atol if not isinstance(atol, dict) else float("nan"),
+                     not same_grid, (float(t_res[0]), float(t_res[-1])),
+                     (float(t_ref[0]), float(t_ref[-1])), (float(tc[0]), float(tc[-1])),
+                     bool(coverage_ok))
+    # de-duplicate result times for interp (keep the last value at a repeated time point)
+    if not same_grid:
+        keep = np.append(np.diff(t_res) > 0, True)
+        t_interp = t_res[keep]
+    for name in names:
+        b = reference[name].to_numpy(float)[mask]
+        if same_grid:
+            a = result[name].to_numpy(float)
+        else:
+            a = _interp(tc, t_interp, result[name].to_numpy(float)[keep])
+        cmp.signals.append(_compare_signal(name, tc, a, b, _tol(rtol, name), _tol(atol, name)))
+    return cmp
+
+
+def _interp(t, tp, yp):
+    """Linear interpolation of (tp, yp) at t; a non-finite neighbour gives NaN."""
+    bad = ~np.isfinite(yp)
+    out = np.interp(t, tp, np.where(bad, 0.0, yp))
+    if bad.any():
+        n = len(tp)
+        idx = np.searchsorted(tp, t, side="left")  # first tp >= t
+        right = np.clip(idx, 0, n - 1)
+        left = np.clip(idx - 1, 0, n - 1)
+        exact = tp[right] == t
+        hit = np.where(exact, bad[right], bad[left] | bad[right])
+        out = np.where(hit, np.nan, out)
+    return out
+
+
+def _compare_signal(name, t, a, b, rtol, atol) -> SignalResult:
+    band = atol + rtol * np.abs(b)
+    with np.errstate(invalid="ignore"):
+        dev = np.abs(a - b)
+    both_nan = np.isnan(a) & np.isnan(b)
+    same_inf = np.isinf(a) & np.isinf(b) & (np.sign(a) == np.sign(b))
+    equal = both_nan | same_inf
+    dev = np.where(equal, 0.0, dev)
+    dev_cmp = np.where(np.isnan(dev), np.inf, dev)  # NaN on one side only: a violation
+    viol = dev_cmp > np.where(np.isfinite(band), band, np.inf)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        ratio = np.where(band > 0, dev_cmp / band, np.where(dev_cmp > 0, np.inf, 0.0))
+    fin = np.isfinite(dev)
+    if fin.any():
+        i_dev = int(np.argmax(np.where(fin, dev, -1.0)))
+        max_dev, t_dev = float(dev[i_dev]), float(t[i_dev])
+    else:
+        max_dev, t_dev = float("nan"), float("nan")
+    i_r = int(np.argmax(ratio)) if len(ratio) else 0
+    first = None
+    if viol.any():
+        i = int(np.argmax(viol))
+        first = dict(time=float(t[i]), value=float(a[i]), reference=float(b[i]),
+                     band=float(band[i]), deviation=float(dev[i]))
+    return SignalResult(name, not viol.any(), int(len(t)), rtol, atol, max_dev, t_dev,
+                        float(ratio[i_r]) if len(ratio) else 0.0,
+                        float(t[i_r]) if len(t) else float("nan"), int(viol.sum()), first)
+
+
+def compare_files(result_path, reference_path, rtol=DEFAULT_RTOL, atol=DEFAULT_ATOL,
+                  signals=None) -> Comparison:
+    res = read_table(result_path)
+    ref = read_table(reference_path)
+    return compare_tables(res, ref, rtol, atol, signals, str(result_path), str(reference_path))
+
+
+# -- reporting -------------------------------------------------------------------------------
+
+def _g(x):
+    return "—" if x is None or (isinstance(x, float) and math.isnan(x)) else f"{x:.6g}"
+
+
+def format_report(cmp: Comparison) -> str:
+    verdict = "PASS" if cmp.passed else "FAIL"
+    n_fail = sum(not s.passed for s in cmp.signals)
+    lines = [
+        f"# Comparison: {verdict}", "",
+        f"- result: `{cmp.result_path}` (time {_g(cmp.t_range_result[0])} .. "
+        f"{_g(cmp.t_range_result[1])})",
+        f"- reference: `{cmp.reference_path}` (time {_g(cmp.t_range_reference[0])} .. "
+        f"{_g(cmp.t_range_reference[1])})",
+        f"- band: |result - reference| <= atol + rtol*|reference|, "
+        + (f"rtol = {cmp.rtol:g}, atol = {cmp.atol:g}" if not math.isnan(cmp.rtol)
+           and not math.isnan(cmp.atol) else "per-signal tolerances (see table)"),
+        f"- time grids: {'differ: result interpolated onto the reference grid' if cmp.interpolated else 'identical'}"
+        f", compared {_g(cmp.t_range_compared[0])} .. {_g(cmp.t_range_compared[1])}",
+        f"- signals: {len(cmp.signals)} compared, {n_fail} failed",
+    ]
+    if not cmp.coverage_ok:
+        lines.append(f"- **coverage: the result covers only {_g(cmp.t_range_result[0])} .. "
+                     f"{_g(cmp.t_range_result[1])} of the reference's "
+                     f"{_g(cmp.t_range_reference[0])} .. {_g(cmp.t_range_reference[1])}**")
+    failed = [s for s in cmp.signals if not s.passed]
+    if failed:
+        first = min(failed, key=lambda s: s.first_violation["time"])
+        fv = first.first_violation
+        lines += ["", f"First violation: `{first.signal}` at t = {_g(fv['time'])}: value "
+                  f"{_g(fv['value'])}, reference {_g(fv['reference'])}, deviation "
+                  f"{_g(fv['deviation'])} > band {_g(fv['band'])}"]
+    lines += ["", "| signal | status | max abs dev | at t | max dev/band | violations | "
+              "first violation t | value | reference | band |",
+              "|---|---|---|---|---|---|---|---|---|---|"]
+    for s in sorted(cmp.signals, key=lambda s: (s.passed, -_finite_or(s.max_ratio, 1e300))):
+        fv = s.first_violation or {}
+        lines.append(f"| `{s.signal}` | {'ok' if s.passed else 'FAIL'} | {_g(s.max_abs_dev)} | "
+                     f"{_g(s.max_dev_time)} | {_g(s.max_ratio)} | {s.n_violations}/{s.n_points}"
+                     f" | {_g(fv.get('time'))} | {_g(fv.get('value'))} | "
+                     f"{_g(fv.get('reference'))} | {_g(fv.get('band'))} |")
+    return "\n".join(lines) + "\n"
+
+
+def plot_signal(cmp: Comparison, signal: str, path, result=None, reference=None):
+    """PNG: result vs reference with the band (top), deviation vs band (bottom)."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    result = read_table(cmp.result_path) if result is None else result
+    reference = read_table(cmp.reference_path) if reference is None else reference
+    s = next(x for x in cmp.signals if x.signal == signal)
+    tr = reference["time"].to_numpy(float)
+    b = reference[signal].to_numpy(float)
+    band = s.atol + s.rtol * np.abs(b)
+    ta = result["time"].to_numpy(float)
+    a = result[signal].to_numpy(float)
+    fig, (ax1, ax2) = plt.subplots(2, 1, figsize=(8, 6), sharex=True)
+    ax1.fill_between(tr, b - band, b + band, color="tab:blue", alpha=0.2, label="band")
+    ax1.plot(tr, b, color="tab:blue", lw=1.2, label="reference")
+    ax1.plot(ta, a, color="tab:red", lw=1.0, ls="--", label="result")
+    ax1.set_ylabel(signal)
+    ax1.legend(loc="best", fontsize=8)
+    ax1.set_title(f"{signal}: {'ok' if s.passed else 'FAIL'} (max dev/band {_g(s.max_ratio)})")
+    lo, hi = cmp.t_range_compared
+    m = (tr >= lo) & (tr <= hi)
+    a_on = _interp(tr[m], ta, a) if cmp.interpolated else a
+    ax2.plot(tr[m], np.abs(a_on - b[m]), color="tab:red", lw=1.0, label="|result - reference|")
+    ax2.plot(tr, band, color="tab:blue", lw=1.0, label="band")
+    if s.first_violation:
+        fv = s.first_violation
+        ax1.axvline(fv["time"], color="k", lw=0.8, ls=":")
+        ax2.axvline(fv["time"], color="k", lw=0.8, ls=":", label="first violation")
+    ax2.set_xlabel("time [s]")
+    ax2.set_ylabel("deviation")
+    ax2.legend(loc="best", fontsize=8)
+    fig.tight_layout()
+    return save_figure(fig, path, dpi=90)
+
+
+def write_report(cmp: Comparison, out_dir, plot=True) -> dict:
+    """Write report.md, summary.json and (``plot``) worst_signal.png into ``out_dir``."""
+    out = Path(out_dir)
+    files = {"report": out / "report.md", "summary": out / "summary.json"}
+    write_atomic(files["report"], format_report(cmp).encode())
+    write_atomic(files["summary"],
+                  (json.dumps(cmp.to_dict(), indent=2, allow_nan=True) + "\n").encode())
+    if plot and cmp.worst is not None:
+        files["plot"] = plot_signal(cmp, cmp.worst.signal, out / "worst_signal.png")
+    return files

@@ -1,0 +1,439 @@
+"""Result files: one wide CSV plus a JSON sidecar, written as one unit and reproducibly.
+
+CSV: first column ``time``, then one column per recorded signal named ``instance.variable``.
+The header is quoted as RFC 4180 needs (a name holding ``,`` ``"`` or a newline is written in
+double quotes, inner quotes doubled), so pandas, ``fmpy.util.read_csv`` and ``read`` get the
+names back exactly. Real values are written with ``repr`` (the shortest text that reads back to
+the same double), Integer and Boolean values as integers, so ``read`` returns exactly what the
+master saw and the same scenario gives the same bytes on every run. The sidecar
+(``out.csv`` -> ``out.json``) records how the table was made: scenario hash, sha256 of every
+FMU, package versions, algorithm, step, wall time, status, and the CSV's own sha256, size and
+row count. If an FMU failed, the CSV holds every row up to the last good communication point
+and the sidecar says ``"status": "failed"`` with time, instance and reason.
+
+The pair is one unit (docs/results.md):
+
+* ``check_output`` refuses, before anything is simulated, an output that could not be written
+  or must not be replaced: a directory, a device/FIFO/socket (never replaced, never written
+  through), a parent that is a file or not writable, or a CSV path whose sidecar would be the
+  CSV itself (``-o x.json``);
+* ``write`` streams the CSV (a few thousand rows at a time, so memory does not grow with the
+  text) into a temporary file beside the target, writes the sidecar's temporary file, and only
+  then renames both into place, under a lock on the target directory and with SIGINT/SIGTERM
+  held, so concurrent runs on the same ``-o`` leave one run's pair, never a mix. An I/O error
+  (disk full, file too large, read-only file system) raises ``ResultWriteError`` (exit 3) and
+  leaves the old files as they were and no temporary file;
+* ``verify`` (used by ``read``, ``compare``, ``report``, ``golden`` and sweep resume) checks the
+  CSV against the sha256 in its sidecar and refuses a mismatched or truncated pair.
+"""
+from __future__ import annotations
+
+import csv
+import errno
+import fcntl
+import hashlib
+import io
+import json
+import os
+import platform
+import signal
+import stat
+import sys
+import tempfile
+import threading
+from contextlib import contextmanager
+from importlib import metadata
+from pathlib import Path
+
+import numpy as np
+
+from ..atomic import OutputError, _MODE, atomic_path, write_atomic
+from ..errors import CliError
+
+FORMAT = "cyclo-cosim-results/1"
+CHUNK_ROWS = 4096  # rows formatted at a time: bounded memory whatever the run's length
+
+
+class ResultWriteError(CliError):
+    """An I/O failure while writing results (ENOSPC, EFBIG, EROFS, ...): exit code 3.
+    The previous files at the target are untouched and no temporary file is left."""
+    exit_code = 3
+
+
+class PairError(CliError):
+    """A result CSV that does not match its sidecar (truncated, or from another run)."""
+
+
+def sidecar_path(csv_path) -> Path:
+    return Path(csv_path).with_suffix(".json")
+
+
+# -- output paths ------------------------------------------------------------------------------
+def check_output(csv_path, probe=True) -> tuple[Path, Path]:
+    """Refuse (``OutputError``, exit 2) an output pair that cannot or must not be written;
+    creates missing parent directories (as the default ``results/`` needs). Returns
+    (csv, sidecar). Called before simulating, so a bad ``-o`` costs nothing."""
+    csv_path = Path(csv_path)
+    side = sidecar_path(csv_path)
+    if csv_path.suffix.lower() == ".json" or side == csv_path:
+        raise OutputError(f"{csv_path}: the sidecar is the CSV's path with .json, which would "
+                          "overwrite the CSV; give the CSV a .csv name")
+    for p in (csv_path, side):
+        _check_target(p)
+    parent = csv_path.parent if str(csv_path.parent) else Path(".")
+    existing = parent
+    while not existing.exists() and existing != existing.parent:
+        if existing.is_symlink():
+            raise OutputError(f"{csv_path}: {existing} is a dangling symlink")
+        existing = existing.parent
+    if not existing.is_dir():
+        raise OutputError(f"{csv_path}: {existing} is not a directory")
+    if existing != parent:
+        try:
+            parent.mkdir(parents=True, exist_ok=True)
+        except OSError as err:
+            raise OutputError(f"{csv_path}: cannot create directory {parent} "
+                              f"({err.strerror})") from None
+    if probe:
+        try:
+            fd, tmp = tempfile.mkstemp(dir=parent, prefix=f".{csv_path.name}.", suffix=".probe")
+            os.close(fd)
+            os.unlink(tmp)
+        except OSError as err:
+            raise OutputError(f"{csv_path}: cannot write in directory {parent} "
+                              f"({err.strerror})") from None
+    return csv_path, side
+
+
+def check_capacity(resolved, csv_path, warn=None):
+    """Refuse (exit 2) a recording that cannot fit in the output's file system: at least two
+    bytes per cell ("0,"), compared with the free space; ``warn(msg)`` is told when a typical
+    size (20 bytes per cell) would not fit. The memory the recording needs is checked by the
+    master itself (``Resolved``), for every caller."""
+    import shutil
+
+    csv_path = Path(csv_path)
+    cells = resolved.rows * (len(resolved.record) + 1)
+    d = csv_path.parent if str(csv_path.parent) else Path(".")
+    while not d.exists() and d != d.parent:
+        d = d.parent
+    try:
+        free = shutil.disk_usage(d).free
+    except OSError:
+        return
+    if 2 * cells > free:
+        raise OutputError(f"{csv_path}: the recording ({resolved.rows} rows x "
+                          f"{len(resolved.record) + 1} columns) needs at least "
+                          f"{_size(2 * cells)} on disk, {d} has {_size(free)} free; record "
+                          "fewer signals, a larger record.decimation or a shorter run")
+    if warn is not None and 20 * cells > free:
+        warn(f"{csv_path}: the CSV may need about {_size(20 * cells)}, {d} has "
+             f"{_size(free)} free")
+
+
+def _size(n):
+    for unit in ("B", "KiB", "MiB", "GiB", "TiB", "PiB"):
+        if n < 1024 or unit == "PiB":
+            return f"{n:.1f} {unit}" if unit != "B" else f"{n} B"
+        n /= 1024
+
+
+def _check_target(p: Path):
+    try:
+        st = os.stat(p)  # follows symlinks: the file a link points to is what gets replaced
+    except FileNotFoundError:
+        return
+    except NotADirectoryError:
+        raise OutputError(f"{p}: a parent of this path is a file, not a directory") from None
+    except OSError as err:
+        raise OutputError(f"{p}: {err.strerror}") from None
+    if stat.S_ISDIR(st.st_mode):
+        raise OutputError(f"{p}: is a directory (give a file name, e.g. {p / 'out.csv'})")
+    if not stat.S_ISREG(st.st_mode):
+        raise OutputError(f"{p}: is not a regular file (a device, FIFO or socket); results "
+                          "are written only to regular files, and this one is never replaced")
+
+
+# -- CSV text ----------------------------------------------------------------------------------
+def header_line(columns) -> str:
+    buf = io.StringIO()
+    csv.writer(buf, lineterminator="\n").writerow(["time"] + list(columns))
+    return buf.getvalue()
+
+
+def _chunks(result, chunk=None):
+    """The CSV text in pieces: header, then ``chunk`` rows at a time."""
+    chunk = chunk or CHUNK_ROWS
+    yield header_line(result.columns)
+    times = np.asarray(result.times, dtype=float)
+    types = result.types or ["Real"] * len(result.columns)
+    n = result.data.shape[0]
+    for i0 in range(0, n, chunk):
+        i1 = min(n, i0 + chunk)
+        cols = [map(repr, times[i0:i1].tolist())]
+        for j, t in enumerate(types):
+            col = result.data[i0:i1, j]
+            if t in ("Real", "Float32"):
+                cols.append(map(repr, col.tolist()))
+            elif t == "String":  # slots hold indices into result.strings
+                cols.append([_csv_text(result.strings[int(x)]) for x in col.tolist()])
+            else:
+                cols.append(map(str, col.astype(np.int64).tolist()))
+        yield "".join(",".join(cells) + "\n" for cells in zip(*cols))
+
+
+def csv_text(result) -> str:
+    """The whole CSV as one string (small results; ``write`` streams instead)."""
+    return "".join(_chunks(result))
+
+
+def _csv_text(s):
+    """A String value as a CSV field (quoted when it holds a comma, quote or line break)."""
+    if any(c in s for c in ',"\n\r'):
+        return '"' + s.replace('"', '""') + '"'
+    return s
+
+
+# -- sidecar -----------------------------------------------------------------------------------
+def versions() -> dict:
+    out = {"python": sys.version.split()[0], "platform": platform.platform()}
+    for pkg in ("cyclo-cosim", "fmpy", "numpy", "casadi"):
+        try:
+            out[pkg] = metadata.version(pkg)
+        except metadata.PackageNotFoundError:
+            out[pkg] = None
+    return out
+
+
+def sidecar(result, scenario=None) -> dict:
+    plan = result.plan
+    meta = {
+        "format": FORMAT,
+        "status": result.status,
+        "failure": result.failure,
+        "scenario": str(scenario.path) if scenario is not None else None,
+        "scenario_name": scenario.name if scenario is not None else None,
+        "scenario_hash": scenario.hash if scenario is not None else None,
+        "algorithm": result.algorithm,
+        "start": result.start,
+        "stop": result.stop,
+        "step": result.step,
+        "decimation": result.decimation,
+        "steps_done": result.steps,
+        "rows": int(result.data.shape[0]),
+        "columns": list(result.columns),
+        "wall_time_s": round(result.wall_time, 6),
+        "fmus": result.fmus,
+        "order": list(plan.order) if plan is not None else None,
+        "delayed_connections": [str(c) for c in plan.delayed] if plan is not None else None,
+        "warnings": list(result.warnings),
+        "executor": getattr(result, "executor", None) or None,  # which stepping loop, why
+        "versions": versions(),
+    }
+    for key in ("real_time", "loops", "schedule"):
+        if getattr(result, key, None):
+            meta[key] = getattr(result, key)
+    return meta
+
+
+# -- writing -----------------------------------------------------------------------------------
+@contextmanager
+def _tmp_beside(target: Path):
+    fd, tmp = tempfile.mkstemp(dir=target.parent, prefix=f".{target.name}.", suffix=".tmp")
+    try:
+        yield fd, Path(tmp)
+    finally:
+        try:
+            os.close(fd)
+        except OSError:
+            pass
+        if os.path.lexists(tmp):
+            os.unlink(tmp)
+
+
+def _write_all(fd, data: bytes):
+    view = memoryview(data)
+    while view:
+        n = os.write(fd, view)
+        view = view[n:]
+
+
+@contextmanager
+def _commit_lock(directory: Path):
+    """Exclusive lock on the target directory, signals held: the renames of a pair happen
+    together, and two runs on the same target cannot interleave theirs."""
+    fd = os.open(directory, os.O_RDONLY)
+    main = threading.current_thread() is threading.main_thread()
+    held = {signal.SIGINT, signal.SIGTERM, signal.SIGHUP}
+    try:
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX)
+        except OSError as err:  # a file system without flock (some network mounts)
+            if err.errno not in (errno.ENOLCK, errno.EINVAL, errno.EOPNOTSUPP, errno.EBADF):
+                raise
+        old = signal.pthread_sigmask(signal.SIG_BLOCK, held) if main else None
+        try:
+            yield
+        finally:
+            if old is not None:
+                signal.pthread_sigmask(signal.SIG_SETMASK, old)
+    finally:
+        os.close(fd)  # releases the lock
+
+
+def _io_error(path, err: OSError) -> ResultWriteError:
+    what = {errno.ENOSPC: "no space left on device", errno.EFBIG: "file too large",
+            errno.EROFS: "read-only file system", errno.EDQUOT: "disk quota exceeded"}
+    reason = what.get(err.errno, err.strerror or str(err))
+    return ResultWriteError(f"{path}: writing the results failed: {reason}; the previous "
+                            "files (if any) are unchanged")
+
+
+def write(csv_path, result, scenario=None):
+    """Write ``csv_path`` and its sidecar as one unit; returns (csv_path, sidecar_path)."""
+    csv_path, side = check_output(csv_path, probe=False)
+    csv_path = Path(os.path.realpath(csv_path)) if csv_path.is_symlink() else csv_path
+    side = Path(os.path.realpath(side)) if side.is_symlink() else side
+    try:
+        with _tmp_beside(csv_path) as (cfd, ctmp), _tmp_beside(side) as (sfd, stmp):
+            h, size = hashlib.sha256(), 0
+            for text in _chunks(result):
+                data = text.encode()
+                h.update(data)
+                size += len(data)
+                _write_all(cfd, data)
+            meta = sidecar(result, scenario)
+            meta.update(csv_sha256=h.hexdigest(), csv_bytes=size)
+            _write_all(sfd, (json.dumps(meta, indent=2) + "\n").encode())
+            for fd, tmp in ((cfd, ctmp), (sfd, stmp)):
+                os.fchmod(fd, _MODE)
+                os.fsync(fd)
+            with _commit_lock(csv_path.parent):
+                os.replace(ctmp, csv_path)
+                os.replace(stmp, side)
+    except OSError as err:
+        raise _io_error(csv_path, err) from None
+    return csv_path, side
+
+
+def write_unfinished(csv_path, scenario, reason, wall_time):
+    """Sidecar for a run that produced no result (killed on timeout, or crashed the process).
+
+    Any CSV left at ``csv_path`` by an earlier run is removed, so the CSV and the sidecar
+    never describe different runs.
+    """
+    csv_path = Path(csv_path)
+    system = scenario.system
+    meta = {
+        "format": FORMAT,
+        "status": "failed",
+        "failure": {"time": None, "instance": None, "reason": reason},
+        "scenario": str(scenario.path),
+        "scenario_name": scenario.name,
+        "scenario_hash": scenario.hash,
+        "algorithm": system.algorithm,
+        "start": system.start,
+        "stop": system.stop,
+        "step": system.step,
+        "steps_done": None,
+        "rows": 0,
+        "wall_time_s": round(wall_time, 6),
+        "fmus": {i.name: hashlib.sha256(Path(i.fmu).read_bytes()).hexdigest()
+                 for i in system.instances},
+        "versions": versions(),
+    }
+    side = sidecar_path(csv_path)
+    try:
+        with _commit_lock(csv_path.parent if str(csv_path.parent) else Path(".")):
+            csv_path.unlink(missing_ok=True)
+            write_atomic(side, json.dumps(meta, indent=2) + "\n")
+    except OSError as err:
+        raise _io_error(side, err) from None
+    return side
+
+
+# -- reading -----------------------------------------------------------------------------------
+def file_sha256(path) -> tuple[str, int]:
+    h, size = hashlib.sha256(), 0
+    with open(path, "rb") as f:
+        for block in iter(lambda: f.read(1 << 20), b""):
+            h.update(block)
+            size += len(block)
+    return h.hexdigest(), size
+
+
+def _count_records(path) -> int:
+    with open(path, newline="") as f:
+        return max(0, sum(1 for _ in csv.reader(f)) - 1)
+
+
+def verify(csv_path, required=False) -> dict | None:
+    """Check ``csv_path`` against its sidecar; returns the sidecar (None when there is none and
+    ``required`` is false: a table from elsewhere). ``PairError`` when they do not match: the
+    CSV was truncated, or the two files come from different runs."""
+    csv_path = Path(csv_path)
+    side = sidecar_path(csv_path)
+    if not side.is_file():
+        if required:
+            raise PairError(f"{csv_path}: no sidecar {side.name}")
+        return None
+    try:
+        meta = json.loads(side.read_text())
+    except (ValueError, UnicodeDecodeError) as err:
+        raise PairError(f"{side}: sidecar is not valid JSON ({err})") from None
+    if not isinstance(meta, dict):
+        raise PairError(f"{side}: sidecar is not a JSON object")
+    ours = meta.get("format") == FORMAT or "csv_sha256" in meta
+    if not ours:
+        if required:
+            raise PairError(f"{side}: not a cyclo-cosim results sidecar")
+        return None
+    if not csv_path.is_file():
+        raise PairError(f"{csv_path}: missing, but its sidecar {side.name} exists "
+                        f"(status {meta.get('status')!r})")
+    if "csv_sha256" in meta:
+        sha, size = file_sha256(csv_path)
+        if sha != meta["csv_sha256"]:
+            more = (f" ({size} bytes, the sidecar says {meta.get('csv_bytes')})"
+                    if meta.get("csv_bytes") not in (None, size) else "")
+            raise PairError(f"{csv_path}: does not match its sidecar {side.name} (sha256 "
+                            f"differs{more}): truncated, edited or written by another run; "
+                            "rerun it")
+    elif "rows" in meta:  # sidecars written before the sha256 was recorded
+        n = _count_records(csv_path)
+        if n != meta["rows"]:
+            raise PairError(f"{csv_path}: has {n} rows, its sidecar {side.name} says "
+                            f"{meta['rows']}: truncated or from another run; rerun it")
+    return meta
+
+
+def read(csv_path, check=True):
+    """(columns, times, data) from a result CSV, values exactly as written; the pair is
+    verified against its sidecar first (``check``)."""
+    if check:
+        verify(csv_path)
+    with open(csv_path, newline="") as f:
+        reader = csv.reader(f)
+        header = next(reader)
+        rows = [[float(x) for x in r] for r in reader if r]
+    arr = np.array(rows, dtype=float).reshape(-1, len(header))
+    return header[1:], arr[:, 0], arr[:, 1:]
+
+
+def read_csv(path):
+    """Any result CSV as a DataFrame (needs a time column and two rows)."""
+    import pandas as pd
+
+    path = Path(path)
+    if not path.is_file():
+        raise CliError(f"{path}: result file not found")
+    verify(path)  # refuse a CSV that does not match its sidecar (truncated, another run)
+    try:
+        df = pd.read_csv(path)
+    except (pd.errors.ParserError, pd.errors.EmptyDataError, UnicodeDecodeError) as err:
+        raise CliError(f"{path}: not a readable CSV ({err})") from None
+    if "time" not in df.columns:
+        raise CliError(f"{path}: no 'time' column (not a cyclo-cosim result?)")
+    if len(df) < 2:
+        raise CliError(f"{path}: needs at least two rows, has {len(df)}")
+    return df

@@ -1,0 +1,39 @@
+"""The Dask client a sweep runs on: a scheduler given by address, or a LocalCluster of our own.
+
+A LocalCluster of our own is started with Dask's housekeeping slowed down, because on a small
+machine it competes with the runs for the same cores: by default every server ticks its event
+loop monitor every 20 ms, samples a system monitor every 0.5 s, and every worker samples its
+threads' stacks every 10 ms for the dashboard's profile. Measured on the 2-core machine, an
+idle 2-worker cluster used 13 % of a core with the defaults and 2.4 % with the settings below
+(benchmarks/monte_carlo.py shows the CPU by process during a sweep). Nothing a sweep relies on
+changes: task scheduling, heartbeats and the handling of lost workers keep their defaults. A
+cluster given with ``--scheduler`` keeps its own configuration.
+"""
+from __future__ import annotations
+
+from ..errors import CliError
+
+QUIET = {
+    "distributed.admin.tick.interval": "1s",  # event-loop blocked warnings: 1 s resolution
+    "distributed.admin.system-monitor.interval": "2s",  # dashboard CPU / memory plots
+    "distributed.worker.profile.enabled": False,  # the dashboard's statistical profiler
+}
+
+
+def make_client(scheduler=None, workers=2):
+    """A dask.distributed Client: connected to ``scheduler`` or on a new LocalCluster of
+    ``workers`` single-threaded worker processes. Returns (client, cluster_or_None)."""
+    import dask
+    from distributed import Client, LocalCluster
+
+    if scheduler:
+        try:
+            return Client(scheduler, timeout="10s"), None
+        except (OSError, TimeoutError) as err:
+            raise CliError(f"--scheduler {scheduler}: cannot connect ({err})") from None
+    if workers < 1:
+        raise CliError(f"--workers must be >= 1, got {workers}")
+    with dask.config.set(QUIET):  # read when the servers start (workers: from their nanny)
+        cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
+                               dashboard_address=":0", memory_limit=0, silence_logs=40)
+        return Client(cluster), cluster
