@@ -7,19 +7,23 @@ A *project* is a directory with the repository's layout::
     fmus/fmi2|fmi3/  build output
     tests/golden/    golden reference tables
 
-The active project is, in this order of precedence:
+The active project is, in this order of precedence (``Project.reason`` says which applied):
 
-1. ``--project DIR`` on the command line, or the ``CYCLO_COSIM_ROOT`` environment variable;
-2. the source checkout this package runs from (an editable install: the checkout holds
+1. ``--project DIR`` on the command line, then the ``CYCLO_COSIM_ROOT`` environment variable;
+2. the nearest directory, from the current directory upward, that holds the marker file
+   ``cyclo-cosim.toml`` (written by ``cyclo-cosim init``), as git and pytest find their roots:
+   inside a project of one's own, the tool works on that project without being told;
+3. the source checkout this package runs from (an editable install: the checkout holds
    ``pyproject.toml`` and ``models_src/`` two levels above this file);
-3. the default project bundled in the installed package (``cyclo_cosim/default_project``,
+4. the default project bundled in the installed package (``cyclo_cosim/default_project``,
    found through ``importlib.resources``). It is read-only in principle, so its FMUs are
    built into a per-user cache (``$XDG_CACHE_HOME/cyclo-cosim/fmus/<version>``) and a
    scenario's reference to ``<project>/fmus/...`` is read as that cache (``Project.fmu_file``).
 
-Nothing here depends on the current directory. The module-level names (``ROOT``,
-``MODELS_DIR``, ``FMU_DIR``, ``SCENARIO_DIR``, ``GOLDEN_DIR``) follow ``use()``; read them at
-call time (``paths.FMU_DIR``), not at import time (``from .paths import FMU_DIR``).
+Only step 2 depends on the current directory (at ``use()``, which the CLI calls per command).
+The module-level names (``ROOT``, ``MODELS_DIR``, ``FMU_DIR``, ``SCENARIO_DIR``,
+``GOLDEN_DIR``) follow ``use()``; read them at call time (``paths.FMU_DIR``), not at import
+time (``from .paths import FMU_DIR``).
 """
 from __future__ import annotations
 
@@ -31,6 +35,8 @@ from pathlib import Path
 from . import __version__
 
 ENV_ROOT = "CYCLO_COSIM_ROOT"
+MARKER = "cyclo-cosim.toml"  # a project's root marker (``cyclo-cosim init`` writes it)
+MARKER_KEYS = {"project": {"name", "description"}}
 _SOURCE_ROOT = Path(__file__).resolve().parents[2]
 
 
@@ -42,8 +48,9 @@ def user_cache() -> Path:
 @dataclass(frozen=True)
 class Project:
     root: Path
-    kind: str  # "explicit" (--project / CYCLO_COSIM_ROOT) | "checkout" | "bundled"
+    kind: str  # "explicit" (--project / CYCLO_COSIM_ROOT) | "marker" | "checkout" | "bundled"
     fmu_dir: Path
+    reason: str = ""  # why this project: "--project", "$CYCLO_COSIM_ROOT", "marker found at DIR"
 
     @property
     def models_dir(self) -> Path:
@@ -76,6 +83,8 @@ class Project:
         """Why ``root`` is not usable as a project (empty when it is)."""
         if not self.root.is_dir():
             return [f"{self.root}: no such directory"]
+        if (self.root / MARKER).is_file():
+            return check_marker(self.root / MARKER)
         if not any((self.root / d).is_dir() for d in ("models_src", "scenarios", "fmus")):
             return [f"{self.root}: not a cyclo-cosim project (it has none of models_src/, "
                     "scenarios/, fmus/)"]
@@ -90,15 +99,59 @@ def _is_checkout(root: Path) -> bool:
     return (root / "pyproject.toml").is_file() and (root / "models_src").is_dir()
 
 
+def find_marker(start=None) -> Path | None:
+    """The nearest ``cyclo-cosim.toml`` from ``start`` (default: the current directory) upward,
+    or None. A marker that is not a file (a directory of that name) does not count."""
+    try:
+        here = Path(start or os.getcwd()).resolve()
+    except OSError:  # the current directory was removed
+        return None
+    for d in (here, *here.parents):
+        if (d / MARKER).is_file():
+            return d / MARKER
+    return None
+
+
+def check_marker(marker: Path) -> list[str]:
+    """What is wrong with a marker file (empty when nothing): it must be TOML with only the
+    keys ``MARKER_KEYS`` (a key this version does not know is an error, not ignored)."""
+    import tomllib
+    try:
+        data = tomllib.loads(marker.read_text())
+    except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError) as err:
+        return [f"{marker}: not a readable TOML project marker ({err})"]
+    problems = []
+    for key, value in data.items():
+        if key not in MARKER_KEYS:
+            problems.append(f"{marker}: unknown key '{key}' (allowed: "
+                            f"{', '.join(sorted(MARKER_KEYS))})")
+        elif not isinstance(value, dict):
+            problems.append(f"{marker}: {key}: expected a table")
+        else:
+            problems += [f"{marker}: unknown key '{key}.{k}' (allowed: "
+                         f"{', '.join(sorted(MARKER_KEYS[key]))})"
+                         for k in value if k not in MARKER_KEYS[key]]
+    return problems
+
+
 def find(root=None) -> Project:
-    """The project for ``root`` (None: environment, then checkout, then bundled)."""
-    root = root or os.environ.get(ENV_ROOT)
+    """The project for ``root`` (None: environment, marker upward of the current directory,
+    checkout, bundled), with the reason it was chosen."""
     if root:
         root = Path(root).expanduser().resolve()
-        return Project(root, "explicit", root / "fmus")
+        return Project(root, "explicit", root / "fmus", "--project")
+    if os.environ.get(ENV_ROOT):
+        root = Path(os.environ[ENV_ROOT]).expanduser().resolve()
+        return Project(root, "explicit", root / "fmus", f"${ENV_ROOT}")
+    marker = find_marker()
+    if marker is not None:
+        return Project(marker.parent, "marker", marker.parent / "fmus",
+                       f"marker {MARKER} found at {marker.parent}")
     if _is_checkout(_SOURCE_ROOT):
-        return Project(_SOURCE_ROOT, "checkout", _SOURCE_ROOT / "fmus")
-    return Project(bundled_root(), "bundled", user_cache() / "fmus" / __version__)
+        return Project(_SOURCE_ROOT, "checkout", _SOURCE_ROOT / "fmus",
+                       "the source checkout this tool runs from")
+    return Project(bundled_root(), "bundled", user_cache() / "fmus" / __version__,
+                   "the default project bundled with the package")
 
 
 def use(root=None) -> Project:

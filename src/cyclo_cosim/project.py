@@ -4,8 +4,10 @@ The files are ordinary project files, meant to be edited: ``models_src/PLANT.py`
 ``models_src/CONTROLLER.py`` (Model API), ``scenarios/step.toml`` with its reference table
 ``scenarios/step.ref.csv`` (external input ``ctrl.ref``), ``tests/test_step.py`` (runs the
 scenario and checks the step response; compares with the golden ``step`` once declared),
-``tests/conftest.py`` (points the tool at the project), a README and a .gitignore. The tool
-finds the project through ``CYCLO_COSIM_ROOT`` (``export CYCLO_COSIM_ROOT=$PWD``).
+``tests/conftest.py`` (points the tool at the project), a README, a .gitignore and the marker
+``cyclo-cosim.toml``: the tool finds the project from any directory inside it by that marker,
+as git finds its repository (``cyclo-cosim where`` shows it); ``--project`` or
+``CYCLO_COSIM_ROOT`` still take precedence.
 
 Templates: plants ``first_order`` (tau y' = K u - y; the default) and ``dc_motor`` (armature
 current and speed, voltage input, load torque); controllers ``pi`` (the default) and ``pid``
@@ -217,7 +219,7 @@ README = '''# {name}
 A cyclo-cosim project (made by `cyclo-cosim init --plant {plant} --controller {controller}`).
 
 ```sh
-export CYCLO_COSIM_ROOT=$PWD          # the tool works on this project
+cyclo-cosim where                     # this project, found by its cyclo-cosim.toml
 cyclo-cosim build                     # models_src/*.py -> fmus/fmi2|fmi3/*.fmu
 cyclo-cosim validate scenarios/step.toml
 cyclo-cosim run scenarios/step.toml -o results/step.csv
@@ -230,6 +232,12 @@ golden references and sweeps.
 '''
 
 GITIGNORE = "/fmus/\n/results/\n__pycache__/\n.pytest_cache/\n"
+
+MARKER = '''# cyclo-cosim project marker (written by `cyclo-cosim init`): the tool works on this project
+# when run from this directory or any directory below it (`cyclo-cosim where` says so).
+[project]
+name = "{name}"
+'''
 
 
 def _controller(kind: str, plant: dict) -> str:
@@ -275,6 +283,7 @@ def files(plant: str = "first_order", controller: str = "pi", name: str = "proje
         "tests/golden/.gitkeep": "",
         "README.md": README.format(**fmt),
         ".gitignore": GITIGNORE,
+        "cyclo-cosim.toml": MARKER.format(name=name.replace("\\", "\\\\").replace('"', '\\"')),
     }
 
 

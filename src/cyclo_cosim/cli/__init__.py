@@ -36,9 +36,10 @@ COMMANDS = [
 
 EPILOG = """\
 project: the models (models_src/), scenarios (scenarios/), FMUs (fmus/) and golden references
-(tests/golden/) come from --project DIR or $CYCLO_COSIM_ROOT, else from the source checkout the
-tool runs from, else from the default project bundled with the package (its FMUs are built into
-~/.cache/cyclo-cosim). Exit codes: 0 ok, 1 a run or a check failed, 2 bad input, 130 Ctrl-C.
+(tests/golden/) come from --project DIR or $CYCLO_COSIM_ROOT, else from the nearest directory
+upward of the current one that holds cyclo-cosim.toml (cyclo-cosim init writes it), else from
+the source checkout the tool runs from, else from the default project bundled with the package
+(its FMUs are built into ~/.cache/cyclo-cosim); `cyclo-cosim where` says which and why. Exit codes: 0 ok, 1 a run or a check failed, 2 bad input, 130 Ctrl-C.
 """
 
 
@@ -48,7 +49,8 @@ def _common_options(p, top):
     d = (lambda v: v) if top else (lambda v: argparse.SUPPRESS)
     p.add_argument("--project", metavar="DIR", default=d(None),
                    help="project directory (models_src/, scenarios/, fmus/, tests/golden/); "
-                   "default: $CYCLO_COSIM_ROOT, the checkout, or the bundled project")
+                   "default: $CYCLO_COSIM_ROOT, the nearest cyclo-cosim.toml upward, the "
+                   "checkout, or the bundled project")
     p.add_argument("--log-level", choices=["debug", "info", "warning", "error"],
                    default=d(None), help="messages shown on stderr (default: warning; -v info, "
                    "-vv debug)")
@@ -95,13 +97,11 @@ def main(argv=None):
     if threading.current_thread() is threading.main_thread():
         signal.signal(signal.SIGTERM, _raise_terminated)
     try:
-        if args.project:
-            paths.use(args.project)
-        problems = paths.project().problems()
+        project = paths.use(args.project)  # found now: the marker search starts at the cwd
+        problems = project.problems()
         if problems:
             from ..errors import ProjectError
-            raise ProjectError("; ".join(problems) + (" (--project)" if args.project else
-                                                       f" (${paths.ENV_ROOT})"))
+            raise ProjectError("; ".join(problems) + f" (project from {project.reason})")
         return args.func(args) or 0
     except CosimError as err:
         print(f"cyclo-cosim {args.command}: error: {err}", file=sys.stderr)

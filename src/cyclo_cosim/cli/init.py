@@ -1,11 +1,12 @@
 """``cyclo-cosim init DIR [--plant first_order|dc_motor] [--controller pi|pid]``: a new project.
 
 Writes DIR/models_src/PLANT.py and CONTROLLER.py, DIR/scenarios/step.toml with its reference
-table step.ref.csv, DIR/tests/test_step.py (+ conftest.py), a README and a .gitignore; they
-build and pass as generated:
+table step.ref.csv, DIR/tests/test_step.py (+ conftest.py), a README, a .gitignore and the
+project marker DIR/cyclo-cosim.toml (the tool finds the project by it from any directory
+inside); they build and pass as generated:
 
     cyclo-cosim init motor --plant dc_motor --controller pi
-    cd motor && export CYCLO_COSIM_ROOT=$PWD
+    cd motor
     cyclo-cosim run scenarios/step.toml -o results/step.csv && python -m pytest -q tests
 
 DIR must not exist or be empty. Tutorial: docs/tutorial.md.
@@ -29,6 +30,6 @@ def run(args):
     written = init(args.directory, args.plant, args.controller)
     for f in written:
         print(f)
-    print(f"\nnext: cd {args.directory} && export CYCLO_COSIM_ROOT=$PWD && "
+    print(f"\nnext: cd {args.directory} && "
           "cyclo-cosim run scenarios/step.toml -o results/step.csv")
     return 0

@@ -58,7 +58,7 @@ def load(args):
     from ..scenario import loader as scenario
     return scenario.load(args.scenario, sets=args.sets, swaps=args.swaps,
                          algorithm=args.algorithm, start=args.start, stop=args.stop,
-                         step=args.step, build=not getattr(args, "no_build", False),
+                         step=args.step, build="check" if getattr(args, "no_build", False) else True,
                          maps=getattr(args, "maps", ()))
 
 
@@ -79,8 +79,8 @@ def register(sub):
                    "CSV's path with .log; 'none': no log file)")
     add_run_options(p)
     p.add_argument("--no-build", action="store_true",
-                   help="use the project's FMUs as they are (skip the staleness check; sweeps "
-                   "check once for all their runs)")
+                   help="do not build: refuse (naming the model) a project FMU that is "
+                   "missing or older than its model's sources instead of building it")
     p.add_argument("--real-time", nargs="?", const=1.0, type=float, metavar="FACTOR",
                    help="pace the run against the wall clock, FACTOR simulated seconds per "
                    "wall second (default 1); overruns and the worst lag go into the sidecar")

@@ -1,7 +1,8 @@
 """``cyclo-cosim where [PART]``: which project the tool uses, and where its parts are.
 
-Without PART: every part, one per line (project kind: explicit = --project/$CYCLO_COSIM_ROOT,
-checkout = the source tree the tool runs from, bundled = the default project inside the
+Without PART: every part, one per line, and why this project was chosen (explicit =
+--project/$CYCLO_COSIM_ROOT, marker = the nearest cyclo-cosim.toml from the current directory
+upward, checkout = the source tree the tool runs from, bundled = the default project inside the
 installed package). With PART, only that path, for scripts; for example copy a bundled scenario
 and point it at the built FMUs:
 
@@ -28,6 +29,7 @@ def run(args):
         print(where[args.part])
         return 0
     print(f"project    {pr.root} ({pr.kind})")
+    print(f"found by   {pr.reason}")
     for k in PARTS[1:]:
         print(f"{k:10s} {where[k]}")
     return 0

@@ -387,6 +387,9 @@ def _check_swap(name, old, new, connections, params, item, mapping=None, old_map
 
 
 def _fmu_path(path: Path, key, build):
+    """The FMU file ``path`` names, checked against its model when the toolchain builds it
+    (``build``: True builds a missing or stale one, "check" refuses it naming the model,
+    False trusts it: only for callers that have just checked, as a sweep's runs)."""
     from .. import paths
     path = paths.project().fmu_file(Path(path).resolve())  # bundled project: FMUs in the cache
     if build:
@@ -396,9 +399,13 @@ def _fmu_path(path: Path, key, build):
             ensure_built = None
         if ensure_built is not None:
             try:
-                ensure_built(path)
+                if build == "check":
+                    ensure_built(path, build_stale=False)
+                else:
+                    ensure_built(path)
             except Exception as err:  # BuildError, ModelError, CompileError
-                raise ScenarioError(f"{key}: building {path.name} failed: {err}") from None
+                doing = "checking" if build == "check" else "building"
+                raise ScenarioError(f"{key}: {doing} {path.name} failed: {err}") from None
     if not path.is_file():
         raise ScenarioError(f"{key}: FMU file not found: {path}")
     return path

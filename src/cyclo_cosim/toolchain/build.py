@@ -395,20 +395,51 @@ def build_model(model: Model, fmi: int, target: Path) -> Path:
     return Path(target)
 
 
-def ensure_built(fmu: Path) -> bool:
-    """Build ``fmu`` if it is one of this project's (``FMU_DIR/fmiN/NAME.fmu``) and stale.
+def toolchain_model(fmu: Path):
+    """``(name, fmi, models_dir, fmu_dir)`` of the model this toolchain builds ``fmu`` from,
+    or None for an FMU it does not build (used as it is).
 
-    Returns True when the path is a project FMU (now current); False for any other FMU,
+    That is ``FMU_DIR/fmiN/NAME.fmu`` of the active project when ``models_src/NAME.py``
+    defines the model, and also ``P/fmus/fmiN/NAME.fmu`` beside ``P/models_src/NAME.py`` of
+    any other project (a scenario of project P run while another project is active): an FMU
+    of a project is never trusted just because that project is not the active one."""
+    fmu = Path(fmu).resolve()
+    if fmu.parent.name not in ("fmi2", "fmi3") or fmu.suffix != ".fmu":
+        return None
+    fmi = int(fmu.parent.name[3])
+    if fmu.parent.parent == paths.FMU_DIR.resolve():
+        models_dir, fmu_dir = paths.MODELS_DIR, paths.FMU_DIR
+    else:
+        fmu_dir = fmu.parent.parent
+        models_dir = fmu_dir.parent / "models_src"
+    if not (models_dir / f"{fmu.stem}.py").is_file() or fmu.stem not in discover(models_dir):
+        return None
+    return fmu.stem, fmi, Path(models_dir), Path(fmu_dir)
+
+
+def ensure_built(fmu: Path, build_stale: bool = True) -> bool:
+    """Make sure a toolchain-built ``fmu`` (``toolchain_model``) is the build of its model's
+    current sources: build it when missing or stale, or (``build_stale=False``, the CLI's
+    ``--no-build``) refuse it with a ``BuildError`` naming the model. An edited model never
+    runs with its old binary.
+
+    Returns True when the path is a toolchain FMU (now current); False for any other FMU,
     which is used as it is.
     """
-    fmu = Path(fmu).resolve()
-    root = paths.FMU_DIR.resolve()
-    if fmu.parent.parent != root or fmu.parent.name not in ("fmi2", "fmi3"):
+    found = toolchain_model(fmu)
+    if found is None:
         return False
-    if fmu.stem not in discover():
-        return False
-    build([fmu.stem], (int(fmu.parent.name[3]),))
+    name, fmi, models_dir, fmu_dir = found
+    if build_stale:
+        build([name], (fmi,), models_dir=models_dir, fmu_dir=fmu_dir)
+        return True
+    target = paths.fmu_path(name, fmi, fmu_dir)
+    if not is_current(target, source_key(name, fmi, models_dir)):
+        what = "is missing" if not target.is_file() else "is older than its model's sources"
+        raise BuildError(f"{target} {what}: model '{name}' ({models_dir / name}.py, or a file "
+                         f"it uses) was not built since it changed; build it (cyclo-cosim "
+                         f"build {name}) or run without --no-build")
     return True
 
 
-__all__ = ["build", "build_model", "ensure_built", "discover", "BuildError", "CompileError", "ModelError"]
+__all__ = ["build", "build_model", "ensure_built", "toolchain_model", "discover", "BuildError", "CompileError", "ModelError"]
