@@ -59,12 +59,55 @@ def scenario_hash(data) -> str:
     return hashlib.sha256(text.encode()).hexdigest()
 
 
+def locate(path, what="scenario file") -> tuple[Path, str | None]:
+    """``path`` as given when it exists (or is absolute); else a relative path read against the
+    root of the project in use (the README's ``scenarios/...``, ``fmus/fmi2/...`` work from any
+    directory and with an installed package), with a note saying so for the log; else
+    ScenarioError with the ``where`` hint. An FMU the toolchain would build there counts as
+    existing (the bundled project's FMUs are built on first use)."""
+    from .. import paths
+    path = Path(path)
+    fmu = what == "FMU"
+    if path.exists() or path.is_absolute() and not fmu:
+        return path, None
+    pr = paths.project()
+    if not path.is_absolute():
+        candidate = pr.fmu_file(pr.root / path) if fmu else pr.root / path
+        if candidate.is_file() or fmu and _buildable(candidate):
+            return candidate, (f"{path}: not in the working directory; using {candidate} of "
+                               f"the project in use ({pr.root}, {pr.reason})")
+    if fmu:
+        return path, None  # _fmu_path reports it, with the where hint
+    if path.suffix.lower() == ".fmu":
+        what = "FMU"
+    raise ScenarioError(f"{path}: {what} not found{_where_hint(path)}")
+
+
+def _where_hint(path) -> str:
+    from .. import paths
+    pr = paths.project()
+    inside = "" if Path(path).is_absolute() else \
+        f" (neither in the working directory nor in the project {pr.root}, {pr.reason})"
+    return f"{inside}; `cyclo-cosim where` shows the project in use"
+
+
+def _buildable(fmu: Path) -> bool:
+    try:
+        from ..toolchain.build import toolchain_model
+    except ImportError:
+        return False
+    return toolchain_model(fmu) is not None
+
+
 def read_file(path) -> dict:
     """The raw scenario dict of a .toml, .ssp, .ssd or OspSystemStructure.xml file (not yet
     checked)."""
     path = Path(path)
     if not path.is_file():
-        raise ScenarioError(f"{path}: scenario file not found")
+        what = "FMU" if path.suffix.lower() == ".fmu" else "scenario file"
+        raise ScenarioError(f"{path}: {what} not found"
+                            + (f" ({path} is a directory)" if path.is_dir() else
+                               _where_hint(path)))
     if path.suffix.lower() in (".ssp", ".ssd"):
         from . import ssp
         return ssp.read(path)
@@ -82,7 +125,8 @@ def read_file(path) -> dict:
 def load(path, sets=(), swaps=(), algorithm=None, start=None, stop=None, step=None,
          build=True, maps=()) -> Scenario:
     """Read, override, check and resolve a scenario; see module docstring."""
-    path = Path(path)
+    path, note = locate(path)
+    located = [note] if note else []
     data = copy.deepcopy(read_file(path))
     where = str(path)
     reader_warnings = data.pop("__warnings__", [])  # what an SSP/OSP reader did not use
@@ -146,7 +190,9 @@ def load(path, sets=(), swaps=(), algorithm=None, start=None, stop=None, step=No
         models[n] = loaded[key]
     for item in swaps:
         name, new_path = _parse_swap(item, instances, where)
-        new_path = _fmu_path(Path(new_path), f"--swap {item}", build)
+        new_path, note = locate(new_path, "FMU")
+        located += [f"--swap {item}: {note}"] if note else []
+        new_path = _fmu_path(new_path, f"--swap {item}", build)
         new_model = FmuModel(new_path, me[name][0])
         _check_swap(name, models[name], new_model, connections, instances[name]["parameters"],
                     item, run_maps[name], file_maps[name])
@@ -187,7 +233,7 @@ def load(path, sets=(), swaps=(), algorithm=None, start=None, stop=None, step=No
         step=float(run_v["step"]), algorithm=run_v["algorithm"], record=signals,
         decimation=decimation, external=external, where=where, loops=run_v.get("loops"))
     resolved = Resolved(system, models)
-    resolved.warnings[:0] = reader_warnings
+    resolved.warnings[:0] = located + reader_warnings
     data["run"] = run_v
     return Scenario(path, data, system, resolved)
 
@@ -407,7 +453,8 @@ def _fmu_path(path: Path, key, build):
                 doing = "checking" if build == "check" else "building"
                 raise ScenarioError(f"{key}: {doing} {path.name} failed: {err}") from None
     if not path.is_file():
-        raise ScenarioError(f"{key}: FMU file not found: {path}")
+        raise ScenarioError(f"{key}: FMU file not found: {path}" + (
+            f" ({path} is a directory)" if path.is_dir() else _where_hint(path)))
     return path
 
 
