@@ -197,11 +197,13 @@ def test_mission_table_of_the_full_mission(mission_pid, tmp_path):
 
 
 def test_cli_refuses_tradeoff_options_without_tradeoff(tmp_path, capsys):
-    """--pid-param / --stop belong to --tradeoff, --ideal excludes it: refused (exit 2) with
-    a message, before anything runs or is written."""
+    """--pid-param belongs to --tradeoff (--stop, a scenario option, applies to either),
+    --ideal excludes it: refused (exit 2) with a message, before anything runs or is
+    written."""
     from cyclo_cosim.cli import main
     out = tmp_path / "o"
-    assert main(["study", str(SCENARIO), "-o", str(out), "--stop", "40"]) == 2
+    assert main(["study", str(SCENARIO), "-o", str(out), "--pid-param",
+                 "ctrl_aerial.kp_xy=1,2"]) == 2
     assert "belong to --tradeoff" in capsys.readouterr().err
     assert main(["study", str(SCENARIO), "-o", str(out), "--tradeoff", "--ideal"]) == 2
     assert "--ideal and --tradeoff" in capsys.readouterr().err

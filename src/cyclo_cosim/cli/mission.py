@@ -16,11 +16,8 @@ def register(sub):
     p.add_argument("-o", "--output", default="results/mission", help="output directory "
                    "(default: results/mission)")
     p.add_argument("--scenario", help="scenario file (default: scenarios/mission.toml)")
-    p.add_argument("--set", dest="sets", action="append", default=[], metavar="INST.VAR=VALUE",
-                   help="override a parameter (e.g. fsm.v_air=4) or run.step")
-    p.add_argument("--swap", dest="swaps", action="append", default=[], metavar="INST=FMU",
-                   help="replace an instance's FMU, e.g. ctrl_aerial=fmus/fmi2/nmpc.fmu")
-    p.add_argument("--step", type=float, help="communication step (s)")
+    from .scenario_options import add_scenario_options
+    add_scenario_options(p, what="the mission (e.g. fsm.v_air=4)")
     p.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
     p.add_argument("--kernel", choices=["auto", "c", "python"], default="auto",
                    help="stepping loop (see `cyclo-cosim run --help`)")
@@ -49,8 +46,8 @@ def run(args):
     t0 = time.perf_counter()
     out = Path(args.output)
     results.check_output(out / "mission.csv")  # a bad -o DIR is refused before the run
-    sc = scenario.load(args.scenario or SCENARIO_DIR / "mission.toml", sets=args.sets,
-                       swaps=args.swaps, step=args.step)
+    from .scenario_options import overrides
+    sc = scenario.load(args.scenario or SCENARIO_DIR / "mission.toml", **overrides(args))
     results.check_capacity(sc.resolved, out / "mission.csv")
     with log.log_file(out / "mission.log"):
         result = simulate(sc.system, progress=progress_mode(args), kernel=args.kernel,

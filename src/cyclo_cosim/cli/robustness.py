@@ -48,11 +48,15 @@ def run(args):
     from ..vehicle.robustness import KINDS, report
     from ..errors import CliError
 
+    from .scenario_options import locate_scenario
+    locate_scenario(args)
     target = Path(args.scenario)
     if target.is_dir():
         given = [flag for flag, attr in (("--param", "param"), ("--samples", "samples"),
                                          ("--seed", "seed"), ("--set", "sets"),
-                                         ("--swap", "swaps"), ("--metric", "metric"))
+                                         ("--swap", "swaps"), ("--unset", "unsets"),
+                                         ("--map", "maps"), ("--params", "params_files"),
+                                         ("--metric", "metric"))
                  if getattr(args, attr)]
         if given:
             raise CliError(f"{target}: a directory is reported as it is; {given[0]} applies "

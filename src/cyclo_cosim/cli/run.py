@@ -20,19 +20,9 @@ def add_scenario_options(p):
     """Options shared by run, plan, validate and export-ssp."""
     p.add_argument("scenario", help="scenario file (.toml, .ssp, .ssd or libcosim's "
                    "OspSystemStructure.xml) or a single .fmu")
-    p.add_argument("--set", dest="sets", action="append", default=[], metavar="INST.VAR=VALUE",
-                   help="override a parameter/start value, or run.start/stop/step/algorithm; "
-                   "VALUE is TOML if it parses (1.5, true, \"text\"), else a plain string")
-    p.add_argument("--swap", dest="swaps", action="append", default=[], metavar="INST=FMU",
-                   help="replace an instance's FMU (checked against its connections)")
-    p.add_argument("--map", dest="maps", action="append", default=[],
-                   metavar="INST.THEIRS=OURS", help="use the FMU variable THEIRS of instance "
-                   "INST under the scenario's name OURS (for an FMU from another tool; with "
-                   "--swap it maps the new FMU's names)")
+    from .scenario_options import add_scenario_options as add_overrides
+    add_overrides(p)
     p.add_argument("--algorithm", choices=["gauss-seidel", "jacobi"])
-    p.add_argument("--start", type=float)
-    p.add_argument("--stop", type=float)
-    p.add_argument("--step", type=float)
 
 
 def add_run_options(p):
@@ -56,10 +46,10 @@ def progress_mode(args):
 
 def load(args):
     from ..scenario import loader as scenario
-    return scenario.load(args.scenario, sets=args.sets, swaps=args.swaps,
-                         algorithm=args.algorithm, start=args.start, stop=args.stop,
-                         step=args.step, build="check" if getattr(args, "no_build", False) else True,
-                         maps=getattr(args, "maps", ()))
+    from .scenario_options import overrides
+    return scenario.load(args.scenario, algorithm=args.algorithm,
+                         build="check" if getattr(args, "no_build", False) else True,
+                         **overrides(args))
 
 
 def register(sub):

@@ -49,11 +49,15 @@ def run(args):
 
     if args.bins < 1:
         raise CliError(f"--bins must be >= 1, got {args.bins}")
+    from .scenario_options import locate_scenario
+    locate_scenario(args)
     target = Path(args.scenario)
     if target.is_dir():
         given = [flag for flag, attr in (("--param", "param"), ("--samples", "samples"),
                                          ("--seed", "seed"), ("--set", "sets"),
-                                         ("--swap", "swaps"), ("--sweep-metric", "metric"),
+                                         ("--swap", "swaps"), ("--unset", "unsets"),
+                                         ("--map", "maps"), ("--params", "params_files"),
+                                         ("--sweep-metric", "metric"),
                                          ("--second-order", "second_order"))
                  if getattr(args, attr)]
         if given:

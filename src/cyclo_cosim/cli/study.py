@@ -49,7 +49,8 @@ def register(sub):
     p.add_argument("--nmpc-param", action="append", metavar="INST.VAR=V1,V2,...",
                    help="--tradeoff: NMPC sweep parameter (repeatable; default "
                    "ctrl_aerial.w_pos_xy x ctrl_aerial.w_thrust, 3 x 3)")
-    p.add_argument("--stop", type=float, help="--tradeoff: stop time of every run (default 70 s)")
+    from .scenario_options import add_scenario_options
+    add_scenario_options(p, what="every run of the study (--tradeoff: --stop defaults to 70 s)")
     p.add_argument("--workers", type=int, default=2, help="--tradeoff: Dask worker processes "
                    "(default 2)")
     p.set_defaults(func=run)
@@ -60,16 +61,18 @@ def run(args):
 
     from ..errors import CliError
     from ..vehicle.study import _markdown, run_study
-    if not Path(args.scenario).exists():
-        raise CliError(f"{args.scenario}: no such scenario file")
+    from .scenario_options import locate_scenario
+    locate_scenario(args)  # a scenario of the project in use by its relative name
     if args.output is None:
         args.output = "results/tradeoff" if args.tradeoff else "results/study"
     if args.tradeoff:
         return _tradeoff(args)
-    if args.pid_param or args.nmpc_param or args.stop is not None:
-        raise CliError("--pid-param, --nmpc-param and --stop belong to --tradeoff")
+    if args.pid_param or args.nmpc_param:
+        raise CliError("--pid-param and --nmpc-param belong to --tradeoff")
+    from .scenario_options import overrides
     try:
-        table = run_study(args.scenario, args.output, args.nmpc, ideal=args.ideal)
+        table = run_study(args.scenario, args.output, args.nmpc, ideal=args.ideal,
+                          overrides=overrides(args))
     except RuntimeError as err:
         raise CliError(str(err)) from None
     print(_markdown(table))
@@ -86,6 +89,7 @@ def _tradeoff(args):
     from .. import paths
     from ..vehicle import tradeoff as T
     from ..errors import CliError
+    from .scenario_options import overrides
     if args.ideal:
         raise CliError("--ideal and --tradeoff: give one of them")
     stop = T.STOP if args.stop is None else args.stop
@@ -93,7 +97,8 @@ def _tradeoff(args):
     try:
         table = T.run_tradeoff(args.scenario, args.output, nmpc.resolve(),
                                tuple(args.pid_param or T.PID_GRID),
-                               tuple(args.nmpc_param or T.NMPC_GRID), stop, args.workers)
+                               tuple(args.nmpc_param or T.NMPC_GRID), stop, args.workers,
+                               overrides=overrides(args))
     except (RuntimeError, ValueError) as err:
         raise CliError(str(err)) from None
     print(T.markdown(table, args.scenario, stop))

@@ -39,6 +39,8 @@ def run(args):
     from ..errors import CliError
     from ..sweep.driver import Sweep, parse_metrics, parse_params, run_sweep
 
+    from .scenario_options import locate_scenario
+    locate_scenario(args)
     merge_sweep_file(args)
     params = parse_params(args.param)
     if args.samples is not None and args.samples < 1:

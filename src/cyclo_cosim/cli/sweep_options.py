@@ -32,13 +32,8 @@ def add_run_options(p, *, output_help, metric_flag="--metric", metric_help=None,
                    "comma-separated (default final,min,max)")
     p.add_argument("--metric-signals", nargs="+", metavar="PATTERN",
                    help="signals (glob patterns) the statistics cover (default: all recorded)")
-    p.add_argument("--set", dest="sets", action="append", default=[], metavar="INST.VAR=VALUE",
-                   help="fixed override for every run")
-    p.add_argument("--swap", dest="swaps", action="append", default=[], metavar="INST=FMU",
-                   help="replace an instance's FMU in every run")
-    p.add_argument("--start", type=float)
-    p.add_argument("--stop", type=float)
-    p.add_argument("--step", type=float)
+    from .scenario_options import add_scenario_options
+    add_scenario_options(p, what="every run")
     p.add_argument("--timeout", type=float,
                    help=f"per-run wall-clock limit in s (default {DEFAULT_TIMEOUT:g}); the "
                         "run's runner process is killed with its process group and replaced")
@@ -62,8 +57,8 @@ def sweep_settings(args):
     """Keyword arguments of sweep.Sweep that come straight from the shared options (with the
     defaults a sweep file did not set)."""
     from ..sweep.driver import DEFAULT_TIMEOUT
-    return dict(sets=args.sets, swaps=args.swaps, start=args.start, stop=args.stop,
-                step=args.step,
+    from .scenario_options import overrides
+    return dict(**overrides(args),
                 timeout=DEFAULT_TIMEOUT if args.timeout is None else args.timeout,
                 metric_signals=args.metric_signals, keep_csv=args.keep_csv)
 

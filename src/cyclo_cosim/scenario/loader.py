@@ -123,7 +123,7 @@ def read_file(path) -> dict:
 
 
 def load(path, sets=(), swaps=(), algorithm=None, start=None, stop=None, step=None,
-         build=True, maps=()) -> Scenario:
+         build=True, maps=(), unsets=()) -> Scenario:
     """Read, override, check and resolve a scenario; see module docstring."""
     path, note = locate(path)
     located = [note] if note else []
@@ -133,6 +133,7 @@ def load(path, sets=(), swaps=(), algorithm=None, start=None, stop=None, step=No
     if path.suffix.lower() == ".fmu":  # one FMU: --set VAR=V means its instance's VAR
         from .formats import fmu_set
         sets = [fmu_set(item, next(iter(data["instances"]))) for item in sets]
+        unsets = [fmu_set(item, next(iter(data["instances"]))) for item in unsets]
     _check_keys(data, TOP_KEYS, where, "")
     run = data.setdefault("run", {})
     if not isinstance(run, dict):
@@ -161,6 +162,8 @@ def load(path, sets=(), swaps=(), algorithm=None, start=None, stop=None, step=No
                            "their_name = \"our_name\"")
     for item in sets:
         _apply_set(data, item, where)
+    for item in unsets:
+        _apply_unset(data, item, where, sets)
     # name mappings: the file's, except for a swapped instance (the file's map describes the
     # FMU being replaced), plus --map; kept in the effective scenario only when not empty
     file_maps = {n: dict(i.get("map", {})) for n, i in instances.items()}
@@ -340,6 +343,28 @@ def _apply_set(data, item, where):
     data["instances"][inst]["parameters"][var] = value
 
 
+def _apply_unset(data, item, where, sets):
+    """``--unset INST.VAR``: drop the value the scenario sets for VAR of INST, so the FMU's own
+    start value applies (a swapped-in FMU without that parameter). Only a value the scenario
+    sets can be dropped: anything else is an error, as is the same variable given to --set."""
+    key = f"--unset {item}"
+    inst, dot, var = item.strip().partition(".")
+    if not dot or not inst or not var or "=" in item:
+        raise ScenarioError(f"{key}: expected INST.VAR (a parameter value the scenario sets)")
+    if inst == "run":
+        raise ScenarioError(f"{key}: the run window cannot be unset; give --set run.{var}=V")
+    if inst not in data["instances"]:
+        raise ScenarioError(f"{key}: unknown instance '{inst}' in {where} "
+                            f"(instances: {', '.join(data['instances'])})")
+    params = data["instances"][inst]["parameters"]
+    if any(s.partition("=")[0].strip() == f"{inst}.{var}" for s in sets):
+        raise ScenarioError(f"{key}: also given with --set; give one of them")
+    if var not in params:
+        raise ScenarioError(f"{key}: {where} sets no value for '{var}' of instance '{inst}' "
+                            f"(it sets: {', '.join(params) or 'none'})")
+    del params[var]
+
+
 def _parse_map(item, instances):
     """``--map inst.their_name=our_name`` -> (inst, their_name, our_name)."""
     left, eq, ours = item.partition("=")
@@ -421,7 +446,8 @@ def _check_swap(name, old, new, connections, params, item, mapping=None, old_map
                             f"{v.causality} {v.type}")
     for var in params:
         if var not in new_view.variables:
-            problems.append(f"{var}: missing (set as a parameter)"
+            problems.append(f"{var}: missing (set as a parameter; --unset {name}.{var} drops "
+                            "the value)"
                             + new.closest(var, theirs).replace(" (closest:",
                                                               "; closest in the new FMU:")
                             .rstrip(")"))

@@ -133,7 +133,8 @@ def _run_in_runner(task: dict) -> dict:
             raise CliError(f"run_task: extra argument '{a}' is not --start/--stop/--step=V")
         times[name] = float(v)
     sw = Sweep(Path(task["scenario"]), [], sets=list(task["sets"]),
-               swaps=list(task.get("swaps", ())), timeout=task.get("timeout"),
+               swaps=list(task.get("swaps", ())), unsets=list(task.get("unsets", ())),
+               maps=list(task.get("maps", ())), timeout=task.get("timeout"),
                metrics=list(task.get("metrics", DEFAULT_METRICS)),
                metric_signals=task.get("metric_signals"), keep_csv=True, **times)
     base = sw.base({}, True)
@@ -161,6 +162,9 @@ def _run_subprocess(task: dict) -> dict:
         cmd += ["--set", s]
     for s in task.get("swaps", ()):
         cmd += ["--swap", s]
+    for flag, key in (("--unset", "unsets"), ("--map", "maps")):
+        for s in task.get(key, ()):
+            cmd += [flag, s]
     cmd += task.get("extra", [])
     env = dict(os.environ, OMP_NUM_THREADS="1", OPENBLAS_NUM_THREADS="1", MKL_NUM_THREADS="1",
                CYCLO_COSIM_SWEEP_PARENT=str(os.getpid()))
@@ -250,6 +254,8 @@ class Sweep:
     seed: int = 0
     sets: list = field(default_factory=list)
     swaps: list = field(default_factory=list)
+    unsets: list = field(default_factory=list)  # --unset INST.VAR (the scenario options)
+    maps: list = field(default_factory=list)  # --map INST.THEIRS=OURS
     start: float | None = None
     stop: float | None = None
     step: float | None = None
@@ -278,7 +284,7 @@ class Sweep:
         from ..scenario import loader as S
 
         sc = S.load(self.scenario, sets=list(self.sets), swaps=self.swaps, start=self.start,
-                    stop=self.stop, step=self.step, build=False)
+                    stop=self.stop, step=self.step, build=False, **self.more_overrides())
         fmus, blobs = {}, {}
         for spec in sc.system.instances:
             path = Path(spec.fmu)
@@ -293,6 +299,11 @@ class Sweep:
         return {"key": key, "system": sc.system, "data": sc.data,
                 "scenario": str(self.scenario), "stem": self.scenario.stem, "fmus": fmus,
                 "blobs": blobs, "opts": opts}
+
+    def more_overrides(self) -> dict:
+        """--unset / --map for the scenario loader (only when given: older sweeps' hashes and
+        specifications stay as they were)."""
+        return {k: list(v) for k, v in (("unsets", self.unsets), ("maps", self.maps)) if v}
 
     def extra_args(self):
         out = []
@@ -327,7 +338,8 @@ class Sweep:
         for corner in ([lo, hi] if lo != hi else [lo]):
             sc = S.load(self.scenario, sets=list(self.sets) + [f"{k}={_fmt(v)}"
                                                                for k, v in corner.items()],
-                        swaps=self.swaps, start=self.start, stop=self.stop, step=self.step)
+                        swaps=self.swaps, start=self.start, stop=self.stop, step=self.step,
+                        **self.more_overrides())
             for spec in sc.system.instances:
                 hashes[spec.name] = _sha256(spec.fmu)
             inputs = sc.data.get("inputs")
@@ -346,11 +358,13 @@ class Sweep:
             "params": [p.spec() for p in self.params], "sets": list(self.sets),
             "swaps": list(self.swaps), "extra": self.extra_args(), "timeout": self.timeout,
             "metrics": list(self.metrics), "metric_signals": self.metric_signals,
+            **self.more_overrides(),
         }
 
 
 def task_hash(spec: dict, params: dict) -> str:
-    base = {k: spec[k] for k in ("scenario_sha256", "fmus", "sets", "swaps", "extra")}
+    base = {k: spec[k] for k in ("scenario_sha256", "fmus", "sets", "swaps", "extra",
+                                 "unsets", "maps") if k in spec}
     base["params"] = {k: _fmt(v) for k, v in sorted(params.items())}
     if spec.get("command"):
         base["command"] = spec["command"]
@@ -398,6 +412,7 @@ def run_sweep(sweep: Sweep, out_dir, scheduler=None, workers=2, progress=True, c
                 t.update(csv=str(output.csv_path(i)), scenario=str(sweep.scenario),
                          sets=list(sweep.sets) + [f"{k}={_fmt(v)}" for k, v in pts[i].items()],
                          swaps=list(sweep.swaps), extra=sweep.extra_args(),
+                         **sweep.more_overrides(),
                          metrics=list(sweep.metrics), metric_signals=sweep.metric_signals,
                          command=sweep.command)
             return t

@@ -9,7 +9,8 @@ from pathlib import Path
 
 from ..errors import CliError
 
-SWEEP_KEYS = {"scenario", "param", "samples", "seed", "set", "swap", "start", "stop", "step",
+SWEEP_KEYS = {"scenario", "param", "samples", "seed", "set", "swap", "unset", "map", "start",
+              "stop", "step",
               "timeout", "metric", "metric_signals", "workers", "output", "description",
               "keep_csv"}
 
@@ -44,7 +45,7 @@ def merge_sweep_file(args):
                        "the sweep file)")
     args.scenario = str(path.parent / sw["scenario"])
     for key, attr in (("param", "param"), ("set", "sets"), ("swap", "swaps"),
-                      ("metric", "metric")):
+                      ("unset", "unsets"), ("map", "maps"), ("metric", "metric")):
         vals = sw.get(key, [])
         if isinstance(vals, str):
             vals = [vals]
@@ -52,7 +53,7 @@ def merge_sweep_file(args):
             raise CliError(f"{where}.{key}: expected a list of strings")
         if key == "swap":
             vals = [_rel_swap(v, path.parent) for v in vals]
-        setattr(args, attr, list(vals) + list(getattr(args, attr)))
+        setattr(args, attr, list(vals) + list(getattr(args, attr, ())))
     if "keep_csv" in sw and args.keep_csv is None:
         if not isinstance(sw["keep_csv"], bool):
             raise CliError(f"{where}.keep_csv: expected true or false, got {sw['keep_csv']!r}")

@@ -74,6 +74,8 @@ def plot_aerial_xyz(frames: dict, path, engage="fsm.engage_aerial"):
                              gridspec_kw={"height_ratios": [2, 1, 2, 1, 2, 1]})
     first = next(iter(frames.values()))
     t_all = [df["time"][df[engage] > 0.5] for df in frames.values()]
+    if not any(len(t) for t in t_all):  # a run that ends before the flight (study --stop)
+        t_all = [df["time"] for df in frames.values()]
     t0 = min(t.min() for t in t_all if len(t))
     t1 = max(t.max() for t in t_all if len(t))
     for k, a in enumerate("xyz"):

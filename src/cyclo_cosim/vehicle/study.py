@@ -79,10 +79,22 @@ ACC = (-5.0, 15.0)
 IDEAL_SETS = ("aerial.ideal=1", "terrestrial.ideal=1", "aquatic.ideal=1")
 
 
-def _run(scenario, swaps, extra, out_csv, sets=()):
+def _with(overrides, swaps=(), sets=(), times=True) -> dict:
+    """The loader's keyword arguments: the caller's scenario options (``--set``, ``--unset``,
+    ``--map``, ``--swap``, start/stop/step) plus the study's own swap and sets."""
+    o = dict(overrides or {})
+    if not times:
+        for k in ("start", "stop", "step"):
+            o.pop(k, None)
+    o["swaps"] = list(o.get("swaps", ())) + list(swaps)
+    o["sets"] = list(o.get("sets", ())) + list(sets)
+    return o
+
+
+def _run(scenario, swaps, extra, out_csv, sets=(), overrides=None):
     from ..scenario import loader as S
     from ..master import simulate
-    sc = S.load(scenario, swaps=swaps, sets=sets)
+    sc = S.load(scenario, **_with(overrides, swaps, sets))
     if sc.system.record is not None:  # the study's own columns on top of the scenario's
         want = list(COLUMNS) + list(RECORD_MORE) + list(extra)
         sc.system.record = list(sc.system.record) + [s for s in want
@@ -177,10 +189,11 @@ def metrics(df, mass, min_hold=2.5, band_min=0.1, vehicle=None) -> dict:
         out["solves > 3 ms"] = int((st > 3.0).sum())
         out["fallbacks"] = int(d[f"{CTRL}.fallback_count"].max()) if len(d) else 0
         if f"{CTRL}.qp_residual" in d:
-            out["ADMM residual max"] = float(d[f"{CTRL}.qp_residual"].to_numpy()[solved].max())
+            out["ADMM residual max"] = float(d[f"{CTRL}.qp_residual"].to_numpy()[solved].max()) \
+                if solved.any() else math.nan  # a short run (--stop) may hold no solve
         if f"{CTRL}.dual_residual" in d:
             out["ADMM dual residual max"] = float(
-                d[f"{CTRL}.dual_residual"].to_numpy()[solved].max())
+                d[f"{CTRL}.dual_residual"].to_numpy()[solved].max()) if solved.any() else math.nan
         if f"{CTRL}.iterations" in d:
             it = d[f"{CTRL}.iterations"].to_numpy()[solved]
             out["ADMM iterations median"] = float(np.median(it)) if it.size else math.nan
@@ -196,7 +209,7 @@ def hover_speed() -> float:
     return math.sqrt(v["mass"] * v["g"] / (4 * v["k_T"]))
 
 
-def run_steps(scenario, swaps, out_dir, ideal=False, ctrl_params=None) -> dict:
+def run_steps(scenario, swaps, out_dir, ideal=False, ctrl_params=None, overrides=None) -> dict:
     """The step segment (module docstring) with the scenario's aerial FMUs: {name: SimResult}.
 
     Starts trimmed: the rotors already turn at the hover speed (``omega_init``), so the vehicle
@@ -204,7 +217,7 @@ def run_steps(scenario, swaps, out_dir, ideal=False, ctrl_params=None) -> dict:
     (``pre-step error`` in the table says how well they did)."""
     from ..scenario import loader as S
     from ..master import ExternalInputs, InstanceSpec, System, parse_connection, simulate
-    sys_ = S.load(scenario, swaps=swaps).system
+    sys_ = S.load(scenario, **_with(overrides, swaps, times=False)).system
     by = {i.name: i for i in sys_.instances}
     conns = ([f"aerial.{n} -> {CTRL}.{n}" for n in STATE]
              + [f"{CTRL}.{n} -> mixer.{n}" for n in ("thrust", "tau_x", "tau_y", "tau_z")]
@@ -361,12 +374,12 @@ RECORD_MORE = ("fsm.mode", "fsm.done", "bus.vz", "switch.omega1", "switch.omega2
                "switch.omega3", "switch.omega4", "aerial.power")
 
 
-def check_scenario(scenario) -> None:
+def check_scenario(scenario, overrides=None) -> None:
     """Refuse, before anything runs or is written, a scenario this study cannot evaluate: it
     compares the cyclocopter's aerial controllers (instances ``NEEDS``; the columns
     ``COLUMNS`` + ``RECORD_MORE`` are added to the scenario's record list)."""
     from ..scenario import loader as S
-    sc = S.load(scenario)
+    sc = S.load(scenario, **_with(overrides))
     names = {i.name for i in sc.system.instances}
     missing = [n for n in NEEDS if n not in names]
     hint = ("; `study` compares the cyclocopter's aerial PID and NMPC. To compare controllers of "
@@ -380,11 +393,16 @@ def check_scenario(scenario) -> None:
                            f"mass){hint}")
 
 
-def run_study(scenario, out_dir, nmpc_fmu=None, ideal=False) -> pd.DataFrame:
+def run_study(scenario, out_dir, nmpc_fmu=None, ideal=False, overrides=None) -> pd.DataFrame:
     """PID and NMPC on ``scenario``; with ``ideal`` also both on the paper's ideal plants
-    (the plants' parameter ``ideal`` = 1: printed eqs. 3-5), four columns side by side."""
+    (the plants' parameter ``ideal`` = 1: printed eqs. 3-5), four columns side by side.
+    ``overrides``: the scenario options (``scenario.loader.load`` keywords) for every run; the
+    step segment takes their parameter values, not their run window."""
     import tomllib
-    check_scenario(scenario)
+    if any(s.partition("=")[0] == CTRL for s in (overrides or {}).get("swaps", ())):
+        raise RuntimeError(f"--swap {CTRL}=...: the study swaps {CTRL} itself (PID as written, "
+                           "NMPC from --nmpc); give the NMPC FMU with --nmpc")
+    check_scenario(scenario, overrides)
     with open(paths.MODELS_DIR / "parameters.toml", "rb") as f:
         mass = float(tomllib.load(f)["vehicle"]["mass"]["value"])
     out_dir = Path(out_dir)
@@ -399,8 +417,8 @@ def run_study(scenario, out_dir, nmpc_fmu=None, ideal=False) -> pd.DataFrame:
     for name, ctrl, ide in variants:
         csv = out_dir / (name.lower().replace(" ", "_") + ".csv")
         sets = IDEAL_SETS if ide else ()
-        frames[name] = _run(scenario, swaps[ctrl], extra[ctrl], csv, sets)
-        steps[name] = run_steps(scenario, swaps[ctrl], out_dir, ide)
+        frames[name] = _run(scenario, swaps[ctrl], extra[ctrl], csv, sets, overrides)
+        steps[name] = run_steps(scenario, swaps[ctrl], out_dir, ide, overrides=overrides)
     (out_dir / "steps").mkdir(exist_ok=True)
     for k, st in steps.items():
         for name, res in st.items():

@@ -99,11 +99,14 @@ KEYS = ("rmse_3d", "max_error", "energy_J", "engaged_s", "excess_energy_J", "eff
         "max_tilt_deg")
 
 
-def _sweep(scenario, grid, swaps, out_dir, stop, client):
-    """One controller's sweep; the worker scores each run with ``run_metrics`` (METRIC)."""
+def _sweep(scenario, grid, swaps, out_dir, stop, client, overrides=None):
+    """One controller's sweep; the worker scores each run with ``run_metrics`` (METRIC).
+    ``overrides``: the scenario options (sets, unsets, swaps, maps, start, step) of every run."""
     from ..sweep.driver import Sweep, parse_params, run_sweep
-    sw = Sweep(Path(scenario), parse_params(list(grid)), swaps=list(swaps), stop=stop,
-               metrics=[METRIC], timeout=600)
+    o = {k: v for k, v in (overrides or {}).items() if k != "stop"}
+    o["swaps"] = list(o.get("swaps", ())) + list(swaps)
+    sw = Sweep(Path(scenario), parse_params(list(grid)), stop=stop, metrics=[METRIC],
+               timeout=600, **o)
     summary = run_sweep(sw, out_dir, client=client, progress=False)
     rows = []
     for r in summary.to_dict("records"):
@@ -118,16 +121,16 @@ def _sweep(scenario, grid, swaps, out_dir, stop, client):
 
 
 def run_tradeoff(scenario, out_dir, nmpc_fmu, pid_grid=PID_GRID, nmpc_grid=NMPC_GRID,
-                 stop=STOP, workers=2) -> pd.DataFrame:
+                 stop=STOP, workers=2, overrides=None) -> pd.DataFrame:
     """Both sweeps into out_dir/pid, out_dir/nmpc; tradeoff.csv, tradeoff.md, tradeoff.png."""
     from ..sweep.driver import make_client
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     client, cluster = make_client(None, workers)
     try:
-        parts = {"PID": _sweep(scenario, pid_grid, (), out / "pid", stop, client),
+        parts = {"PID": _sweep(scenario, pid_grid, (), out / "pid", stop, client, overrides),
                  "NMPC": _sweep(scenario, nmpc_grid, (f"{CTRL}={nmpc_fmu}",), out / "nmpc",
-                                stop, client)}
+                                stop, client, overrides)}
     finally:
         client.close()
         if cluster is not None:
