@@ -8,8 +8,9 @@ Examples:
     cyclo-cosim run model.fmu --stop 10 --step 0.01 --set k=2 -o model.csv
 
 A single FMU runs as a one-instance scenario (instance = its model identifier, all outputs
-recorded, start/stop/step from its DefaultExperiment unless given; ``--set VAR=V`` sets its
-variable VAR). --set VALUE is read as TOML when it parses (numbers, true/false, "strings"),
+recorded, start/stop from its DefaultExperiment unless given, the step as fmpy chooses its
+output interval, from the window after --start/--stop; ``--set VAR=V`` sets its variable VAR;
+an FMU with only Model Exchange runs that, ``--interface/--solver/--rtol`` choose). --set VALUE is read as TOML when it parses (numbers, true/false, "strings"),
 else as a plain string: ``--set run.algorithm=jacobi`` needs no quotes.
 Exit 0 ok, 1 an FMU failed (partial results kept, sidecar says where), 2 bad input.
 """
@@ -23,6 +24,13 @@ def add_scenario_options(p):
     from .scenario_options import add_scenario_options as add_overrides
     add_overrides(p)
     p.add_argument("--algorithm", choices=["gauss-seidel", "jacobi"])
+    single = "single FMU only (a scenario sets instances.NAME.interface/solver/rtol)"
+    p.add_argument("--interface", choices=["cs", "me"], help="run the FMU's Co-Simulation or "
+                   "Model Exchange interface (default: Co-Simulation if it has it, else Model "
+                   f"Exchange, as fmpy); {single}")
+    p.add_argument("--solver", choices=["cvode", "rk4"], help="Model Exchange integrator "
+                   f"(default cvode); {single}")
+    p.add_argument("--rtol", type=float, help=f"Model Exchange relative tolerance; {single}")
 
 
 def add_run_options(p):
@@ -49,6 +57,8 @@ def load(args):
     from .scenario_options import overrides
     return scenario.load(args.scenario, algorithm=args.algorithm,
                          build="check" if getattr(args, "no_build", False) else True,
+                         fmu_options={k: getattr(args, k, None)
+                                      for k in ("interface", "solver", "rtol")},
                          **overrides(args))
 
 

@@ -4,8 +4,10 @@
 ``read_other`` about everything else, which
 
 * reads a single FMU (``.fmu``) as a one-instance scenario (``cyclo-cosim run MODEL.fmu``):
-  instance = the FMU's model identifier, all outputs recorded, start/stop/step from its
-  DefaultExperiment (step: ``stepSize``, else (stop - start) / 500 as ``fmpy simulate`` does);
+  instance = the FMU's model identifier, all outputs recorded, start/stop from its
+  DefaultExperiment (else 0 and start + 1), the interface it has (Co-Simulation when it has
+  both, as fmpy), and the step computed after the overrides by ``default_step``, the rule of
+  ``fmpy.simulate_fmu``'s output interval;
 * hands an SSP archive or SystemStructure.ssd that has another suffix to the SSP reader;
 * reads libcosim's ``OspSystemStructure.xml`` (whatever its file name) with ``osp.read``;
 * recognises other formats (a Maestro / INTO-CPS multi-model JSON, an FMU's bare
@@ -112,21 +114,88 @@ def _xml_root(path):
     return "?"
 
 
+SINGLE = "__single_fmu__"  # marks the scenario dict of a single FMU (popped by the loader)
+
+
 def fmu_scenario(path: Path) -> dict:
-    """One FMU as a scenario: instance named by its model identifier, all outputs recorded."""
+    """One FMU as a scenario: instance named by its model identifier, all outputs recorded;
+    the interface is Co-Simulation if the FMU has it, else Model Exchange (as fmpy picks)."""
+    from fmpy import read_model_description
+
     from ..master.fmu_instance import FmuModel
 
-    model = FmuModel(path)
+    try:
+        md = read_model_description(str(path), validate=False)
+    except Exception:
+        md = None  # FmuModel reports what is wrong with the file
+    interface = "me" if md is not None and md.coSimulation is None and md.modelExchange else "cs"
+    model = FmuModel(path, interface)
     de = model.md.defaultExperiment
     start = float(de.startTime) if de is not None and de.startTime is not None else 0.0
     stop = float(de.stopTime) if de is not None and de.stopTime is not None else start + 1.0
-    if de is not None and de.stepSize is not None:
-        step = float(de.stepSize)
-    else:
-        step = round((stop - start) / 500, 9)
+    inst = {"fmu": str(path.resolve())}
+    if interface == "me":
+        inst["interface"] = "me"
     return {"name": path.stem, "description": f"single FMU {path.name}",
-            "run": {"start": start, "stop": stop, "step": step},
-            "instances": {model.identifier: {"fmu": str(path.resolve())}}}
+            "run": {"start": start, "stop": stop},  # step: default_step, after the overrides
+            "instances": {model.identifier: inst}, SINGLE: True}
+
+
+def apply_fmu_options(data: dict, interface=None, solver=None, rtol=None) -> None:
+    """``--interface me|cs``, ``--solver``, ``--rtol`` of a single-FMU run, into its instance
+    table (checked there by ``master.model_exchange.settings_from_table``)."""
+    from fmpy import read_model_description
+
+    inst = next(iter(data["instances"].values()))
+    if interface is not None:
+        md = read_model_description(inst["fmu"], validate=False)
+        has = {"cs": md.coSimulation is not None, "me": md.modelExchange is not None}
+        if not has[interface]:
+            raise ScenarioError(f"--interface {interface}: {inst['fmu']} has no "
+                                f"{'Co-Simulation' if interface == 'cs' else 'Model Exchange'} "
+                                f"interface (it has {' and '.join(k for k, v in has.items() if v)})")
+        inst.pop("interface", None)
+        if interface == "me":
+            inst["interface"] = "me"
+    if (solver is not None or rtol is not None) and inst.get("interface") != "me":
+        raise ScenarioError(f"--{'solver' if solver is not None else 'rtol'}: a Co-Simulation "
+                            "FMU integrates itself; solver settings need --interface me")
+    if solver is not None:
+        inst["solver"] = solver
+    if rtol is not None:
+        inst["rtol"] = rtol
+
+
+def default_step(md, interface: str, start: float, stop: float) -> float:
+    """The communication step of a single-FMU run without --step: fmpy.simulate_fmu's output
+    interval (fmpy 0.3), computed from the run window after the overrides.
+
+    Co-Simulation: the FMU's fixedInternalStepSize (FMI 3), else its DefaultExperiment
+    stepSize, doubled while the run would have more than 1000 steps; without either,
+    ``fmpy.util.auto_interval(stop - start)`` (a round step giving 500 to 1000 steps).
+    Model Exchange: 10^(round(log10(stop - start)) - 3), doubled while more than 1000 steps
+    (fmpy ignores stepSize there)."""
+    import math
+
+    from fmpy.util import auto_interval
+
+    span = stop - start
+    if not span > 0:
+        raise ScenarioError(f"run: stop ({stop!r}) must be after start ({start!r})")
+    if interface == "me":
+        h = 10.0 ** (round(math.log10(span)) - 3)
+    else:
+        cs = md.coSimulation
+        de = md.defaultExperiment
+        h = getattr(cs, "fixedInternalStepSize", None)
+        if h is None and de is not None:
+            h = de.stepSize
+        if h is None:
+            return float(auto_interval(span))
+        h = float(h)
+    while span / h > 1000:
+        h *= 2
+    return float(h)
 
 
 def fmu_set(item: str, instance: str) -> str:

@@ -123,15 +123,22 @@ def read_file(path) -> dict:
 
 
 def load(path, sets=(), swaps=(), algorithm=None, start=None, stop=None, step=None,
-         build=True, maps=(), unsets=()) -> Scenario:
+         build=True, maps=(), unsets=(), fmu_options=None) -> Scenario:
     """Read, override, check and resolve a scenario; see module docstring."""
     path, note = locate(path)
     located = [note] if note else []
     data = copy.deepcopy(read_file(path))
     where = str(path)
     reader_warnings = data.pop("__warnings__", [])  # what an SSP/OSP reader did not use
-    if path.suffix.lower() == ".fmu":  # one FMU: --set VAR=V means its instance's VAR
-        from .formats import fmu_set
+    from . import formats
+    single = data.pop(formats.SINGLE, False)
+    given = {k: v for k, v in (fmu_options or {}).items() if v is not None}
+    if given and not single:
+        raise ScenarioError(f"--{next(iter(given))}: applies to a single-FMU run; in a "
+                            "scenario, set instances.NAME.interface / solver / rtol")
+    if single:  # one FMU: --set VAR=V means its instance's VAR
+        formats.apply_fmu_options(data, **given)
+        fmu_set = formats.fmu_set
         sets = [fmu_set(item, next(iter(data["instances"]))) for item in sets]
         unsets = [fmu_set(item, next(iter(data["instances"]))) for item in unsets]
     _check_keys(data, TOP_KEYS, where, "")
@@ -215,6 +222,12 @@ def load(path, sets=(), swaps=(), algorithm=None, start=None, stop=None, step=No
     if isinstance(decimation, bool) or not isinstance(decimation, int) or decimation < 1:
         raise ScenarioError(f"{where}: record.decimation: expected a positive integer, "
                        f"got {decimation!r}")
+    if single and "step" not in run and all(
+            isinstance(run.get(k), (int, float)) and not isinstance(run.get(k), bool)
+            for k in ("start", "stop")):  # the default step, from the window after overrides
+        only = next(iter(instances))
+        run["step"] = formats.default_step(models[only].md, me[only][0], float(run["start"]),
+                                           float(run["stop"]))
     run_v = {**DEFAULT_RUN, **run}
     for key in ("stop", "step"):
         if run_v[key] is None:  # an SSP/OSP file without it: no silent default
