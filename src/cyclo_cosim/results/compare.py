@@ -11,8 +11,11 @@ Rules:
 * every compared signal must exist in both tables (default: every reference column); a
   ``--signals`` entry may be a glob pattern (``aerial.*``) and must match at least one column;
 * the time ranges must overlap, otherwise the comparison is refused (bad input);
-* a result that stops before the end of the reference (a failed run) fails the comparison
-  (``coverage``), the overlap is still compared so the report shows where it went wrong;
+* the result must cover the reference's whole span (``coverage``): a result that starts after
+  the reference's start, stops before its end (a failed run), or has a hole inside it (a step
+  between two result rows wider than GAP_FACTOR times the steps on either side, over reference
+  points) fails the comparison; the overlap is still compared (across a hole, by
+  interpolation) so the report shows where it went wrong;
 * NaN in the result where the reference is finite is a violation; NaN in both is equal.
 
 ``compare_files`` returns a ``Comparison``; ``write_report`` writes ``report.md``,
@@ -67,6 +70,7 @@ class Comparison:
     t_range_compared: tuple
     coverage_ok: bool
     signals: list = field(default_factory=list)
+    gaps: list = field(default_factory=list)  # [t_from, t_to] holes of the result (coverage)
 
     @property
     def passed(self) -> bool:
@@ -111,7 +115,7 @@ def read_table(path):
     if len(df) == 0:
         raise CompareError(f"{path}: no rows")
     for col in df.columns:
-        if not np.issubdtype(df[col].dtype, np.number) and df[col].dtype != bool:
+        if not (pd.api.types.is_numeric_dtype(df[col]) or pd.api.types.is_bool_dtype(df[col])):
             try:
                 df[col] = pd.to_numeric(df[col])
             except (TypeError, ValueError):
@@ -184,7 +188,8 @@ def compare_tables(result, reference, rtol=DEFAULT_RTOL, atol=DEFAULT_ATOL, sign
         raise CompareError(f"{result_path}: time range [{t_res[0]:g}, {t_res[-1]:g}] does not "
                            f"overlap {reference_path} [{t_ref[0]:g}, {t_ref[-1]:g}]")
     same_grid = len(t_res) == len(t_ref) and np.allclose(t_res, t_ref, rtol=0, atol=eps)
-    coverage_ok = t_res[0] <= t_ref[0] + eps and t_res[-1] >= t_ref[-1] - eps
+    gaps = [] if same_grid else _gaps(t_res, t_ref, eps)
+    coverage_ok = t_res[0] <= t_ref[0] + eps and t_res[-1] >= t_ref[-1] - eps and not gaps
     if same_grid:
         mask = np.ones(len(t_ref), bool)
     else:
@@ -199,7 +204,7 @@ def compare_tables(result, reference, rtol=DEFAULT_RTOL, atol=DEFAULT_ATOL, sign
                      atol if not isinstance(atol, dict) else float("nan"),
                      not same_grid, (float(t_res[0]), float(t_res[-1])),
                      (float(t_ref[0]), float(t_ref[-1])), (float(tc[0]), float(tc[-1])),
-                     bool(coverage_ok))
+                     bool(coverage_ok), gaps=gaps)
     # de-duplicate result times for interp (keep the last value at a repeated time point)
     if not same_grid:
         keep = np.append(np.diff(t_res) > 0, True)
@@ -212,6 +217,29 @@ def compare_tables(result, reference, rtol=DEFAULT_RTOL, atol=DEFAULT_ATOL, sign
             a = _interp(tc, t_interp, result[name].to_numpy(float)[keep])
         cmp.signals.append(_compare_signal(name, tc, a, b, _tol(rtol, name), _tol(atol, name)))
     return cmp
+
+
+GAP_FACTOR = 10.0  # a result step this many times both its neighbours, over reference points
+
+
+def _gaps(t_res, t_ref, eps) -> list:
+    """Holes of the result inside the reference's span: a step between consecutive result
+    times more than GAP_FACTOR times the larger of the steps before and after it, with a
+    reference point strictly inside. A coarser regular grid has none, nor a grid that changes
+    its step (a variable-step result); rows missing from the middle of a run are one."""
+    d = np.diff(t_res)
+    idx = np.nonzero(d > eps)[0]  # repeated times (events) are not steps
+    if len(idx) < 2:
+        return []
+    dp = d[idx]
+    prev = np.r_[dp[1], dp[:-1]]
+    nxt = np.r_[dp[1:], dp[-2]]
+    out = []
+    for i in idx[dp > GAP_FACTOR * np.maximum(prev, nxt)]:
+        a, b = t_res[i], t_res[i + 1]
+        if np.any((t_ref > a + eps) & (t_ref < b - eps)):
+            out.append([float(a), float(b)])
+    return out
 
 
 def _interp(t, tp, yp):
@@ -288,9 +316,17 @@ def format_report(cmp: Comparison) -> str:
         f"- signals: {len(cmp.signals)} compared, {n_fail} failed",
     ]
     if not cmp.coverage_ok:
-        lines.append(f"- **coverage: the result covers only {_g(cmp.t_range_result[0])} .. "
-                     f"{_g(cmp.t_range_result[1])} of the reference's "
-                     f"{_g(cmp.t_range_reference[0])} .. {_g(cmp.t_range_reference[1])}**")
+        r0, r1 = cmp.t_range_result
+        f0, f1 = cmp.t_range_reference
+        what = []
+        if (r0, r1) != (f0, f1) and (r0 > f0 or r1 < f1):
+            what.append(f"the result covers only {_g(r0)} .. {_g(r1)} of the reference's "
+                        f"{_g(f0)} .. {_g(f1)}")
+        what += [f"the result has no rows between t = {_g(a)} and {_g(b)}"
+                 for a, b in cmp.gaps[:5]]
+        if len(cmp.gaps) > 5:
+            what.append(f"and {len(cmp.gaps) - 5} more holes")
+        lines.append(f"- **coverage: {'; '.join(what)}**")
     failed = [s for s in cmp.signals if not s.passed]
     if failed:
         first = min(failed, key=lambda s: s.first_violation["time"])
