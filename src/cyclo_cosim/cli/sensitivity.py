@@ -84,7 +84,8 @@ def run(args):
                                 0 if args.seed is None else args.seed,
                                 second_order=args.second_order, levels=args.levels)
     sweep = Sweep(Path(args.scenario), parse_params(args.param), points=design.points(),
-                  metrics=parse_metrics(args.metric), **sweep_settings(args))
+                  metrics=parse_metrics(args.metric), targets=list(args.targets),
+                  **sweep_settings(args))
     out = Path(args.output)
     df = run_sweep(sweep, out, **cluster_settings(args))
     from ..sweep.sensitivity import write_design

@@ -270,6 +270,9 @@ class Sweep:
     # KEEP_CSV_AUTO_MAX runs; metrics and the summary are always written
     keep_csv: bool | None = None
     kernel: str = "auto"  # the runs' stepping loop (``cyclo-cosim run --kernel``)
+    # summary columns a caller will read (sensitivity's --metric): refused before any run
+    # when the metrics cannot give them
+    targets: list = field(default_factory=list)
 
     def keeps_csv(self, n_runs: int) -> bool:
         if self.command:
@@ -335,11 +338,15 @@ class Sweep:
         lo = {k: min(p[k] for p in pts) for k in pts[0]}
         hi = {k: max(p[k] for p in pts) for k in pts[0]}
         hashes = {}
+        checked = False
         for corner in ([lo, hi] if lo != hi else [lo]):
             sc = S.load(self.scenario, sets=list(self.sets) + [f"{k}={_fmt(v)}"
                                                                for k, v in corner.items()],
                         swaps=self.swaps, start=self.start, stop=self.stop, step=self.step,
                         **self.more_overrides())
+            if not checked:  # the metrics against the recorded columns, before any run
+                self._check_metrics(sc, pts)
+                checked = True
             for spec in sc.system.instances:
                 hashes[spec.name] = _sha256(spec.fmu)
             inputs = sc.data.get("inputs")
@@ -348,6 +355,25 @@ class Sweep:
                 if table.is_file():
                     hashes["<inputs>"] = _sha256(table)  # the external input time table
         return hashes
+
+    def _check_metrics(self, sc, pts):
+        """Metric names and signal patterns that match no recorded column, and targets no
+        metric gives, are refused here rather than found as empty columns after the runs."""
+        from .metrics import check_before_runs
+        from .output import BASE_COLUMNS
+        cols = check_before_runs(self.metrics, self.metric_signals, sc.resolved.record,
+                                 sc.system.start, sc.system.stop)
+        if cols is None or not self.targets:
+            return
+        known = set(cols) | set(BASE_COLUMNS) | set(pts[0]) | {p.target for p in self.params}
+        for t in self.targets:
+            if t not in known:
+                import difflib
+                close = difflib.get_close_matches(t, sorted(cols), n=3)
+                raise CliError(f"--metric {t}: no such summary column; the sweep's metrics "
+                               f"give {len(cols)} columns" + (
+                                   f" (closest: {', '.join(close)})" if close else
+                                   f" ({', '.join(cols[:6])}{', ...' if len(cols) > 6 else ''})"))
 
     def spec(self, fmu_hashes):
         return {

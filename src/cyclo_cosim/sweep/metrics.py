@@ -84,6 +84,71 @@ def check_metric_functions(metrics):
             metric_function(spec)
 
 
+def check_before_runs(metrics, signals, names, start=0.0, stop=1.0) -> list | None:
+    """Refuse, before the first run, metrics that would give empty columns: an ``rmse:A:B``
+    whose A or B is not a recorded column, a ``--metric-signals`` pattern that matches none,
+    statistics over no column at all, a ``call:`` metric that needs a column the runs do not
+    record. ``names``: the recorded columns (the scenario's ``resolved.record``).
+
+    A ``call:`` metric is tried once on a two-row table of zeros with those columns: a KeyError
+    (a missing column) refuses it; whatever else it does on made-up values is not judged here.
+    Returns the summary's metric columns the runs will have (None when a ``call:`` metric's
+    keys could not be learnt that way)."""
+    import difflib
+
+    import pandas as pd
+
+    names = [n for n in names if n != "time"]
+
+    def unknown(what, col):
+        close = difflib.get_close_matches(col, names, n=3)
+        return CliError(f"{what}: no recorded column '{col}'" + (
+            f" (closest: {', '.join(close)})" if close else
+            f" (recorded: {', '.join(names[:8])}{', ...' if len(names) > 8 else ''})"))
+
+    for pat in signals or ():
+        if not any(fnmatch.fnmatchcase(c, pat) for c in names):
+            raise unknown(f"--metric-signals {pat}", pat) if not any(ch in pat for ch in "*?[") \
+                else CliError(f"--metric-signals {pat}: matches no recorded column "
+                              f"(recorded: {', '.join(names[:8])}"
+                              f"{', ...' if len(names) > 8 else ''})")
+    cols = _selected(tuple(names), tuple(signals or ()))
+    out: list | None = []
+    for m in metrics:
+        if m.startswith("rmse:"):
+            _, a, b = m.split(":")
+            for col in (a, b):
+                if col not in names:
+                    raise unknown(f"--metric {m}", col)
+            out.append(f"rmse({a},{b})")
+        elif m.startswith("call:"):
+            df = pd.DataFrame({"time": [float(start), float(stop)],
+                               **{n: [0.0, 0.0] for n in names}})
+            fn = metric_function(m)
+            try:
+                import warnings
+                with warnings.catch_warnings(), np.errstate(all="ignore"):
+                    warnings.simplefilter("ignore")
+                    res = fn(df)
+            except KeyError as err:
+                raise CliError(f"--metric {m}: needs column {err} that the runs do not record "
+                               f"(recorded: {', '.join(names[:8])}"
+                               f"{', ...' if len(names) > 8 else ''})") from None
+            except Exception:
+                res = None  # made-up values: not this check's business
+            if out is not None and isinstance(res, dict):
+                out += [k for k in res if isinstance(k, str)]
+            else:
+                out = None
+        else:
+            if not cols:
+                raise CliError(f"--metric {m}: the statistics cover no column (the runs record "
+                               "none besides time)")
+            if out is not None:
+                out += [f"{c}.{m}" for c in cols]
+    return out
+
+
 def call_metric(spec, df) -> dict:
     """``function(df)`` of a ``call:`` metric, checked: a dict with str keys and finite real
     values (bool refused: a flag is not a measurement; use 0.0/1.0)."""
