@@ -1,6 +1,9 @@
 """A project of one's own is found from the working directory upward (its cyclo-cosim.toml), and
 an edited model never runs with its old FMU: rebuilt before the run, or refused with --no-build
 naming the model (issue 23, "Stale FMUs in a user's own project")."""
+import os
+import sys
+
 import pandas as pd
 import pytest
 
@@ -12,13 +15,25 @@ from cyclo_cosim.cli import main
 def own_project(tmp_path, monkeypatch):
     """A project made by `cyclo-cosim init`, with the current directory inside it (scenarios/)
     and no --project / CYCLO_COSIM_ROOT; the active project is put back afterwards."""
-    monkeypatch.delenv(paths.ENV_ROOT, raising=False)
+    saved = os.environ.pop(paths.ENV_ROOT, None)  # `--project` in-process sets it: restore
     root = tmp_path / "proj"
     assert main(["init", str(root)]) == 0
     monkeypatch.chdir(root / "scenarios")
     yield root
     monkeypatch.undo()
+    os.environ.pop(paths.ENV_ROOT, None)
+    if saved is not None:
+        os.environ[paths.ENV_ROOT] = saved
     paths.use()
+    # the build imported this project's models_src as the active project's: forget it, so
+    # later tests import the checkout's
+    for name in [m for m in sys.modules if m == "models_src" or m.startswith("models_src.")]:
+        where = getattr(sys.modules[name], "__file__", None) or ""
+        if str(root) in where or str(root.resolve()) in where:
+            del sys.modules[name]
+    for entry in {str(root), str(root.resolve())}:
+        while entry in sys.path:
+            sys.path.remove(entry)
 
 
 def test_where_names_the_project_found_by_its_marker(own_project, capsys):

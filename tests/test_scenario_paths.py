@@ -2,6 +2,8 @@
 directory: a relative path that does not exist in the working directory is read against the
 project in use, and the log says so; otherwise the error carries the `where` hint (issue 23,
 "Bundled files by the names the README uses")."""
+import os
+
 import pandas as pd
 import pytest
 
@@ -13,10 +15,13 @@ from cyclo_cosim.cli import main
 def elsewhere(tmp_path, monkeypatch, built_fmus):
     """The current directory outside the project (no marker above it); the checkout is the
     project in use."""
-    monkeypatch.delenv(paths.ENV_ROOT, raising=False)
+    saved = os.environ.pop(paths.ENV_ROOT, None)  # `--project` in-process sets it: restore
     monkeypatch.chdir(tmp_path)
     yield tmp_path
     monkeypatch.undo()
+    os.environ.pop(paths.ENV_ROOT, None)
+    if saved is not None:
+        os.environ[paths.ENV_ROOT] = saved
     paths.use()
 
 

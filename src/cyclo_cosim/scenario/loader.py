@@ -92,10 +92,7 @@ def _where_hint(path) -> str:
 
 
 def _buildable(fmu: Path) -> bool:
-    try:
-        from ..toolchain.build import toolchain_model
-    except ImportError:
-        return False
+    from ..toolchain.staleness import toolchain_model
     return toolchain_model(fmu) is not None
 
 
@@ -477,20 +474,24 @@ def _fmu_path(path: Path, key, build):
     False trusts it: only for callers that have just checked, as a sweep's runs)."""
     from .. import paths
     path = paths.project().fmu_file(Path(path).resolve())  # bundled project: FMUs in the cache
-    if build:
+    if build == "check":  # --no-build: the light check, without loading the toolchain
+        try:
+            from ..toolchain.staleness import check_current, toolchain_model
+            found = toolchain_model(path)
+            if found is not None:
+                check_current(*found)
+        except Exception as err:  # BuildError (stale), CompileError (no compiler to key it)
+            raise ScenarioError(f"{key}: checking {path.name} failed: {err}") from None
+    elif build:
         try:
             from ..toolchain.build import ensure_built
         except ImportError:  # toolchain not available: use the file as it is
             ensure_built = None
         if ensure_built is not None:
             try:
-                if build == "check":
-                    ensure_built(path, build_stale=False)
-                else:
-                    ensure_built(path)
+                ensure_built(path)
             except Exception as err:  # BuildError, ModelError, CompileError
-                doing = "checking" if build == "check" else "building"
-                raise ScenarioError(f"{key}: {doing} {path.name} failed: {err}") from None
+                raise ScenarioError(f"{key}: building {path.name} failed: {err}") from None
     if not path.is_file():
         raise ScenarioError(f"{key}: FMU file not found: {path}" + (
             f" ({path} is a directory)" if path.is_dir() else _where_hint(path)))

@@ -23,7 +23,6 @@ file and renamed into place: a failed build leaves no partial ``.fmu`` behind.
 """
 from __future__ import annotations
 
-import ast
 import hashlib
 import importlib
 import platform
@@ -36,8 +35,6 @@ from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 
-import casadi as ca
-
 from .. import paths
 from ..atomic import atomic_path, write_atomic
 from ..errors import BuildError
@@ -45,6 +42,10 @@ from . import codegen, render
 from . import units as _units
 from .compile import CFLAGS, CompileError, compile_shared, compiler_version, fmi_headers
 from .model import Model, ModelError
+# the staleness check (light: no CasADi, no jinja2), re-exported
+from .staleness import (_imports, check_current, discover, fmu_digest, is_current,  # noqa: F401
+                        key_path, model_sources_hash, source_files, source_key,
+                        toolchain_model)
 
 PLATFORM = {2: "linux64", 3: "x86_64-linux"} if platform.machine() == "x86_64" else \
     {2: "linux64", 3: f"{platform.machine()}-linux"}
@@ -59,93 +60,6 @@ class BuildResult:
     seconds: float = 0.0
 
 
-_DEFINES: dict = {}  # (path, mtime_ns, size) -> defines define(): each file parsed once per version
-
-
-def discover(models_dir: Path | None = None) -> list[str]:
-    """Names of the models: ``models_src/*.py`` files that define ``define()`` at top level.
-
-    A file's answer is remembered per (path, mtime, size): a scenario load checks every FMU
-    with this (``ensure_built``), and a sweep loads its scenario once per parameter corner, so
-    parsing all of models_src each time cost seconds per load."""
-    models_dir = Path(models_dir or paths.MODELS_DIR)
-    names = []
-    for f in sorted(models_dir.glob("*.py")):
-        st = f.stat()
-        key = (str(f.resolve()), st.st_mtime_ns, st.st_size)
-        if key not in _DEFINES:
-            tree = ast.parse(f.read_text(), str(f))
-            _DEFINES[key] = any(isinstance(n, ast.FunctionDef) and n.name == "define"
-                                for n in tree.body)
-        if _DEFINES[key]:
-            names.append(f.stem)
-    return names
-
-
-_IMPORTS: dict = {}  # (path, mtime_ns, size, package) -> sibling imports (as for _DEFINES)
-
-
-def _imports(path: Path, package: str) -> set[str]:
-    """Sibling modules imported by one ``models_src`` file (from its import statements);
-    remembered per file version, like ``discover``'s answers."""
-    st = path.stat()
-    key = (str(path.resolve()), st.st_mtime_ns, st.st_size, package)
-    if key not in _IMPORTS:
-        _IMPORTS[key] = frozenset(_parse_imports(path, package))
-    return set(_IMPORTS[key])
-
-
-def _parse_imports(path: Path, package: str) -> set[str]:
-    found = set()
-    for node in ast.walk(ast.parse(path.read_text(), str(path))):
-        if isinstance(node, ast.ImportFrom):
-            mod = node.module or ""
-            if node.level == 1 or mod == package:
-                found |= {a.name for a in node.names}
-                if node.level == 1 and mod:
-                    found.add(mod.split(".")[0])
-            elif mod.startswith(package + "."):
-                found.add(mod.split(".")[1])
-        elif isinstance(node, ast.Import):
-            for a in node.names:
-                if a.name.startswith(package + "."):
-                    found.add(a.name.split(".")[1])
-    return found
-
-
-def source_files(name: str, models_dir: Path) -> list[Path]:
-    """The model file and the closure of the ``models_src`` modules it imports."""
-    todo, seen = [name], set()
-    while todo:
-        mod = todo.pop()
-        f = models_dir / f"{mod}.py"
-        if mod in seen or not f.exists():
-            continue
-        seen.add(mod)
-        todo.extend(_imports(f, models_dir.name))
-    extra = [f for f in models_dir.iterdir() if f.is_file() and f.suffix not in (".py", ".pyc")]
-    return sorted([models_dir / f"{m}.py" for m in seen] + extra)
-
-
-def _toolchain_files() -> list[Path]:
-    here = Path(__file__).parent
-    return sorted(list(here.glob("*.py")) + list((here / "templates").glob("*")))
-
-
-def source_key(name: str, fmi: int, models_dir: Path) -> str:
-    """Hash of everything that could change the FMU (cheap: no model is loaded)."""
-    h = hashlib.sha256()
-    for tag in (f"fmi{fmi}", ca.__version__, compiler_version()):
-        h.update(tag.encode() + b"\0")
-    # The headers' contents, not their path: the same sources give the same FMU in any
-    # checkout or virtual environment (golden sidecars record FMU hashes).
-    for f in sorted(fmi_headers().glob("fmi*.h")):
-        h.update(f.name.encode() + b"\0" + f.read_bytes() + b"\0")
-    for f in source_files(name, models_dir) + _toolchain_files():
-        h.update(f.name.encode() + b"\0" + f.read_bytes() + b"\0")
-    return h.hexdigest()
-
-
 def content_digest(fmi: int, texts: dict[str, bytes]) -> str:
     """Hash of what an FMU is made of: its texts (GUID left out) and how they are compiled."""
     h = hashlib.sha256()
@@ -156,28 +70,6 @@ def content_digest(fmi: int, texts: dict[str, bytes]) -> str:
     for name in sorted(texts):
         h.update(name.encode() + b"\0" + texts[name] + b"\0")
     return h.hexdigest()
-
-
-def key_path(fmu: Path) -> Path:
-    """Where the source key of ``fmu`` is kept (``NAME.fmu.key``: key and content digest)."""
-    return fmu.with_name(fmu.name + ".key")
-
-
-def fmu_digest(fmu: Path) -> str | None:
-    try:
-        with zipfile.ZipFile(fmu) as z:
-            return z.comment.decode()
-    except (OSError, zipfile.BadZipFile, UnicodeDecodeError):
-        return None
-
-
-def is_current(fmu: Path, key: str) -> bool:
-    """The FMU exists, was made from sources with this key, and is the FMU that key made."""
-    try:
-        stored_key, digest = key_path(fmu).read_text().split()
-    except (OSError, ValueError):
-        return False
-    return stored_key == key and fmu_digest(fmu) == digest
 
 
 def _package_modules(package: str) -> dict:
@@ -305,7 +197,7 @@ _NO_GUID = "{00000000-0000-0000-0000-000000000000}"
 
 
 def _package(model: Model, gen: codegen.Generated, fmi: int, key: str, workdir: Path,
-             target: Path, force: bool = False) -> bool:
+             target: Path, force: bool = False, sources: str = "") -> bool:
     """Render, compile and zip one FMU for one FMI version; False when the FMU at ``target``
     already has exactly this content (it is only re-keyed)."""
     name = model.name
@@ -326,7 +218,9 @@ def _package(model: Model, gen: codegen.Generated, fmi: int, key: str, workdir: 
         built = True
     else:
         built = False
-    write_atomic(key_path(target), f"{key}\n{digest}\n".encode())
+    # key, content digest, and the model's own sources (what --no-build compares)
+    write_atomic(key_path(target), f"{key}\n{digest}\n{sources}\n".encode() if sources else
+                 f"{key}\n{digest}\n".encode())
     return built
 
 
@@ -376,7 +270,8 @@ def build(names: list[str] | None = None, fmi_versions=(2, 3), models_dir: Path 
             t_gen = (time.perf_counter() - t0) / len(todo)
             for fmi, key, target in todo:
                 futures.append((name, fmi, target, t_gen, pool.submit(
-                    _timed, _package, model, gen, fmi, key, work, target, force)))
+                    _timed, _package, model, gen, fmi, key, work, target, force,
+                    model_sources_hash(name, models_dir))))
         for name, fmi, target, t_gen, fut in futures:
             built, seconds = fut.result()
             results.append(BuildResult(name, fmi, target, built, t_gen + seconds))
@@ -395,28 +290,6 @@ def build_model(model: Model, fmi: int, target: Path) -> Path:
     return Path(target)
 
 
-def toolchain_model(fmu: Path):
-    """``(name, fmi, models_dir, fmu_dir)`` of the model this toolchain builds ``fmu`` from,
-    or None for an FMU it does not build (used as it is).
-
-    That is ``FMU_DIR/fmiN/NAME.fmu`` of the active project when ``models_src/NAME.py``
-    defines the model, and also ``P/fmus/fmiN/NAME.fmu`` beside ``P/models_src/NAME.py`` of
-    any other project (a scenario of project P run while another project is active): an FMU
-    of a project is never trusted just because that project is not the active one."""
-    fmu = Path(fmu).resolve()
-    if fmu.parent.name not in ("fmi2", "fmi3") or fmu.suffix != ".fmu":
-        return None
-    fmi = int(fmu.parent.name[3])
-    if fmu.parent.parent == paths.FMU_DIR.resolve():
-        models_dir, fmu_dir = paths.MODELS_DIR, paths.FMU_DIR
-    else:
-        fmu_dir = fmu.parent.parent
-        models_dir = fmu_dir.parent / "models_src"
-    if not (models_dir / f"{fmu.stem}.py").is_file() or fmu.stem not in discover(models_dir):
-        return None
-    return fmu.stem, fmi, Path(models_dir), Path(fmu_dir)
-
-
 def ensure_built(fmu: Path, build_stale: bool = True) -> bool:
     """Make sure a toolchain-built ``fmu`` (``toolchain_model``) is the build of its model's
     current sources: build it when missing or stale, or (``build_stale=False``, the CLI's
@@ -433,12 +306,7 @@ def ensure_built(fmu: Path, build_stale: bool = True) -> bool:
     if build_stale:
         build([name], (fmi,), models_dir=models_dir, fmu_dir=fmu_dir)
         return True
-    target = paths.fmu_path(name, fmi, fmu_dir)
-    if not is_current(target, source_key(name, fmi, models_dir)):
-        what = "is missing" if not target.is_file() else "is older than its model's sources"
-        raise BuildError(f"{target} {what}: model '{name}' ({models_dir / name}.py, or a file "
-                         f"it uses) was not built since it changed; build it (cyclo-cosim "
-                         f"build {name}) or run without --no-build")
+    check_current(name, fmi, models_dir, fmu_dir)
     return True
 
 
