@@ -170,3 +170,16 @@ def test_study_runs_both_controllers_with_the_scenario_options(built_fmus, tmp_p
         assert df["time"].iloc[-1] == 0.5
         side = json.loads((out / f"{name}.json").read_text())
         assert side["stop"] == 0.5
+
+
+def test_a_sweep_file_takes_unset_map_and_params(tmp_path):
+    """The sweep file stands for the command line: its unset/map/params lists join the
+    options' (params relative to the file)."""
+    from cyclo_cosim.sweep.file import merge_sweep_file
+    (tmp_path / "sw.toml").write_text(
+        '[sweep]\nscenario = "s.toml"\nunset = ["gain.k"]\nmap = ["gain.a=b"]\n'
+        'params = ["tuned.toml"]\n')
+    args = make_parser().parse_args(["sweep", str(tmp_path / "sw.toml"), "--unset", "lag.tau"])
+    merge_sweep_file(args)
+    assert args.unsets == ["gain.k", "lag.tau"] and args.maps == ["gain.a=b"]
+    assert args.params_files == [str(tmp_path / "tuned.toml")]

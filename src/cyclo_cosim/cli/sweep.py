@@ -10,7 +10,8 @@ for sweeps of up to 100 runs). Rerunning the same sweep skips runs already compl
 0 when every run is ok, 1 when some run is not, 2 on bad input.
 
 SCENARIO may also be a sweep file: a TOML with a [sweep] table (scenario, param, samples, seed,
-set, swap, start, stop, step, timeout, metric, metric_signals, workers, output, keep_csv);
+set, swap, unset, map, params, start, stop, step, timeout, metric, metric_signals, workers,
+output, keep_csv);
 options given on the command line are added to its lists and override its values. See
 docs/sweeps.md.
 """

@@ -9,9 +9,8 @@ from pathlib import Path
 
 from ..errors import CliError
 
-SWEEP_KEYS = {"scenario", "param", "samples", "seed", "set", "swap", "unset", "map", "start",
-              "stop", "step",
-              "timeout", "metric", "metric_signals", "workers", "output", "description",
+SWEEP_KEYS = {"scenario", "param", "samples", "seed", "set", "swap", "unset", "map", "params",
+              "start", "stop", "step", "timeout", "metric", "metric_signals", "workers", "output", "description",
               "keep_csv"}
 
 
@@ -45,7 +44,8 @@ def merge_sweep_file(args):
                        "the sweep file)")
     args.scenario = str(path.parent / sw["scenario"])
     for key, attr in (("param", "param"), ("set", "sets"), ("swap", "swaps"),
-                      ("unset", "unsets"), ("map", "maps"), ("metric", "metric")):
+                      ("unset", "unsets"), ("map", "maps"), ("params", "params_files"),
+                      ("metric", "metric")):
         vals = sw.get(key, [])
         if isinstance(vals, str):
             vals = [vals]
@@ -53,6 +53,8 @@ def merge_sweep_file(args):
             raise CliError(f"{where}.{key}: expected a list of strings")
         if key == "swap":
             vals = [_rel_swap(v, path.parent) for v in vals]
+        if key == "params":  # parameter files, relative to the sweep file
+            vals = [str(path.parent / v) for v in vals]
         setattr(args, attr, list(vals) + list(getattr(args, attr, ())))
     if "keep_csv" in sw and args.keep_csv is None:
         if not isinstance(sw["keep_csv"], bool):
