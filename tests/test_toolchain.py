@@ -362,3 +362,12 @@ def test_discover_and_imports_see_every_edit(tmp_path):
     assert B._imports(models / "b.py", "models_src") == {"a"}
     (models / "b.py").write_text("from models_src import a, c\ndef define():\n    pass\n")
     assert B._imports(models / "b.py", "models_src") == {"a", "c"}
+
+
+def test_a_model_written_for_the_old_package_name_is_told_the_new_one(tmp_path):
+    """Models of 0.1 projects import cyclo_cosim.fmu_build.model; the package is toolchain now."""
+    old = LAG.replace("cyclo_cosim.toolchain.model", "cyclo_cosim.fmu_build.model")
+    assert old != LAG
+    with pytest.raises(B.BuildError, match=r"imports cyclo_cosim\.fmu_build.*"
+                                           r"from cyclo_cosim\.toolchain\.model import Model"):
+        B.build(["lag"], (2,), models_dir=make_models(tmp_path, old), fmu_dir=tmp_path / "fmus")

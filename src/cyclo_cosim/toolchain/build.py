@@ -250,6 +250,12 @@ def load_model(name: str, models_dir: Path) -> Model:
                 "states and parameters are CasADi symbols evaluated later, at every step. "
                 "Use ca.if_else(cond, a, b), ca.fmin/ca.fmax, ca.logic_and/ca.logic_or "
                 "(or ctrl_util.clamp) instead") from None
+        if isinstance(err, ModuleNotFoundError) and (err.name or "").startswith(
+                "cyclo_cosim.fmu_build"):
+            raise BuildError(f"model '{name}' ({models_dir / name}.py): it imports "
+                             f"{err.name}, which is cyclo_cosim.toolchain now: write "
+                             "'from cyclo_cosim.toolchain.model import Model'" +
+                             (f" (at {at})" if at else "")) from None
         raise BuildError(f"model '{name}' ({models_dir / name}.py): {type(err).__name__}: "
                          f"{err}" + (f" (at {at})" if at else "")) from err
     try:
