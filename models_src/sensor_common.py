@@ -85,6 +85,15 @@ class Sampler:
         self.m.update(name, ca.if_else(self.sample, value, s))
         return s
 
+    def run_constant(self, name, std, xi, unit, description):
+        """An error constant over a run (an offset, a scale factor): ``std * xi`` drawn at the
+        first sample and held after it. Returns (the state, its value at this sample): the
+        measurement of the first sample already carries the new draw."""
+        s = self.m.state(name, 0.0, unit, description, discrete=True)
+        new = ca.if_else(self.first, std * xi, s)
+        self.m.update(name, ca.if_else(self.sample, new, s))
+        return s, new
+
     def finish(self):
         """Declare the stream's update (after all draws): it moves on at samples only."""
         self.rng.advance(self.m, self.sample)

@@ -23,9 +23,7 @@ def define():
     P = declare(m, "sensors", "mag", ("noise_std", "bias_std"))
     yaw = m.input("yaw", 0.0, "rad", "true yaw (Z-Y-X Euler), bus.yaw")
     xi = s.rng.normals(2)
-    b = m.state("offset", 0.0, "rad", "heading offset", discrete=True)
-    b_new = ca.if_else(s.first, P["bias_std"] * xi[1], b)
-    m.update("offset", ca.if_else(s.sample, b_new, b))
+    b, b_new = s.run_constant("offset", P["bias_std"], xi[1], "rad", "heading offset")
     y = s.held("mag_yaw_held", wrap_angle(yaw + b_new + P["noise_std"] * xi[0]), "rad",
                "last sample")
     m.output("mag_yaw", y, "rad", "measured heading (rad, wrapped to (-pi, pi])")

@@ -25,9 +25,7 @@ def define():
     vy = m.input("vy", 0.0, "m/s", "true velocity y (world), bus.vy")
     yaw = m.input("yaw", 0.0, "rad", "true yaw, bus.yaw")
     xi = s.rng.normals(2)
-    k = m.state("scale", 0.0, "1", "scale error", discrete=True)
-    k_new = ca.if_else(s.first, P["scale_std"] * xi[1], k)
-    m.update("scale", ca.if_else(s.sample, k_new, k))
+    k, k_new = s.run_constant("scale", P["scale_std"], xi[1], "1", "scale error")
     u = vx * ca.cos(yaw) + vy * ca.sin(yaw)
     y = s.held("odom_speed_held", (1 + k_new) * u + P["noise_std"] * xi[0], "m/s",
                "last sample")
