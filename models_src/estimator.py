@@ -199,19 +199,17 @@ def define() -> Model:
     gnss = ("gnss_x", "gnss_y", "gnss_z", "gnss_vx", "gnss_vy", "gnss_vz")
     nis = 0
     for i, n in enumerate(gnss):
-        H = E.measurement_jacobian(
-            (lambda s, i=i: E.gnss_position(s, i)) if i < 3 else (lambda s, i=i: s[i]), x1)
+        h_of_x = (lambda s, i=i: E.gnss_position(s, i)) if i < 3 else (lambda s, i=i: s[i])
         r = (N["gnss_pos_noise"] if i < 3 else N["gnss_vel_noise"]) ** 2
-        P1, dx, nis_i = E.scalar_update(P1, dx, H, u[n] - ref[i], r, new_fix)
+        P1, dx, nis_i = E.correct(P1, dx, h_of_x, x1, u[n] - ref[i], r, new_fix)
         nis = nis + nis_i
     new_baro = ca.if_else(u["baro_z"] != last["baro_z"], 1, 0)
-    H = E.measurement_jacobian(E.baro_altitude, x1)
-    P1, dx, _ = E.scalar_update(P1, dx, H, u["baro_z"] - E.baro_altitude(x1),
-                                N["baro_noise"] ** 2, new_baro)
+    P1, dx, _ = E.correct(P1, dx, E.baro_altitude, x1, u["baro_z"] - E.baro_altitude(x1),
+                          N["baro_noise"] ** 2, new_baro)
     new_mag = ca.if_else(u["mag_yaw"] != last["mag_yaw"], 1, 0)
-    H = E.measurement_jacobian(E.mag_heading, x1)
-    P1, dx, _ = E.scalar_update(P1, dx, H, V.wrap_angle(u["mag_yaw"] - E.mag_heading(x1)),
-                                N["mag_noise"] ** 2, new_mag)
+    P1, dx, _ = E.correct(P1, dx, E.mag_heading, x1,
+                          V.wrap_angle(u["mag_yaw"] - E.mag_heading(x1)),
+                          N["mag_noise"] ** 2, new_mag)
     # on land and water the plants are planar (level, z = 0): pseudo-measurements every step;
     # when the vehicle comes to rest (rising edge) the tilt covariance is reset first
     surface = ca.if_else(ca.logic_or(ca.logic_or(mode == 1, mode == 3), contact > 0.5), 1, 0)
@@ -225,12 +223,10 @@ def define() -> Model:
                 P1[j, i] = val
     for fn, r in ((E.roll_of, N["surface_tilt_noise"]), (E.pitch_of, N["surface_tilt_noise"]),
                   (lambda s: s[2], N["surface_z_noise"]), (lambda s: s[5], N["surface_z_noise"])):
-        H = E.measurement_jacobian(fn, x1)
-        P1, dx, _ = E.scalar_update(P1, dx, H, -fn(x1), r ** 2, surface)
+        P1, dx, _ = E.correct(P1, dx, fn, x1, -fn(x1), r ** 2, surface)
     new_odom = ca.if_else(ca.logic_and(u["odom_speed"] != last["odom_speed"], mode == 1), 1, 0)
-    H = E.measurement_jacobian(E.forward_speed, x1)
-    P1, dx, _ = E.scalar_update(P1, dx, H, u["odom_speed"] - E.forward_speed(x1),
-                                N["odom_noise"] ** 2, new_odom)
+    P1, dx, _ = E.correct(P1, dx, E.forward_speed, x1, u["odom_speed"] - E.forward_speed(x1),
+                          N["odom_noise"] ** 2, new_odom)
 
     # -- 3. reset: the nominal state absorbs the correction ----------------------------------
     x2 = E.inject(x1, dx)

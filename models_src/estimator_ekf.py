@@ -136,6 +136,12 @@ def scalar_update(P, dx, H, y, r, available):
     return P, dx, nu * nu / s
 
 
+def correct(P, dx, h_of_x, x, y, r, available):
+    """One scalar measurement h_of_x(x) with innovation ``y``, variance ``r``: its Jacobian at
+    the nominal state ``x`` and the sequential update of (P, dx). Returns (P, dx, nis)."""
+    return scalar_update(P, dx, measurement_jacobian(h_of_x, x), y, r, available)
+
+
 def roll_of(x):
     return V.quat_to_euler(x[6:10])[0]
 
