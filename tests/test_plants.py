@@ -580,16 +580,57 @@ def test_ideal_terrestrial_is_eq4_with_algebraic_wheel_speeds(plant):
 
 def test_ideal_aquatic_is_eq5_with_algebraic_speed_and_steering(plant):
     """ideal = 1: theta' = v tan(phi) / W with v the drag-balance speed of the surge force and
-    phi (steer_equiv) the steering angle of the steady yaw rate, both at once."""
+    phi (steer_equiv) the steering angle of the steady yaw rate, both at once.
+
+    eq. 5's phi is a kinematic reduction: the plant defines it by the turn it gives, so
+    theta' = v tan(phi) / W read back from the FMU's own phi would hold for any W. What can fail
+    is checked instead against an independent transcription: v and the yaw rate r from the rear
+    rotors' wrench (cross products, ``water_wrench``), phi = atan(W r / v) with the table's W,
+    and the path the FMU integrates: a circle of radius v / r = W / tan(phi) through the start,
+    whose centre lies W / tan(phi) to the left of the heading."""
     cmd = {"omega3": 130, "omega4": -110, "servo": math.pi / 2}
-    out = run(plant("aquatic", ideal=1.0), lambda t: cmd, 2.0, 0.02)
+    h, T = 0.02, 2.0
+    out = run(plant("aquatic", ideal=1.0), lambda t: cmd, T, h)
     fx, tz = water_wrench(130, -110, math.pi / 2)
     v = (-PW["d1"] + math.sqrt(PW["d1"] ** 2 + 4 * PW["d2"] * fx)) / (2 * PW["d2"])
     r = tz * PW["tau_yaw"] / (PW["Izz"] + PW["added_inertia_z"])
+    assert v > 0.1 and abs(r) > 0.05  # moving and turning: not a trivial case
+    phi = math.atan(PW["W"] * r / v)
     np.testing.assert_allclose(out["v"][1:], v, rtol=1e-12)
-    np.testing.assert_allclose(out["wz"][1:], v * np.tan(out["steer_equiv"][1:]) / PW["W"],
-                               rtol=1e-12)
     np.testing.assert_allclose(out["wz"][1:], r, rtol=1e-9)
+    np.testing.assert_allclose(out["steer_equiv"][1:], phi, rtol=1e-9)
+    radius = PW["W"] / math.tan(phi)  # = v / r by eq. 5
+    np.testing.assert_allclose(radius, v / r, rtol=1e-12)
+    # x' = v cos(theta), y' = v sin(theta), theta' = r from (0, 0, 0): a circle centred (0, R)
+    np.testing.assert_allclose(np.hypot(out["x"], out["y"] - radius), abs(radius), rtol=1e-6)
+    np.testing.assert_allclose(wrap(out["yaw"]), wrap(r * h * np.arange(len(out["yaw"]))),
+                               atol=1e-9)
+
+
+def test_ideal_aerial_rotates_as_eq3_rigid_body(plant):
+    """ideal = 1 on a rotating case: unequal rotor speeds and a servo angle from rest give roll,
+    pitch and yaw accelerations through the rotor geometry and Euler's equations with the
+    gyroscopic term w x J w, without drag or actuator lags. Compared with an independent numpy
+    transcription (cross products, scipy Rotation) integrated by solve_ivp."""
+    w = W_HOVER
+
+    def profile(t):
+        return {"omega1": w * 1.03, "omega2": w * 0.99, "omega3": w * 1.01, "omega4": w * 0.98,
+                "servo": 0.2}
+
+    def ideal_rhs(s, u):
+        P = dict(PA, kd_x=0.0, kd_y=0.0, kd_z=0.0, c_body=0.0, c_rot=0.0)
+        cmd = np.clip([u[f"omega{i}"] for i in range(1, 5)], -P["omega_max"], P["omega_max"])
+        d = float(np.clip(u["servo"], -P["servo_max"], P["servo_max"]))
+        body = aerial_rhs(np.r_[s[:13], cmd, d], u, P)[:13]  # rotor speeds = the commands
+        return body
+
+    out = run(plant("aerial", z_init=50.0, ideal=1.0), profile, 1.0, 0.01)
+    s0 = np.r_[0, 0, 50.0, 0, 0, 0, 1.0, 0, 0, 0, 0, 0, 0]
+    ref = reference(ideal_rhs, s0, profile, 1.0, 0.01)
+    assert min(np.abs(out[n]).max() for n in ("wx", "wy", "wz")) > 0.05  # all three axes turn
+    names = ["x", "y", "z", "vx", "vy", "vz", "qw", "qx", "qy", "qz", "wx", "wy", "wz"]
+    _compare(out, ref, {n: ref[:, i] for i, n in enumerate(names)})
 
 
 def test_rotor_power_is_k_p_omega_cubed(plant):
