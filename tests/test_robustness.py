@@ -222,3 +222,22 @@ def test_failed_runs_table_without_swept_parameters(tmp_path):
     assert all(cells(line) == 3 for line in rows), rows
     assert rows[2] == "| 1 | ok | hold |"
     assert rows[3] == "| 2 | error | doStep failed \\| NaN in aerial.z |"
+
+
+def test_the_heavy_mission_fails_on_the_integrator_band(built_fmus, tmp_path):
+    """docs/sweeps.md's +20 % mass diagnosis, rerun: the climb stops 0.67 m below the 100 m
+    waypoint, outside i_band (0.5 m), so the position integral never runs: a larger clamp
+    a_int_max changes not one bit, a wider band lets the climb arrive and the mission go on."""
+    sc = paths.SCENARIO_DIR / "mission.toml"
+    heavy = ["--set", "aerial.mass=0.084", "--stop", "120", "-q", "--no-build"]
+    out = {}
+    for name, extra in (("nominal_gains", []), ("clamp_3", ["--set", "ctrl_aerial.a_int_max=3"]),
+                        ("band_1m", ["--set", "ctrl_aerial.i_band=1.0"])):
+        assert main(["run", str(sc), "-o", str(tmp_path / f"{name}.csv"), *heavy, *extra]) == 0
+        out[name] = tmp_path / f"{name}.csv"
+    assert out["nominal_gains"].read_bytes() == out["clamp_3"].read_bytes()
+    stuck, freed = pd.read_csv(out["nominal_gains"]), pd.read_csv(out["band_1m"])
+    assert stuck["fsm.phase"].max() == 3                       # never past A_TAKEOFF
+    assert stuck["bus.z"].max() == pytest.approx(99.33, abs=0.01)
+    assert 100 - stuck["bus.z"].iloc[-1] > 0.5                 # outside the band, for good
+    assert freed["fsm.phase"].max() >= 5 and freed["bus.z"].max() > 140  # cruise towards wp3
