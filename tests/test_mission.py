@@ -183,3 +183,38 @@ def test_ideal_mission_is_the_mission_on_eqs_3_to_5_and_passes(tmp_path):
     df = pd.read_csv(tmp_path / "i.csv")
     table = criteria.check(df, mission_columns())
     assert table["passed"].all(), table[~table["passed"]].to_string()
+
+
+def test_the_docs_criteria_table_is_the_missions(mission):
+    """docs/mission.md's table of the default run, number by number, to the digits it shows."""
+    import re
+
+    from cyclo_cosim.vehicle import criteria
+    from cyclo_cosim.vehicle.columns import mission_columns
+
+    _, df = mission
+    checks = criteria.check(df, mission_columns()).set_index("criterion")["value"]
+    text = (paths.ROOT / "docs" / "mission.md").read_text()
+    table = text.split("## Result at the default settings")[1].split("Time per mode")[0]
+    cells = [re.split(r"(?<!\\)\|", r) for r in table.splitlines()
+             if r.startswith("| ") and not r.startswith("| criterion")]  # '\|' is in a cell
+    rows = {c[1].strip(): c[2] for c in cells}
+
+    def numbers(cell):
+        return [(float(x), len(x.split(".")[1]) if "." in x else 0)
+                for x in re.findall(r"\d+\.\d+|\d+", cell)]
+
+    def same(doc, value):
+        (shown, digits), = doc if isinstance(doc, list) else [doc]
+        assert round(value, digits) == pytest.approx(shown), (shown, value)
+
+    by_start = lambda prefix: [v for k, v in checks.items() if k.startswith(prefix)]
+    for doc, value in zip(numbers(rows["waypoint errors wp1..wp6 (m)"]),
+                          by_start("waypoint ")[1:]):
+        same(doc, value)
+    same(numbers(rows["touchdown distance to (200,0,0)"])[:1], by_start("touchdown at")[0])
+    same(numbers(rows["touchdown vertical speed"])[:1], by_start("touchdown vertical")[0])
+    same(numbers(rows[r"max \|roll\|, \|pitch\| in flight"])[:1], by_start("max |roll|")[0])
+    end = numbers(rows["end reached at"])
+    same(end[1], by_start("reached the end")[0])
+    assert df.loc[df["fsm.done"] > 0.5, "time"].iloc[0] == pytest.approx(end[0][0], abs=0.05)
