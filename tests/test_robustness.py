@@ -1,7 +1,7 @@
 """Robustness over a sweep: the per-run criteria metrics (sweep hook) and the report.
 
 The criteria metrics are checked on synthetic paths whose values are known by construction
-(and against analysis/criteria.py's own verdict); the report on a real two-run sweep of the
+(and against vehicle/criteria.py's own verdict); the report on a real two-run sweep of the
 gust hover, against the run CSVs recomputed here and scipy's Wilson interval."""
 import json
 import math
@@ -172,7 +172,7 @@ def test_the_example_sweeps_carry_their_criteria_hook(name, kind):
 
 
 def test_both_reports_name_the_criteria_alike():
-    """analysis/run_criteria.short_name is the one reading of criteria.check's rows: the
+    """vehicle/run_criteria.short_name is the one reading of criteria.check's rows: the
     robust-mission metrics (wp3_m, touchdown_speed_mps, ...) hold the same values as the
     robustness metrics (crit.wp3, crit.touchdown_speed, ...), for a run that touched down and
     one that did not."""

@@ -6,7 +6,7 @@ settling time of every reference step of each --step signal, RMSE and max |error
 reference, effort = integral of u^2 dt and max |u| of each --effort signal) and an overlay plot
 per signal (DIR/overlay_SIGNAL.png; also for each --signals entry). Every file must have every
 named column; REF is a column or a number. Default DIR: results/compare_runs.
-Metric definitions: ``cyclo_cosim.results.steps`` / ``analysis.metrics``.
+Metric definitions: ``cyclo_cosim.results.steps`` / ``results.metrics``.
 """
 
 

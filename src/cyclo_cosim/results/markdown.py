@@ -1,6 +1,6 @@
 """Markdown tables of the reports (sensitivity, studies, mission and step reports, trade-off,
 robust mission): one renderer for the layout, in the engine so that both the engine
-(sensitivity.py) and analysis/ use it.
+(sweep/sensitivity.py) and vehicle/ use it.
 
 The layout is ``| a | b |`` / ``|---|---|`` / one ``| x | y |`` line per row. The cell format
 stays each report's own (3 or 4 significant digits, which dash stands for a missing value,

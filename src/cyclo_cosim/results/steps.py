@@ -2,7 +2,7 @@
 
 Generic (it knows no vehicle): ``cyclo-cosim report RESULT.csv --step SIGNAL:REF`` and
 ``cyclo-cosim compare-runs A.csv B.csv --step SIGNAL:REF`` are built on it, and the mission report
-uses the same definitions (``analysis.metrics``: overshoot, 10-90 % rise, 2 % settling, effort).
+uses the same definitions (``results.metrics``: overshoot, 10-90 % rise, 2 % settling, effort).
 
 A *step* is where the reference changes value: the response window runs from that sample to the
 next change (or the end of the run), and the step goes from the previous reference value to the

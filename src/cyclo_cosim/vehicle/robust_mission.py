@@ -14,12 +14,12 @@ runs the sweeps (resuming: finished runs are skipped, cyclo_cosim.sweep) and wri
 ``DIR/report.md``, ``DIR/runs.csv`` (one row per run and controller), ``criteria.png``
 (each criterion / its limit, every run), ``worst_<label>/`` (the mission report and plots of
 the worst run, and its estimation error against the filter's 3-sigma bounds) and, per sweep,
-analysis/robustness.py's ``robustness.md`` (success rate with its Wilson interval). ``--modes
+vehicle/robustness.py's ``robustness.md`` (success rate with its Wilson interval). ``--modes
 estimated,truth`` adds the same sweeps with ``nav.use_estimate=0`` (controllers on the exact
 state).
 
 ``metrics(df)`` is the sweep metric (``call:cyclo_cosim.vehicle.robust_mission:metrics``): the
-pass flag, each criterion's value (analysis/criteria.py, evaluated on the true state ``bus.*``)
+pass flag, each criterion's value (vehicle/criteria.py, evaluated on the true state ``bus.*``)
 and the estimation figures of analysis/estimation.py. A figure that does not exist in a run
 (no touchdown, end not reached) is left out, never replaced by a stand-in number; the run then
 counts as failed.
@@ -147,7 +147,7 @@ def report(dirs: dict, out: Path) -> Path:
     md = ["# Robust mission: success over seeds of sensor noise and turbulence", "",
           "Scenario `scenarios/mission_realistic.toml`; sweeps " + ", ".join(
               f"`{Path(d).name}`" for d in dirs.values()) + ". A run succeeds when every "
-          "mission criterion (analysis/criteria.py, on the true state) passes.", "",
+          "mission criterion (vehicle/criteria.py, on the true state) passes.", "",
           "## Success rate", ""]
     rate = runs.groupby("label").agg(runs=("passed", "size"), passed=("passed", "sum"),
                                      ok=("status", lambda s: int((s == "ok").sum())))
