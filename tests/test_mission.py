@@ -1,7 +1,7 @@
 """The paper's mission (scenarios/mission.toml) on the real FMUs passes its criteria.
 
 One run at the scenario's default communication step (20 ms; well under a minute) is shared by
-the tests. The criteria are those of docs/mission.md (analysis/criteria.py).
+the tests. The criteria are those of docs/mission.md (vehicle/criteria.py).
 """
 import math
 

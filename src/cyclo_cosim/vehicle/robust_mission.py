@@ -20,7 +20,7 @@ state).
 
 ``metrics(df)`` is the sweep metric (``call:cyclo_cosim.vehicle.robust_mission:metrics``): the
 pass flag, each criterion's value (vehicle/criteria.py, evaluated on the true state ``bus.*``)
-and the estimation figures of analysis/estimation.py. A figure that does not exist in a run
+and the estimation figures of vehicle/estimation.py. A figure that does not exist in a run
 (no touchdown, end not reached) is left out, never replaced by a stand-in number; the run then
 counts as failed.
 """

@@ -4,7 +4,7 @@ Two halves:
 
 * **Per run** (sweep metric hook, computed in the worker from the run's result table):
   ``call:cyclo_cosim.vehicle.robustness:mission_criteria`` (the whole paper mission,
-  analysis/criteria.py), ``...:aerial_part_criteria`` (scenarios that stop after the landing,
+  vehicle/criteria.py), ``...:aerial_part_criteria`` (scenarios that stop after the landing,
   e.g. aerial_pid_vs_nmpc.toml: waypoints up to the landing, landing, touchdown, tilt, z; no
   "reached the end") and ``...:hover_criteria`` (aerial hover scenarios without the FSM, e.g.
   aerial_gust.toml: the vehicle stays within the waypoint tolerance of its set-point, tilt,
@@ -81,7 +81,7 @@ def _end_distance(df, waypoints, cols):
 
 
 def mission_criteria(df: pd.DataFrame) -> dict:
-    """Every criterion of the paper's mission (analysis/criteria.py) for one run. The end
+    """Every criterion of the paper's mission (vehicle/criteria.py) for one run. The end
     distance is reported even when ``done`` never came (its flag is 0 then)."""
     from .columns import Columns
     cols = Columns()

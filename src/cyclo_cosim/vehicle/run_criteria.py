@@ -1,5 +1,5 @@
 """The mission criteria over a sweep's runs: what the generic robustness report
-(analysis/robustness.py) and the robust-mission report (analysis/robust_mission.py) share.
+(vehicle/robustness.py) and the robust-mission report (vehicle/robust_mission.py) share.
 
 * ``short_name``: criteria.check's row names (which carry coordinates and times) as short,
   stable names; both reports name their per-run metrics after them.
@@ -31,7 +31,7 @@ def short_name(criterion: str) -> str:
                         ("min altitude", "z_min"), ("reached the end", "end")):
         if criterion.startswith(start):
             return name
-    raise CliError(f"unknown criterion '{criterion}' from analysis/criteria.py (changed?)")
+    raise CliError(f"unknown criterion '{criterion}' from vehicle/criteria.py (changed?)")
 
 
 def _limits():
