@@ -198,3 +198,40 @@ def test_exit_0_counts_as_ok_only_with_an_ok_sidecar(tmp_path, side_status, expe
     assert rec["returncode"] == 0 and rec["status"] == expect, rec
     if expect != "ok":
         assert "exit code 0" in rec["reason"]
+
+
+def test_the_dashboard_is_off_unless_asked_and_announced_when_on(tmp_path, capsys):
+    """A local sweep starts no Dask dashboard by default (a web server on a random port that
+    nobody is told about); --dashboard ADDRESS starts it and prints where it is."""
+    import urllib.request
+
+    from cyclo_cosim.sweep.cluster import make_client
+
+    import urllib.error
+
+    def status_page(client):
+        """HTTP status of the dashboard's /status page (the scheduler's HTTP server stays up
+        for its health routes either way)."""
+        try:
+            with urllib.request.urlopen(client.dashboard_link, timeout=10) as r:
+                return r.status
+        except urllib.error.HTTPError as err:
+            return err.code
+
+    client, cluster = make_client(None, 1)
+    try:
+        assert status_page(client) == 404
+    finally:
+        client.close(), cluster.close()
+    args = ["sweep", str(SCENARIO), "--param", "fault.gain=0.9,1.1", "--stop", "0.1",
+            "--workers", "1", "-q"]
+    assert main(args + ["-o", str(tmp_path / "a")]) == 0
+    assert "dashboard" not in capsys.readouterr().err.lower()
+    client, cluster = make_client(None, 1, dashboard="127.0.0.1:0")
+    try:
+        assert client.dashboard_link.startswith("http://127.0.0.1:")
+        assert status_page(client) == 200   # the dashboard's page is served
+    finally:
+        client.close(), cluster.close()
+    assert main(args + ["-o", str(tmp_path / "b"), "--dashboard", "127.0.0.1:0"]) == 0
+    assert "Dask dashboard: http://127.0.0.1:" in capsys.readouterr().err

@@ -48,6 +48,10 @@ def add_run_options(p, *, output_help, metric_flag="--metric", metric_help=None,
                         "results come back through Dask)")
     p.add_argument("--workers", type=int,
                    help="worker processes of the local cluster (default 2)")
+    p.add_argument("--dashboard", nargs="?", const=":8787", metavar="ADDRESS",
+                   help="start the local cluster's Dask dashboard (default address :8787, "
+                        "':0' picks a free port; its plots need bokeh) and print its link; off "
+                        "by default")
     keep = p.add_mutually_exclusive_group()
     keep.add_argument("--keep-csv", dest="keep_csv", action="store_true", default=None,
                       help="write every run's result CSV (+ sidecar, record, log) under DIR/runs "
@@ -71,4 +75,4 @@ def sweep_settings(args):
 def cluster_settings(args):
     """Keyword arguments of sweep.run_sweep from the shared options."""
     return dict(scheduler=args.scheduler, workers=2 if args.workers is None else args.workers,
-                progress=not args.quiet)
+                progress=not args.quiet, dashboard=getattr(args, "dashboard", None))

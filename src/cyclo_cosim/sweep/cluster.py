@@ -8,6 +8,10 @@ idle 2-worker cluster used 13 % of a core with the defaults and 2.4 % with the s
 (benchmarks/monte_carlo.py shows the CPU by process during a sweep). Nothing a sweep relies on
 changes: task scheduling, heartbeats and the handling of lost workers keep their defaults. A
 cluster given with ``--scheduler`` keeps its own configuration.
+
+The dashboard of a LocalCluster of our own is off unless asked for (``--dashboard [ADDRESS]``):
+a web server on a random port that nobody is told about is of no use and costs a little CPU.
+When it is on, the sweep prints its address.
 """
 from __future__ import annotations
 
@@ -20,9 +24,11 @@ QUIET = {
 }
 
 
-def make_client(scheduler=None, workers=2):
+def make_client(scheduler=None, workers=2, dashboard=None):
     """A dask.distributed Client: connected to ``scheduler`` or on a new LocalCluster of
-    ``workers`` single-threaded worker processes. Returns (client, cluster_or_None)."""
+    ``workers`` single-threaded worker processes, with its dashboard at ``dashboard`` (an
+    address such as ":8787" or "127.0.0.1:0"; None: no dashboard). Returns
+    (client, cluster_or_None); ``client.dashboard_link`` says where the dashboard is."""
     import dask
     from distributed import Client, LocalCluster
 
@@ -35,5 +41,5 @@ def make_client(scheduler=None, workers=2):
         raise CliError(f"--workers must be >= 1, got {workers}")
     with dask.config.set(QUIET):  # read when the servers start (workers: from their nanny)
         cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
-                               dashboard_address=":0", memory_limit=0, silence_logs=40)
+                               dashboard_address=dashboard, memory_limit=0, silence_logs=40)
         return Client(cluster), cluster

@@ -358,9 +358,11 @@ def task_hash(spec: dict, params: dict) -> str:
     return hashlib.sha256(text.encode()).hexdigest()[:16]
 
 
-def run_sweep(sweep: Sweep, out_dir, scheduler=None, workers=2, progress=True, client=None):
+def run_sweep(sweep: Sweep, out_dir, scheduler=None, workers=2, progress=True, client=None,
+              dashboard=None):
     """Run (or resume) the sweep into ``out_dir``; returns the summary DataFrame (read back
-    from summary.parquet; ``attrs``: elapsed_s, executed, keep_csv)."""
+    from summary.parquet; ``attrs``: elapsed_s, executed, keep_csv). ``dashboard``: address of
+    the local cluster's Dask dashboard (None: none); its link is printed when it runs."""
     import pandas as pd
 
     from .output import Output
@@ -386,7 +388,9 @@ def run_sweep(sweep: Sweep, out_dir, scheduler=None, workers=2, progress=True, c
     own = client is None and bool(todo)
     cluster = None
     if own:  # connect before writing anything: an unreachable scheduler leaves no output
-        client, cluster = make_client(scheduler, workers)
+        client, cluster = make_client(scheduler, workers, dashboard)
+        if dashboard is not None or scheduler:
+            print(f"Dask dashboard: {client.dashboard_link}", file=sys.stderr)
     try:
         write_atomic(out / "sweep.json", json.dumps({**spec, "points": pts}, indent=1) + "\n")
         output.start(done)
