@@ -154,3 +154,16 @@ def test_progress_lines_for_ci_logs(demo, tmp_path):
     quiet = cli("run", p, "-o", tmp_path / "q.csv")  # not a terminal: no bar
     assert "step/s" not in quiet.stderr and "progress:" not in quiet.stderr
     assert (tmp_path / "r.csv").read_bytes() == (tmp_path / "b.csv").read_bytes()
+
+
+def test_help_texts_are_plain_text():
+    """Module docstrings are reST (``name``); --help shows them without the markup."""
+    from cyclo_cosim.cli import make_parser
+
+    parser = make_parser()
+    sub = next(a for a in parser._actions if a.__class__.__name__ == "_SubParsersAction")
+    texts = {"cyclo-cosim": parser.format_help(),
+             **{name: p.format_help() for name, p in sub.choices.items()}}
+    assert len(texts) > 15
+    marked = [name for name, text in texts.items() if "``" in text]
+    assert not marked, marked

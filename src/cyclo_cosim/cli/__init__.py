@@ -71,7 +71,21 @@ def make_parser():
         importlib.import_module(f"{__name__}.{name}").register(sub)
     for p in sub.choices.values():
         _common_options(p, top=False)
+        _plain_text(p)
     return parser
+
+
+def _plain_text(p):
+    """The commands' descriptions are their modules' docstrings, written in reST for the
+    code's readers: on the terminal ``cyclo-cosim run`` reads as cyclo-cosim run."""
+    import re
+
+    def plain(text):
+        return re.sub(r"``(.+?)``", r"\1", text, flags=re.S) if text else text
+
+    p.description, p.epilog = plain(p.description), plain(p.epilog)
+    for action in p._actions:
+        action.help = plain(action.help)
 
 
 class Terminated(BaseException):
