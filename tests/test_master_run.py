@@ -135,7 +135,7 @@ def test_same_scenario_gives_same_bytes(demo, tmp_path):
     assert meta["status"] == "ok" and meta["algorithm"] == "gauss-seidel"
     assert meta["step"] == 0.01 and len(meta["scenario_hash"]) == 64
     assert all(len(f["sha256"]) == 64 for f in meta["fmus"].values())
-    assert meta["versions"]["fmpy"] == "0.3.32"
+    assert meta["versions"]["fmpy"] == __import__("fmpy").__version__  # the one that ran
     assert not list(tmp_path.glob(".*.tmp"))  # atomic writes leave no temp files
 
 

@@ -58,11 +58,20 @@ def test_golden_files_are_small_text_and_consistent():
 
 
 def test_golden_update_is_reproducible(tmp_path):
-    """Regenerating a reference from unchanged models gives the same bytes."""
+    """Regenerating a reference from unchanged models gives the same bytes: the CSV always,
+    the sidecar too when the toolchain is the one it records (another CasADi generates other
+    C, so other FMU bytes, and the sidecar says so; the results are the same)."""
+    import json
+
     golden.update(["terrestrial"], golden_dir=tmp_path, log=lambda *a: None)
-    for ext in ("csv", "json"):
-        assert (tmp_path / f"terrestrial.{ext}").read_bytes() == \
-            golden.golden_csv("terrestrial").with_suffix(f".{ext}").read_bytes()
+    ref = golden.golden_csv("terrestrial")
+    assert (tmp_path / "terrestrial.csv").read_bytes() == ref.read_bytes()
+    new, old = (json.loads(p.with_suffix(".json").read_text()) for p in (tmp_path / "terrestrial.csv", ref))
+    if new["versions"] == old["versions"]:
+        assert (tmp_path / "terrestrial.json").read_bytes() == ref.with_suffix(".json").read_bytes()
+    else:
+        assert {k: v for k, v in new.items() if k not in ("versions", "fmus")} == \
+            {k: v for k, v in old.items() if k not in ("versions", "fmus")}
 
 
 def test_golden_update_refuses_a_failed_run(tmp_path, monkeypatch):
