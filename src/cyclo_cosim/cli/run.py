@@ -33,6 +33,11 @@ def add_scenario_options(p):
     p.add_argument("--start", type=float)
     p.add_argument("--stop", type=float)
     p.add_argument("--step", type=float)
+    p.add_argument("--no-strict", action="store_true",
+                   help="run FMUs whose modelDescription.xml fails fmpy's validation (as "
+                   "'validate = false' on every instance): the problems become warnings; "
+                   "the binary, its functions, the GUID and the connected variables are "
+                   "still checked")
 
 
 def add_run_options(p):
@@ -59,7 +64,8 @@ def load(args):
     return scenario.load(args.scenario, sets=args.sets, swaps=args.swaps,
                          algorithm=args.algorithm, start=args.start, stop=args.stop,
                          step=args.step, build=not getattr(args, "no_build", False),
-                         maps=getattr(args, "maps", ()))
+                         maps=getattr(args, "maps", ()),
+                         strict=not getattr(args, "no_strict", False))
 
 
 def register(sub):

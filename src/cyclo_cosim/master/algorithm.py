@@ -42,6 +42,7 @@ class InstanceSpec:
     me: object = None  # model_exchange.MeSettings for interface "me" (None: defaults)
     step_multiple: int = 1  # multi-rate: steps every this many base steps, outputs held
     map: dict = field(default_factory=dict)  # {FMU's variable name: name used here}
+    strict: bool = True  # False: modelDescription validation problems are warnings (fmu_check)
 
 
 @dataclass
@@ -187,11 +188,16 @@ class Resolved:
             raise MasterError(f"{w}: duplicate instance names")
         self._share_models(system, models or {})
         problems = []  # what loading would refuse, found before anything is instantiated
-        checked = {}  # one check per model object (instances share them)
+        fmu_warnings = []
+        checked = {}  # one check per model object and strictness (instances share them)
+        strict = {s.name: s.strict for s in system.instances}
         for name, m in self.models.items():
-            if id(m) not in checked:
-                checked[id(m)] = fmu_check.problems(m)
-            problems += [f"{w}: instances.{name}.fmu ({m.path}): {p}" for p in checked[id(m)]]
+            key = (id(m), strict[name])
+            if key not in checked:
+                checked[key] = fmu_check.check(m, strict[name])
+            problems += [f"{w}: instances.{name}.fmu ({m.path}): {p}" for p in checked[key][0]]
+            fmu_warnings += [f"{w}: instances.{name}.fmu ({m.path}): {p}"
+                             for p in checked[key][1]]
         if problems:
             raise FmuError("FMU check failed:\n  " + "\n  ".join(problems))
         self.me = {s.name: s.me or MeSettings() for s in system.instances
@@ -200,6 +206,7 @@ class Resolved:
         self.interfaces = {n: m.variables for n, m in self.models.items()}
         errors, self.warnings = check_connections(self.interfaces, system.connections,
                                                   f"{w}: connections", self.models)
+        self.warnings[:0] = fmu_warnings
         ext = system.external
         self.ext_keys = list(ext.columns) if ext else []
         connected = {c.target for c in system.connections}

@@ -6,11 +6,15 @@ found without unpacking, loading or instantiating anything.
 and ``run`` checks all of it before instantiating anything. The checks:
 
 * the zip itself: entry names that would escape or be rewritten on extraction (absolute,
-  ``..``, backslashes, drive letters), duplicate names, symbolic links, the unpacked size
-  and entry count against ``MAX_UNPACKED_BYTES`` / ``MAX_ENTRIES``, and data that does not
-  decompress (CRC errors);
-* fmpy's own validation of modelDescription.xml (schema and semantics), and unique variable
-  names (fmpy's reader keeps the last of two variables with one name);
+  ``..``, backslashes, drive letters), duplicate names with different contents (a duplicate
+  with the same bytes, as some exporters write, is a warning: extraction gives the same
+  file either way), symbolic links, the unpacked size and entry count against
+  ``MAX_UNPACKED_BYTES`` / ``MAX_ENTRIES``, and data that does not decompress (CRC errors);
+* fmpy's own validation of modelDescription.xml (schema and semantics): an error, or with
+  ``strict=False`` (an instance's ``validate = false``, ``--no-strict``) a warning per
+  problem, for FMUs of other exporters that break rules the master does not rely on; unique
+  variable names (fmpy's reader keeps the last of two variables with one name) stay an
+  error in both modes;
 * the shared library for this platform exists and exports every function fmpy binds when it
   loads it (an ELF's dynamic symbol table, read with pyelftools; other formats: presence only);
 * the GUID (FMI 2) / instantiationToken (FMI 3) appears in the library when the library
@@ -33,7 +37,7 @@ from ..atomic import atomic_path
 
 MAX_UNPACKED_BYTES = 1 << 30  # 1 GiB: what one FMU may take on disk once unpacked
 MAX_ENTRIES = 100_000
-CHECK_VERSION = 2  # bump when the checks change: invalidates the cache
+CHECK_VERSION = 3  # bump when the checks change: invalidates the cache
 
 _GUID_RE = re.compile(rb"\{?[0-9a-fA-F]{8}-[0-9a-fA-F]{4}-[0-9a-fA-F]{4}-[0-9a-fA-F]{4}-"
                       rb"[0-9a-fA-F]{12}\}?")
@@ -58,8 +62,10 @@ def library_path(fmi: int, identifier: str) -> str:
     return f"binaries/{plat}/{identifier}{sharedLibraryExtension}"
 
 
-def zip_problems(zf: zipfile.ZipFile) -> list[str]:
-    out, seen, total = [], set(), 0
+def zip_problems(zf: zipfile.ZipFile, warnings=None) -> list[str]:
+    """Problems of the archive; a duplicate entry with identical bytes goes to ``warnings``
+    (a list) when one is given, else it is a problem too."""
+    out, seen, total = [], {}, 0
     infos = zf.infolist()
     if len(infos) > MAX_ENTRIES:
         out.append(f"{len(infos)} zip entries, more than the limit of {MAX_ENTRIES}")
@@ -71,8 +77,13 @@ def zip_problems(zf: zipfile.ZipFile) -> list[str]:
             out.append(f"illegal zip entry '{name}' (absolute, '..', backslash or drive: it "
                        "would be rewritten or escape the unpack directory)")
         if name in seen:
-            out.append(f"duplicate zip entry '{name}'")
-        seen.add(name)
+            if warnings is not None and _same_bytes(zf, seen[name], info):
+                warnings.append(f"duplicate zip entry '{name}' (same contents: one is used)")
+            else:
+                out.append(f"duplicate zip entry '{name}'" + (
+                    " with different contents (which one is meant?)"
+                    if warnings is not None else ""))
+        seen[name] = info
         if (info.external_attr >> 16) & 0o170000 == 0o120000:
             out.append(f"zip entry '{name}' is a symbolic link")
         total += info.file_size
@@ -86,6 +97,15 @@ def zip_problems(zf: zipfile.ZipFile) -> list[str]:
         if bad is not None:
             out.append(f"corrupt zip entry '{bad}' (CRC or compressed data): cannot unpack")
     return out
+
+
+def _same_bytes(zf, a, b) -> bool:
+    if (a.file_size, a.CRC) != (b.file_size, b.CRC) or a.file_size > MAX_UNPACKED_BYTES:
+        return False
+    try:
+        return zf.read(a) == zf.read(b)
+    except Exception:  # corrupt data: not the same, and reported as a problem
+        return False
 
 
 def _exported_symbols(data: bytes):
@@ -138,10 +158,16 @@ def binary_problems(zf: zipfile.ZipFile, fmi: int, identifier: str, token: str,
 
 
 def description_problems(model) -> list[str]:
+    """fmpy's validation of the modelDescription (the rules of the standard)."""
     from fmpy.validation import validate_fmu
 
-    out = [str(p) for p in validate_fmu(str(model.path))]
-    names, dup = set(), []
+    return [str(p) for p in validate_fmu(str(model.path))]
+
+
+def name_problems(model) -> list[str]:
+    """Variable names given twice: the master addresses variables by name, so this is an
+    error in every mode."""
+    out, names, dup = [], set(), []
     for v in model.md.modelVariables:
         if v.name in names and v.name not in dup:
             dup.append(v.name)
@@ -162,24 +188,48 @@ def _cache_file(model):
 
 def problems(model) -> list[str]:
     """Every static problem of ``model`` (an ``FmuModel``), as one line each; [] = fine."""
+    return check(model)[0]
+
+
+def check(model, strict=True) -> tuple[list[str], list[str]]:
+    """(problems, warnings) of ``model``. ``strict=False`` turns the modelDescription's
+    validation problems into warnings; the archive, the binary, its exported functions, the
+    GUID/instantiationToken and the variable names are checked in both modes (and the
+    variables a scenario uses are checked against its connections by ``graph``)."""
+    found = _found(model)
+    errors, warnings = list(found["errors"]), list(found["warnings"])
+    if strict:
+        errors += found["description"]
+    else:
+        warnings += [f"modelDescription.xml breaks a rule (run anyway, validate = false): "
+                     f"{p.splitlines()[0]}" for p in found["description"]]
+    return errors, warnings
+
+
+def _found(model) -> dict:
     cache = _cache_file(model)
     try:
         with open(cache) as f:
-            return json.load(f)
+            found = json.load(f)
+        if isinstance(found, dict):
+            return found
     except (OSError, ValueError):
         pass
+    warnings = []
     with zipfile.ZipFile(model.path) as zf:
-        out = zip_problems(zf)
-        if not out:  # the binary's bytes can be trusted only in a sound zip
+        errors = zip_problems(zf, warnings)
+        if not errors:  # the binary's bytes can be trusted only in a sound zip
             token = model.md.guid if model.fmi == 2 else model.md.instantiationToken
-            out += binary_problems(zf, model.fmi, model.identifier, token or "",
-                                   model.interface)
-    out += description_problems(model)
+            errors += binary_problems(zf, model.fmi, model.identifier, token or "",
+                                      model.interface)
+    errors += name_problems(model)
+    found = {"errors": errors, "warnings": warnings,
+             "description": description_problems(model)}
     try:
         os.makedirs(os.path.dirname(cache), exist_ok=True)
         with atomic_path(cache) as tmp:
             with open(tmp, "w") as f:
-                json.dump(out, f)
+                json.dump(found, f)
     except OSError:
         pass  # a read-only cache only costs the time of checking again
-    return out
+    return found

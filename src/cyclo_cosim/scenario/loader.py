@@ -31,7 +31,8 @@ TOP_KEYS = {"name", "description", "run", "instances", "connections", "record", 
 RUN_KEYS = {"start", "stop", "step", "algorithm", "loops"}
 INSTANCE_KEYS = {"fmu", "parameters", "description", "interface", "solver", "rtol", "atol",
                  "max_step", "event_tolerance",  # interface/solver keys: master/model_exchange
-                 "map", "step_multiple", "step"}  # name mapping, multi-rate
+                 "map", "step_multiple", "step",  # name mapping, multi-rate
+                 "validate"}  # false: run an FMU whose modelDescription breaks rules (warned)
 RECORD_KEYS = {"signals", "decimation"}
 INPUT_KEYS = {"csv", "interpolation"}
 CONNECTION_KEYS = {"from", "to", "unit_check", "factor", "offset", "map", "description"}
@@ -80,8 +81,9 @@ def read_file(path) -> dict:
 
 
 def load(path, sets=(), swaps=(), algorithm=None, start=None, stop=None, step=None,
-         build=True, maps=()) -> Scenario:
-    """Read, override, check and resolve a scenario; see module docstring."""
+         build=True, maps=(), strict=True) -> Scenario:
+    """Read, override, check and resolve a scenario; see module docstring. ``strict=False``
+    (``--no-strict``) is ``validate = false`` for every instance."""
     path = Path(path)
     data = copy.deepcopy(read_file(path))
     where = str(path)
@@ -110,6 +112,9 @@ def load(path, sets=(), swaps=(), algorithm=None, start=None, stop=None, step=No
         params = inst.setdefault("parameters", {})
         if not isinstance(params, dict):
             raise ScenarioError(f"{where}: instances.{name}.parameters: expected a table")
+        if not isinstance(inst.get("validate", True), bool):
+            raise ScenarioError(f"{where}: instances.{name}.validate: expected true or false, "
+                                f"got {inst['validate']!r}")
         mapping = inst.get("map", {})
         if not isinstance(mapping, dict) or not all(isinstance(v, str)
                                                     for v in mapping.values()):
@@ -181,7 +186,8 @@ def load(path, sets=(), swaps=(), algorithm=None, start=None, stop=None, step=No
     system = System(
         instances=[InstanceSpec(n, fmu_paths[n], dict(instances[n]["parameters"]), *me[n],
                                 step_multiple=_step_multiple(instances[n], n, run_v, where),
-                                map=dict(run_maps[n]))
+                                map=dict(run_maps[n]),
+                                strict=strict and instances[n].get("validate", True))
                    for n in instances],
         connections=connections, start=float(run_v["start"]), stop=float(run_v["stop"]),
         step=float(run_v["step"]), algorithm=run_v["algorithm"], record=signals,
