@@ -226,7 +226,7 @@ def sidecar(result, scenario=None) -> dict:
         "fmus": result.fmus,
         "order": list(plan.order) if plan is not None else None,
         "delayed_connections": [str(c) for c in plan.delayed] if plan is not None else None,
-        "warnings": list(result.warnings),
+        "warnings": _warnings(result, scenario),
         "executor": getattr(result, "executor", None) or None,  # which stepping loop, why
         "versions": versions(),
     }
@@ -234,6 +234,13 @@ def sidecar(result, scenario=None) -> dict:
         if getattr(result, key, None):
             meta[key] = getattr(result, key)
     return meta
+
+
+def _warnings(result, scenario):
+    """The run's warnings after the scenario's own (what a reader such as the SSP import or
+    the loader found before the master saw the system), each once, in order."""
+    before = getattr(getattr(scenario, "resolved", None), "warnings", None) or []
+    return list(dict.fromkeys([*before, *result.warnings]))
 
 
 # -- writing -----------------------------------------------------------------------------------

@@ -111,6 +111,11 @@ class Bindings:
             raise SspError(f"{w}: {p.type} value for {comp.name}.{var.name}, which is "
                            f"{var.type}")
         suppress = entry is not None and entry.suppress
+        own = p.units.get(p.unit) if p.unit else None
+        if own is not None and not common.same_unit(own, self._unit(p.unit, None)):
+            raise SspError(f"{w}: unit {p.unit!r} of the parameter set's ssv:Units "
+                           f"({common.describe(own)}) redefines it differently "
+                           f"({common.describe(self._unit(p.unit, None))} in the SSD or an FMU)")
         if p.unit and var.unit and p.unit != var.unit and not suppress:
             try:
                 conv = conversion(p.units.get(p.unit) or self._unit(p.unit, None),

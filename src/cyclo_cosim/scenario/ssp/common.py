@@ -25,23 +25,49 @@ TRANSFORMS = ("LinearTransformation", "BooleanMappingTransformation",
               "IntegerMappingTransformation", "EnumerationMappingTransformation")
 
 
-def units(el, seen) -> dict[str, Unit]:
-    """{name: Unit} of an ``ssc:Units``-typed element (``ssd:Units``, ``ssv:Units``) or None."""
+def units(el, seen, where="", unit_lines=None) -> dict[str, Unit]:
+    """{name: Unit} of an ``ssc:Units``-typed element (``ssd:Units``, ``ssv:Units``) or None.
+
+    A name defined twice with different definitions is an error naming both lines;
+    ``unit_lines`` (if given) receives {name: its ssc:Unit element} for later messages."""
     out = {}
+    unit_lines = {} if unit_lines is None else unit_lines
     if el is None:
         return out
     seen.add(el)
+    lines = {}
     for u in el.findall(q("ssc:Unit")):
         seen.add(u)
         b = u.find(q("ssc:BaseUnit"))
         if b is None:
-            out[u.get("name")] = Unit(u.get("name"), None)
-            continue
-        seen.add(b)
-        out[u.get("name")] = Unit(u.get("name"),
-                                  tuple(int(b.get(k, "0")) for k in BASE_UNITS),
-                                  float(b.get("factor", "1")), float(b.get("offset", "0")))
+            unit = Unit(u.get("name"), None)
+        else:
+            seen.add(b)
+            unit = Unit(u.get("name"), tuple(int(b.get(k, "0")) for k in BASE_UNITS),
+                        float(b.get("factor", "1")), float(b.get("offset", "0")))
+        name = unit.name
+        if name in out and not same_unit(out[name], unit):
+            raise SspError(f"{at(u, where)}: unit {name!r} is defined a second time, "
+                           f"differently ({describe(unit)}; line {lines[name]}: "
+                           f"{describe(out[name])})")
+        out[name], lines[name] = unit, u.sourceline
+        unit_lines[name] = u
     return out
+
+
+def same_unit(a: Unit, b: Unit) -> bool:
+    """Whether two definitions of one unit name agree (an undefined one agrees with any)."""
+    if a.exponents is None or b.exponents is None:
+        return True
+    import math
+    return (a.exponents == b.exponents and math.isclose(a.factor, b.factor, rel_tol=1e-12)
+            and math.isclose(a.offset, b.offset, rel_tol=1e-12, abs_tol=1e-12))
+
+
+def describe(u: Unit) -> str:
+    if u.exponents is None:
+        return "no BaseUnit"
+    return f"{u.dimension()}, factor {u.factor!r}, offset {u.offset!r}"
 
 
 def transformation(parent, seen, where, enumerations=None, enum_of=None):

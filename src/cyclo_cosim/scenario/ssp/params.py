@@ -46,7 +46,7 @@ def read_parameter_set(path, where, seen, el=None):
     else:
         check(el, "ssv", where)
     seen.add(el)
-    units = common.units(el.find(q("ssv:Units")), seen)
+    units = common.units(el.find(q("ssv:Units")), seen, where)
     enums = el.find(q("ssv:Enumerations"))
     if enums is not None:
         seen.update(enums.iter())  # only used by Enumeration values, which are refused

@@ -70,6 +70,7 @@ class Comp:
     model: FmuModel
     params: dict = field(default_factory=dict)  # var -> value
     interface: str = "cs"  # cs | me (implementation="ModelExchange")
+    validate: bool = True  # False: <cc:Instance validate="false"/> (run a non-conforming FMU)
 
 
 @dataclass
@@ -118,9 +119,12 @@ class Reader(Bindings):
     def read(self) -> dict:
         root, self.version = load(self.ssd, "ssd", self.where)
         self.seen.add(root)
-        self.units = common.units(root.find(q("ssd:Units")), self.seen)
+        self.unit_els = {}
+        self.units = common.units(root.find(q("ssd:Units")), self.seen, self.where,
+                                  self.unit_els)
         self._enumerations(root.find(q("ssd:Enumerations")))
         self._system(root.find(q("ssd:System")), "", 0)
+        self._check_units(self.units, self.unit_els, self.where)
         exp = root.find(q("ssd:DefaultExperiment"))
         if exp is not None:
             self._experiment(exp)
@@ -135,7 +139,8 @@ class Reader(Bindings):
             run["algorithm"] = self.run["algorithm"]
         data = {"name": root.get("name") or self.path.stem, "run": run,
                 "instances": {c.name: {"fmu": c.fmu, "parameters": dict(c.params),
-                                       **({"interface": "me"} if c.interface == "me" else {})}
+                                       **({"interface": "me"} if c.interface == "me" else {}),
+                                       **({} if c.validate else {"validate": False})}
                               for c in self.comps.values()},
                 "connections": connections}
         if "record" in self.run:
@@ -213,7 +218,7 @@ class Reader(Bindings):
             self.nodes[(name, cn.get("name"))] = self._connector(cn, comp)
         for b in _children(el, "ssd:ParameterBindings", "ssd:ParameterBinding", self.seen):
             self.bindings.append((depth, len(self.bindings), b, name, True))
-        self._annotations(el.find(q("ssd:Annotations")), el)
+        self._annotations(el.find(q("ssd:Annotations")), el, comp=comp)
 
     def _connector(self, el, comp):
         self.seen.add(el)
@@ -232,6 +237,11 @@ class Reader(Bindings):
                 if typ is None:
                     raise SspError(f"{at(child, self.where)}: {t[4:]} connectors are not "
                                    "supported")
+                if typ == "Enumeration" and child.get("name") not in self.enumerations:
+                    known = ", ".join(self.enumerations) or "none: no ssd:Enumerations"
+                    raise SspError(f"{at(child, self.where)}: enumeration "
+                                   f"{child.get('name')!r} is not defined in the SSD's "
+                                   f"ssd:Enumerations ({known})")
                 unit = child.get("unit")
         self._annotations(el.find(q("ssd:Annotations")), el)
         node = Node(el, kind, unit, typ, comp)
@@ -356,6 +366,18 @@ class Reader(Bindings):
             else:
                 yield from self._walk(end, target_unit, total, hops + [hop], notes + more)
 
+    def _check_units(self, defs, elements, where):
+        """A unit the SSP file defines must agree with the FMUs' definitions of that name:
+        which one a conversion would use must not decide the result."""
+        for name, unit in defs.items():
+            for c in self.comps.values():
+                theirs = units_of(c.model.md).get(name)
+                if theirs is not None and not common.same_unit(unit, theirs):
+                    raise SspError(f"{at(elements[name], where)}: unit {name!r} is defined "
+                                   f"differently here ({common.describe(unit)}) than in "
+                                   f"{c.model.path.name} (instance {c.name}: "
+                                   f"{common.describe(theirs)})")
+
     def _unit(self, name, node_key):
         """The definition of unit ``name``: the SSD's, else that of the connector's FMU, else
         any FMU's; a bare name (comparable only by name) when nobody defines it."""
@@ -380,7 +402,7 @@ class Reader(Bindings):
                 self.run[key] = float(el.get(attr))
         self._annotations(el.find(q("ssd:Annotations")), el, experiment=True)
 
-    def _annotations(self, el, owner, experiment=False):
+    def _annotations(self, el, owner, experiment=False, comp=None):
         if el is None:
             return
         self.seen.add(el)
@@ -390,6 +412,8 @@ class Reader(Bindings):
                 self._osp_algorithm(a)
             elif experiment and kind == "org.cyclo-cosim":
                 self._cc_run(a)
+            elif comp is not None and kind == "org.cyclo-cosim":
+                self._cc_instance(a, comp)
             else:
                 self.seen.add(a)
                 for sub in a.iter():
@@ -414,19 +438,44 @@ class Reader(Bindings):
                                        "supported")
 
     def _cc_run(self, a):
+        """Our own annotation: every attribute is known, or the file means something this
+        reader would drop (a ``stop="0.5"`` must not be ignored)."""
         self.seen.add(a)
         for run in a.findall(q("cc:Run")):
             self.seen.add(run)
-            self.run["step"] = float(run.get("step"))
-            self.run["algorithm"] = run.get("algorithm")
-            rec = {"decimation": int(run.get("decimation", "1"))}
+            _known_attributes(run, ("step", "algorithm", "decimation"), self.where)
+            if run.get("step") is None:
+                raise SspError(f"{at(run, self.where)}: no step")
+            try:
+                self.run["step"] = float(run.get("step"))
+                decimation = int(run.get("decimation", "1"))
+            except ValueError as err:
+                raise SspError(f"{at(run, self.where)}: {err}") from None
+            if run.get("algorithm") is not None:
+                self.run["algorithm"] = run.get("algorithm")
+            rec = {"decimation": decimation}
             signals = []
             for r in run.findall(q("cc:Record")):
                 self.seen.add(r)
+                _known_attributes(r, ("signal",), self.where)
+                if r.get("signal") is None:
+                    raise SspError(f"{at(r, self.where)}: no signal")
                 signals.append(r.get("signal"))
             if signals:
                 rec["signals"] = signals
             self.run["record"] = rec
+
+    def _cc_instance(self, a, comp):
+        """``<cc:Instance validate="false"/>`` on a component: the TOML's ``validate``."""
+        self.seen.add(a)
+        for inst in a.findall(q("cc:Instance")):
+            self.seen.add(inst)
+            _known_attributes(inst, ("validate",), self.where)
+            flag = inst.get("validate", "true")
+            if flag not in ("true", "false"):
+                raise SspError(f"{at(inst, self.where)}: validate={flag!r}: expected true or "
+                               "false")
+            comp.validate = flag == "true"
 
     # -- helpers -------------------------------------------------------------------------------
     def _resolve(self, source, w):
@@ -463,6 +512,13 @@ class Reader(Bindings):
                     "ssc:Clock": "clocks"}.get(t, "this element")
             raise SspError(f"{at(el, where)}: not supported: {hint} (the run would "
                            "ignore it)")
+
+
+def _known_attributes(el, allowed, where):
+    for attr in el.keys():
+        if attr not in allowed:
+            raise SspError(f"{at(el, where)}: unknown attribute {attr!r} (this reader knows "
+                           f"{', '.join(allowed)}; it would be ignored)")
 
 
 def _children(el, container, item, seen):
