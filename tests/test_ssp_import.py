@@ -124,7 +124,8 @@ def test_connector_kind(demo, tmp_path, attr, msg):
 @pytest.mark.parametrize("typ,msg", [
     ("Integer", "type Integer but the FMU's variable is Real"),
     ("String", "type String but the FMU's variable is Real"),
-    ("Binary", "Binary connectors are not supported"),
+    ("Binary", r"<ssd:Connection>: gain.u is a Binary connector; this tool cannot carry "
+               "Binary values"),  # connected: refused (unconnected: tests/test_ssp_idioms.py)
 ])
 def test_connector_type(demo, tmp_path, typ, msg):
     gain = GAIN.replace('kind="input"><ssc:Real/>', f'kind="input"><ssc:{typ}/>')
@@ -146,7 +147,8 @@ def test_connector_of_a_missing_variable_and_undeclared_connector(demo, tmp_path
 def test_connection_from_an_input_is_an_error(demo, tmp_path):
     p = ssd(tmp_path, demo, flat(conn_attrs='startElement="gain" startConnector="u" '
                                  'endElement="gain" endConnector="u"'))
-    with pytest.raises(CliError, match=r"starts at gain.u, which is input"):
+    with pytest.raises(CliError, match=r"connects gain.u \(input\) and gain.u \(input\): "
+                       "both are sinks"):
         scenario.load(p)
 
 

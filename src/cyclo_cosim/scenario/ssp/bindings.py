@@ -5,6 +5,10 @@ system (hierarchical names ``element.variable``, ``sub.element.variable``), with
 inline or in a .ssv file, an optional .ssm name mapping and a ``prefix``. SSP's precedence:
 later bindings win over earlier ones at the same level, a system's over its elements'. A name
 that matches no variable is an error (SSP says to ignore it; here it would hide a typo).
+
+A name may also be a system's connector (``connector`` on the system itself, ``sub.connector``
+for a subsystem's): an input or parameter connector valued this way is a source fixed before
+the run, which ``reader.Reader._propagate`` carries along its connections to the components.
 """
 from __future__ import annotations
 
@@ -40,14 +44,16 @@ class Bindings:
         values_el = b.find(q("ssd:ParameterValues"))
         if b.get("source"):
             path = self._resolve(b.get("source"), w)
-            pset, where = read_parameter_set(path, self._shown(path), self.seen)
+            pset, where = read_parameter_set(path, self._shown(path), self.seen,
+                                             warnings=self.warnings)
             self.files.append((pset.el, where))
         elif values_el is not None:
             self.seen.add(values_el)
             pset_el = values_el.find(q("ssv:ParameterSet"))
             if pset_el is None:
                 raise SspError(f"{at(values_el, self.where)}: no ssv:ParameterSet inside")
-            pset, where = read_parameter_set(None, self.where, self.seen, pset_el)
+            pset, where = read_parameter_set(None, self.where, self.seen, pset_el,
+                                             warnings=self.warnings)
         else:
             raise SspError(f"{w}: neither source nor ssd:ParameterValues")
         mapping = {}
@@ -72,10 +78,13 @@ class Bindings:
         self._annotations(b.find(q("ssd:Annotations")), b)
         for p in pset.parameters:
             name = prefix + p.name
-            entry = mapping.get(name)
-            target = entry.target if entry else name
-            comp, var = self._parameter_target(target, owner, is_comp, p, where)
-            self._set_parameter(comp, var, p, entry, where)
+            for entry in mapping.get(name) or [None]:  # one source may feed several targets
+                target = entry.target if entry else name
+                comp, var = self._parameter_target(target, owner, is_comp, p, where)
+                if comp is None:
+                    self._set_connector(var, p, entry, where)
+                else:
+                    self._set_parameter(comp, var, p, entry, where)
 
     def _parameter_target(self, target, owner, is_comp, p, where):
         w = f"{where}:{p.line}: parameter {p.name!r}"
@@ -99,10 +108,46 @@ class Bindings:
                     not any(c.startswith(sub + "/") for c in self.comps):
                 break
             path = sub
-        if (owner, target) in self.nodes:
-            raise SspError(f"{w}: parameters of system connectors are not supported")
+        # a connector of this system or of a subsystem: SYSTEM.CONNECTOR, the connector's own
+        # name may hold dots (longest system path first)
+        for i in range(len(parts) - 1, -1, -1):
+            sys_path = "/".join(([owner] if owner else []) + parts[:i])
+            key = (sys_path, ".".join(parts[i:]))
+            if key in self.nodes and self.nodes[key].comp is None:
+                return None, key
         raise SspError(f"{w}: names no variable of system {owner or '(root)'} (expected "
                        "ELEMENT.VARIABLE)")
+
+    def _set_connector(self, key, p, entry, where):
+        """A system connector given a value: kept in ``self.values`` in the connector's unit
+        (or the value's, when the connector has none) for ``_propagate``."""
+        w = f"{where}:{p.line}: parameter {p.name!r}"
+        node = self.nodes[key]
+        label = f"connector {'.'.join(x for x in key if x)!r} of system {key[0] or '(root)'}"
+        if node.kind not in ("input", "parameter"):
+            raise SspError(f"{w}: {label} is {node.kind}; a value can be given to a system's "
+                           "input or parameter connectors")
+        if node.type is not None and not common.compatible(p.type, node.type) and \
+                not common.compatible(node.type, p.type):
+            raise SspError(f"{w}: {p.type} value for {label}, which is {node.type}")
+        value, unit = p.value, p.unit
+        suppress = entry is not None and entry.suppress
+        if p.unit and node.unit and p.unit != node.unit and not suppress:
+            try:
+                conv = conversion(p.units.get(p.unit) or self._unit(p.unit, None),
+                                  self._unit(node.unit, key))
+            except UnitError as err:
+                raise SspError(f"{w}: incompatible units: {err}") from None
+            if conv is not None:
+                value = conv.apply(value)
+        if node.unit:
+            unit = node.unit
+        if entry is not None and entry.transform is not None:
+            try:
+                value = entry.transform.apply(value)
+            except UnmappedValue as err:
+                raise SspError(f"{entry.where}: {err}") from None
+        self.values[key] = (value, unit, node.type or p.type, f"{where}:{p.line}")
 
     def _set_parameter(self, comp, var, p, entry, where):
         w = f"{where}:{p.line}: parameter {p.name!r}"

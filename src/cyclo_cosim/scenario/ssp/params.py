@@ -1,7 +1,9 @@
 """SSP parameter files: ``ssv:ParameterSet`` (values) and ``ssm:ParameterMapping`` (names).
 
 Both come inline in a ``ssd:ParameterBinding`` or as files in the archive (``source=``); files
-are schema-checked on their own. Values are typed (Real/Float64 with an optional unit, Integer
+are schema-checked on their own. A parameter given twice in one set: the SSP standard states no
+rule, so the last one is used, as OMSimulator does, with a warning naming both lines. One
+mapping source may feed several targets (one value, several parameters). Values are typed (Real/Float64 with an optional unit, Integer
 and its 2.0 siblings, Boolean); String, Enumeration and Binary values are refused because the
 master cannot set them, rather than skipped.
 """
@@ -39,8 +41,9 @@ class MappingEntry:
     where: str
 
 
-def read_parameter_set(path, where, seen, el=None):
-    """(ParameterSet, where) from a .ssv file or an inline ``ssv:ParameterSet`` element."""
+def read_parameter_set(path, where, seen, el=None, warnings=None):
+    """(ParameterSet, where) from a .ssv file or an inline ``ssv:ParameterSet`` element;
+    ``warnings`` (a list) receives what was overridden."""
     if el is None:
         el, _ = load(path, "ssv", where)
     else:
@@ -52,8 +55,7 @@ def read_parameter_set(path, where, seen, el=None):
         seen.update(enums.iter())  # only used by Enumeration values, which are refused
     box = el.find(q("ssv:Parameters"))
     seen.add(box)
-    params = []
-    names = set()
+    params = {}  # name -> Parameter, in the order first given
     for p in box.findall(q("ssv:Parameter")):
         seen.add(p)
         values = [c for c in p if isinstance(c.tag, str) and tag(c).startswith("ssv:")]
@@ -62,22 +64,27 @@ def read_parameter_set(path, where, seen, el=None):
         v = values[0]
         seen.add(v)
         typ, value = common.typed_value(v, where)
-        if p.get("name") in names:
-            raise SspError(f"{at(p, where)}: parameter {p.get('name')!r} appears twice")
-        names.add(p.get("name"))
-        params.append(Parameter(p.get("name"), typ, value, v.get("unit"), p.sourceline, units))
+        name = p.get("name")
+        if name in params:
+            first = params.pop(name).line
+            if warnings is None:
+                raise SspError(f"{at(p, where)}: parameter {name!r} appears twice")
+            warnings.append(f"{where}:{p.sourceline}: parameter {name!r} is given twice in one "
+                            f"parameter set (lines {first} and {p.sourceline}): the last one, "
+                            f"line {p.sourceline}, is used")
+        params[name] = Parameter(name, typ, value, v.get("unit"), p.sourceline, units)
         ann = p.find(q("ssv:Annotations"))
         if ann is not None:
             seen.update(ann.iter())
     ann = el.find(q("ssv:Annotations"))
     if ann is not None:
         seen.update(ann.iter())
-    return ParameterSet(el.get("name"), params, el), where
+    return ParameterSet(el.get("name"), list(params.values()), el), where
 
 
 def read_mapping(path, where, seen, el=None):
-    """({source name: MappingEntry}, element) from a .ssm file or an inline
-    ``ssm:ParameterMapping``."""
+    """({source name: [MappingEntry, ...]}, element) from a .ssm file or an inline
+    ``ssm:ParameterMapping``; a source may have several targets, a pair may appear once."""
     if el is None:
         el, _ = load(path, "ssm", where)
     else:
@@ -87,12 +94,14 @@ def read_mapping(path, where, seen, el=None):
     for e in el.findall(q("ssm:MappingEntry")):
         seen.add(e)
         src = e.get("source")
-        if src in out:
-            raise SspError(f"{at(e, where)}: source {src!r} is mapped twice")
+        for other in out.get(src, []):
+            if other.target == e.get("target"):
+                raise SspError(f"{at(e, where)}: source {src!r} is mapped to "
+                               f"{e.get('target')!r} twice (also at {other.where})")
         xf, _ = common.transformation(e, seen, where)
-        out[src] = MappingEntry(src, e.get("target"), xf,
-                                e.get("suppressUnitConversion", "false") in ("true", "1"),
-                                f"{where}:{e.sourceline}")
+        out.setdefault(src, []).append(MappingEntry(
+            src, e.get("target"), xf, e.get("suppressUnitConversion", "false") in ("true", "1"),
+            f"{where}:{e.sourceline}"))
         ann = e.find(q("ssm:Annotations"))
         if ann is not None:
             seen.update(ann.iter())

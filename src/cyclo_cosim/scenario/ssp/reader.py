@@ -60,6 +60,7 @@ class Node:
     type: str | None  # master type, None if the connector does not say
     comp: "Comp | None" = None
     var: object = None  # the FMU's Var for component connectors
+    unsupported: str | None = None  # "Binary", "Clock": left out unless connected (refused)
 
 
 @dataclass
@@ -112,6 +113,7 @@ class Reader(Bindings):
         self.bindings = []  # (depth, order, element, owner, is_component)
         self.units: dict[str, Unit] = {}
         self.enumerations = {}
+        self.values = {}  # system connector key -> (value, unit, type, where) from a binding
         self.run = {}
         self.files = []  # (root, where) of the .ssv/.ssm files read, checked like the SSD
 
@@ -129,8 +131,9 @@ class Reader(Bindings):
         if exp is not None:
             self._experiment(exp)
         self._annotations(root.find(q("ssd:Annotations")), root)
-        connections = self._flatten()
         self._parameters()
+        self._propagate()
+        connections = self._flatten()
         for el, where in [(root, self.where)] + self.files:
             self._refuse_unseen(el, where)
         run = {"start": self.run.get("start", 0.0), "stop": self.run.get("stop"),
@@ -228,15 +231,19 @@ class Reader(Bindings):
             raise SspError(f"{w}: kind={kind!r} is not supported (input, output, parameter, "
                            "calculatedParameter" + (", structuralParameter, local"
                                                     if self.version == "2.0" else "") + ")")
-        typ, unit = None, None
+        typ, unit, unsupported = None, None, None
         for child in el:
             t = tag(child) if isinstance(child.tag, str) else ""
             if t.startswith("ssc:") and t[4:] in common.TYPES:
                 self.seen.add(child)
                 typ = common.TYPES[t[4:]]
-                if typ is None:
-                    raise SspError(f"{at(child, self.where)}: {t[4:]} connectors are not "
-                                   "supported")
+                if typ is None:  # refused in _connection if connected, by the master if recorded
+                    unsupported = t[4:]
+                    self.warnings.append(f"{at(child, self.where)}: {t[4:]} connector "
+                                         f"{el.get('name')!r} is left out (this tool cannot "
+                                         f"carry {t[4:]} values; only an unconnected one can "
+                                         "be ignored)")
+                    continue
                 if typ == "Enumeration" and child.get("name") not in self.enumerations:
                     known = ", ".join(self.enumerations) or "none: no ssd:Enumerations"
                     raise SspError(f"{at(child, self.where)}: enumeration "
@@ -244,7 +251,7 @@ class Reader(Bindings):
                                    f"ssd:Enumerations ({known})")
                 unit = child.get("unit")
         self._annotations(el.find(q("ssd:Annotations")), el)
-        node = Node(el, kind, unit, typ, comp)
+        node = Node(el, kind, unit, typ, comp, unsupported=unsupported)
         if comp is None:
             return node
         var = comp.model.variables.get(el.get("name"))
@@ -253,6 +260,9 @@ class Reader(Bindings):
                            f"{el.get('name')!r}")
         if var.causality != KINDS[kind]:
             raise SspError(f"{w}: kind={kind!r} but the FMU's variable is {var.causality}")
+        if unsupported:
+            node.var = var
+            return node
         if typ is not None and not common.compatible(typ, var.type):
             raise SspError(f"{w}: type {typ} but the FMU's variable is {var.type}")
         if unit and var.unit and unit != var.unit:
@@ -280,12 +290,26 @@ class Reader(Bindings):
             ends.append((owner, conn))
         start, end = ends
         sn, en = self.nodes[start], self.nodes[end]
-        if sn.comp is not None and sn.kind != "output":
+        for key, n in ((start, sn), (end, en)):
+            if n.unsupported:
+                raise SspError(f"{w}: {_label(key, n)} is a {n.unsupported} connector; this "
+                               f"tool cannot carry {n.unsupported} values")
+        roles = (_role(start, sn, path), _role(end, en, path))
+        if roles in (("sink", "source"), ("sink", "either"), ("either", "source")):
+            self.warnings.append(f"{w}: written from {_label(start, sn)} ({sn.kind}) to "
+                                 f"{_label(end, en)} ({en.kind}); read in the direction the "
+                                 f"kinds give, from {_label(end, en)} to {_label(start, sn)}")
+            start, end, sn, en = end, start, en, sn
+        elif roles in (("sink", "sink"), ("source", "source")):
+            raise SspError(f"{w}: connects {_label(start, sn)} ({sn.kind}) and "
+                           f"{_label(end, en)} ({en.kind}): both are {roles[0]}s, so no "
+                           "direction fits")
+        if sn.comp is not None and sn.kind not in ("output", "parameter"):
             raise SspError(f"{w}: starts at {sn.comp.name}.{start[1]}, which is {sn.kind} "
-                           "(a connection runs from an output)")
-        if en.comp is not None and en.kind != "input":
+                           "(a connection runs from an output or a parameter)")
+        if en.comp is not None and en.kind not in ("input", "parameter"):
             raise SspError(f"{w}: ends at {en.comp.name}.{end[1]}, which is {en.kind} "
-                           "(a connection runs into an input)")
+                           "(a connection runs into an input or a parameter)")
         suppress = el.get("suppressUnitConversion", "false") in ("true", "1")
         xf, kind = common.transformation(el, self.seen, self.where,
                                          enum_of=lambda s: self._enum_items(el, start, end, s))
@@ -310,11 +334,24 @@ class Reader(Bindings):
 
     # -- connections through system connectors ------------------------------------------------
     def _flatten(self):
-        out, reached = [], set()
+        out, reached = [], set(self.fed)
         for start, node in self.nodes.items():
-            if node.comp is None or node.kind != "output":
+            if node.comp is None or node.kind != "output" or _fixed(node):
                 continue
             for end, hops, xf, notes in self._walk(start, node.unit, None, [], []):
+                en = self.nodes[end]
+                target = f"{en.comp.name}.{end[1]}"
+                if en.kind == "parameter":
+                    raise SspError(
+                        f"{at(hops[-1].el, self.where)}: {node.comp.name}.{start[1]} sets the "
+                        f"parameter {target}, but it is a {node.var.variability} output, not "
+                        f"fixed before the run starts. A connection into a parameter is "
+                        f"evaluated once, before initialisation, from a parameter, a constant "
+                        f"output or a system connector given a value")
+                if end in self.fed:
+                    raise SspError(f"{at(hops[-1].el, self.where)}: {target} is fed by "
+                                   f"{node.comp.name}.{start[1]} and also by a fixed value "
+                                   f"({self.fed[end]})")
                 reached.add(end)
                 src = f"{node.comp.name}.{start[1]}"
                 dst = f"{self.nodes[end].comp.name}.{end[1]}"
@@ -334,9 +371,102 @@ class Reader(Bindings):
                 if n.comp is not None and end not in reached:
                     raise SspError(f"{at(hop.el, self.where)}: no output reaches "
                                    f"{n.comp.name}.{end[1]} through this connection (a system "
-                                   "input without a source: this tool has no external SSP "
-                                   "inputs)")
+                                   "input without a source: connect it, or give it a value "
+                                   "with a ParameterBinding)")
         return out
+
+    # -- parameter propagation -----------------------------------------------------------------
+    def _propagate(self):
+        """Connections whose source is fixed before the run starts: a component's parameter
+        (its bound or start value), a constant output, or a system connector given a value by
+        a ParameterBinding. Each value is carried to the component inputs and parameters it
+        reaches (with the unit conversions and transformations on the way) and set there as
+        a start value, once, before initialisation; a chain (system parameter -> parameter ->
+        parameter) is evaluated in its order. What a component computes (outputs, calculated
+        parameters) is refused as a parameter's source in ``_flatten``."""
+        self.fed = {}  # component node key -> "where the value comes from"
+        incoming = {}  # target key -> (source key, composed transform, connection element)
+        for key in self.values:
+            for start, targets in self.edges.items():
+                for end, hop in targets:
+                    if end == key:
+                        raise SspError(f"{at(hop.el, self.where)}: {_label(key, self.nodes[key])}"
+                                       f" is given a value at {self.values[key][3]} and fed by "
+                                       "this connection")
+        for key, (_, _, _, where) in self.values.items():
+            if key not in self.edges:
+                self.warnings.append(f"{where}: {_label(key, self.nodes[key])} is given a "
+                                     "value but connected to nothing: the value is not used")
+        for start, node in self.nodes.items():
+            if start not in self.edges or not (start in self.values or _fixed(node)):
+                continue
+            unit = self.values[start][1] if start in self.values else node.unit
+            for end, hops, xf, notes in self._walk(start, unit, None, [], []):
+                if end in incoming:
+                    other = incoming[end][2].sourceline
+                    raise SspError(f"{at(hops[-1].el, self.where)}: "
+                                   f"{_label(end, self.nodes[end])} is fed twice (also through "
+                                   f"the connection at line {other})")
+                incoming[end] = (start, xf, hops[-1].el)
+        bound = {(c.name, v) for c in self.comps.values() for v in c.params}
+        memo = {}
+
+        def value(key, stack):
+            if key in memo:
+                return memo[key]
+            node = self.nodes[key]
+            if key in stack:
+                raise SspError(f"{at(node.el, self.where)}: parameter connections form a "
+                               f"cycle through {_label(key, node)}")
+            if key in incoming:
+                src, xf, el = incoming[key]
+                v = self._carry(value(src, stack + [key]), self.nodes[src], src, node, key, xf,
+                                el)
+                if node.comp is not None:
+                    if (node.comp.name, node.var.name) in bound:
+                        self.warnings.append(
+                            f"{at(el, self.where)}: {_label(key, node)} is set by a "
+                            "ParameterBinding and by this connection: the connection's value "
+                            f"({v!r}) is used")
+                    node.comp.params[node.var.name] = v
+                    self.fed[key] = f"line {el.sourceline}"
+            elif node.comp is None:
+                v = self.values[key][0]
+            else:
+                v = node.comp.params.get(node.var.name)
+                if v is None:
+                    v = _start(node.var, at(node.el, self.where))
+            memo[key] = v
+            return v
+
+        for key in incoming:
+            value(key, [])
+
+    def _carry(self, v, sn, src, dn, dst, xf, el):
+        """The value ``v`` of connector ``src`` as the connector ``dst`` gets it."""
+        from ...master.fmu_instance import FLOAT_TYPES, INTEGER_TYPES
+        w = at(el, self.where)
+        kinds = {}
+        for n, key in ((sn, src), (dn, dst)):
+            t = n.type or (self.values[key][2] if key in self.values else None)
+            kinds[key] = ("float" if t in FLOAT_TYPES else "integer" if t in INTEGER_TYPES
+                          + ("Enumeration",) else t)
+        if None not in kinds.values() and kinds[src] != kinds[dst] and \
+                not (kinds[src] == "integer" and kinds[dst] == "float"):
+            raise SspError(f"{w}: {_label(src, sn)} ({sn.type}) cannot set {_label(dst, dn)} "
+                           f"({dn.type})")
+        if xf is not None:
+            v = xf.apply(float(v))
+        target = dn.type or (self.values[dst][2] if dst in self.values else None)
+        if target in FLOAT_TYPES:
+            return float(v)
+        if target == "Boolean":
+            return bool(v)
+        if target in INTEGER_TYPES + ("Enumeration",):
+            if float(v) != int(v):
+                raise SspError(f"{w}: {_label(dst, dn)} is {target}, but gets {v!r}")
+            return int(v)
+        return v
 
     def _walk(self, node_key, unit, xf, hops, notes):
         """(end node, hops, composed transform, notes) for every component input reached."""
@@ -512,6 +642,50 @@ class Reader(Bindings):
                     "ssc:Clock": "clocks"}.get(t, "this element")
             raise SspError(f"{at(el, where)}: not supported: {hint} (the run would "
                            "ignore it)")
+
+
+def _fixed(node) -> bool:
+    """A component connector whose value is known before the run: a parameter, or an output
+    the FMU declares constant."""
+    return node.comp is not None and (node.kind == "parameter" or (
+        node.kind == "output" and node.var is not None and node.var.variability == "constant"))
+
+
+def _start(var, where):
+    """A variable's start value as a Python value of its type."""
+    from ...master.fmu_instance import FLOAT_TYPES, INTEGER_TYPES
+    if var.start is None:
+        raise SspError(f"{where}: {var.name} has no start value to pass on")
+    text = str(var.start).strip()
+    if var.type in FLOAT_TYPES:
+        return float(text)
+    if var.type in INTEGER_TYPES or var.type == "Enumeration":
+        return int(text)
+    if var.type == "Boolean":
+        return text in ("true", "1")
+    return text
+
+
+def _role(key, node, path):
+    """What a connector can be in a connection of system ``path``: "source", "sink" or
+    "either" (a component's parameter: a source for another parameter, or fed itself); None
+    when its kind does not say. A system's own input is a source inside it; a subsystem's
+    input (seen from outside) a sink."""
+    if node.comp is not None:
+        return {"output": "source", "input": "sink", "parameter": "either",
+                "calculatedParameter": "source"}.get(node.kind)
+    own = key[0] == path
+    if node.kind in ("input", "parameter"):
+        return "source" if own else "sink"
+    if node.kind == "output":
+        return "sink" if own else "source"
+    return None
+
+
+def _label(key, node):
+    if node.comp is not None:
+        return f"{node.comp.name}.{key[1]}"
+    return f"system connector {key[1]!r}" + (f" of {key[0]}" if key[0] else "")
 
 
 def _known_attributes(el, allowed, where):
