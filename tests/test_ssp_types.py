@@ -78,8 +78,11 @@ def test_ssp_2_0_fmi3_types_and_enumeration_mapping(a3, tmp_path):
           '<ssc:MapEntry source="blue" target="green"/></ssc:EnumerationMappingTransformation>')
     text = _two(types).format(f32="", i8="", u64="", enum=xf)
     text = text.replace('<ssc:Enumeration/>', '<ssc:Enumeration name="Color"/>')
+    enums = ('  <ssd:Enumerations><ssc:Enumeration name="Color"><ssc:Item name="red" value="1"/>'
+             '<ssc:Item name="green" value="2"/><ssc:Item name="blue" value="3"/>'
+             '</ssc:Enumeration></ssd:Enumerations>\n')  # a connector's name must be defined
     p = ssd(tmp_path, _fmus(a3), text, version="2.0", stop=0.3, step=0.1,
-            fmus=("alltypes3",))
+            fmus=("alltypes3",), units=enums)
     sc = scenario.load(p, build=False)
     enum = next(c for c in sc.system.connections if c.dst_var == "enum_in")
     assert enum.transform.pairs == ((1.0, 3.0), (2.0, 1.0), (3.0, 2.0))
