@@ -154,7 +154,7 @@ def test_key_holds_every_structure_field_but_values(demo, tmp_path):
         if f.name == "values":
             continue
         other = {"name": "other", "fmu": tmp_path / "x.fmu", "interface": "me",
-                 "me": object(), "step_multiple": 3, "map": {"a": "b"}}[f.name]
+                 "me": object(), "step_multiple": 3, "map": {"a": "b"}, "strict": False}[f.name]
         spec = dataclasses.replace(system.instances[0], **{f.name: other})
         assert structure_key(dataclasses.replace(
             system, instances=[spec] + system.instances[1:])) != key, f.name
