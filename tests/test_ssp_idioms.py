@@ -200,6 +200,31 @@ def test_a_start_value_passes_when_nothing_binds_the_source(demo, tmp_path):
     assert np.array_equal(col(r, "gain.y"), col(r, "osc.x"))
 
 
+def test_a_chain_of_parameter_connections_is_evaluated_in_its_order(demo, tmp_path):
+    """System parameter K = 2 -> osc.amplitude -> gain.k (written in this file in the reverse
+    order of evaluation): x(0) = 2 and gain.y = 2 * osc.x."""
+    osc = component("osc", "demo_oscillator", [("x", "output", "Real", None),
+                                               ("amplitude", "parameter", "Real", None)])
+    p = ssd(tmp_path, demo, system(osc + gain(k_connector=True),
+                                   [conn("osc.amplitude", "gain.k"), conn("osc.x", "gain.u"),
+                                    conn(".K", "osc.amplitude")],
+                                   connectors=connector("K", "parameter"),
+                                   bindings=binding([("K", 2)])))
+    sc, r = run(p)
+    assert sc.data["instances"]["osc"]["parameters"] == {"amplitude": 2.0}
+    assert sc.data["instances"]["gain"]["parameters"] == {"k": 2.0}
+    assert col(r, "osc.x")[0] == 2.0
+    assert np.array_equal(col(r, "gain.y"), 2.0 * col(r, "osc.x"))
+
+
+def test_a_cycle_of_parameter_connections_is_refused(demo, tmp_path):
+    a = component("a", "demo_gain", [("k", "parameter", "Real", None)])
+    b = component("b", "demo_gain", [("k", "parameter", "Real", None)])
+    p = ssd(tmp_path, demo, system(a + b, [conn("a.k", "b.k"), conn("b.k", "a.k")]))
+    with pytest.raises(CliError, match="parameter connections form a cycle"):
+        loader.load(p)
+
+
 def test_an_output_that_changes_cannot_set_a_parameter(demo, tmp_path):
     p = ssd(tmp_path, demo, system(OSC + gain(k_connector=True),
                                    [conn("osc.x", "gain.u"), conn("osc.x", "gain.k")]))

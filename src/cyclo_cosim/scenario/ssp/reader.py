@@ -5,11 +5,15 @@ What the reader does, in order:
 1. parse every XML file against the standard's schema (``schema.py``; errors with lines);
 2. walk the system tree: components (FMUs) with their declared connectors, nested systems
    (flattened: an instance is named by its system path, ``sub/ctrl``), connections;
-3. flatten connections through system connectors into component-to-component connections,
-   composing on the way unit conversions (connector units, ``ssd:Units`` or the FMUs' own
+3. read each connection in the direction its two kinds give (a reversed one with a warning),
+   and flatten connections through system connectors into component-to-component connections,
+   (after step 4, which says which inputs are fed by fixed values), composing on the way
+   unit conversions (connector units, ``ssd:Units`` or the FMUs' own
    UnitDefinitions; not where ``suppressUnitConversion``) and the connections' transformations;
 4. apply parameter bindings (``bindings.py``: inline ``ssv:ParameterSet`` or ``source=`` .ssv,
-   optional .ssm mapping, prefix; later bindings win, higher levels over lower ones);
+   optional .ssm mapping, prefix; later bindings win, higher levels over lower ones), also to
+   system connectors, and propagate the values that are fixed before the run (valued system
+   connectors, parameters, constants) along their connections (``_propagate``);
 5. take start/stop from ``ssd:DefaultExperiment`` and the step from the OSP
    (``FixedStepAlgorithm``) or cyclo-cosim annotation;
 6. refuse every element that no step above used (``unsupported element ... at line N``),
@@ -27,7 +31,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from ...master.fmu_instance import FmuModel
-from ...master.transform import Linear, Mapping, compose
+from ...master.transform import Linear, Mapping, UnmappedValue, compose
 from ...master.units import Unit, UnitError, conversion, units_of
 from . import common
 from .bindings import Bindings
@@ -456,7 +460,10 @@ class Reader(Bindings):
             raise SspError(f"{w}: {_label(src, sn)} ({sn.type}) cannot set {_label(dst, dn)} "
                            f"({dn.type})")
         if xf is not None:
-            v = xf.apply(float(v))
+            try:
+                v = xf.apply(float(v))
+            except UnmappedValue as err:
+                raise SspError(f"{w}: {err}") from None
         target = dn.type or (self.values[dst][2] if dst in self.values else None)
         if target in FLOAT_TYPES:
             return float(v)
