@@ -448,3 +448,15 @@ def test_reader_warnings_reach_the_sidecar(demo, tmp_path):
     side = json.loads(out.with_suffix(".json").read_text())
     assert any("written from gain.u (input) to osc.x (output)" in w for w in side["warnings"])
     assert "written from gain.u" in out.with_suffix(".log").read_text()
+
+
+def test_an_other_tools_annotation_warning_reaches_the_sidecar(demo, tmp_path):
+    """The reader's warnings were only in the log: the sidecar's list missed them."""
+    ann = ('<ssd:Annotations><ssc:Annotation type="org.openmodelica"><x/></ssc:Annotation>'
+           '</ssd:Annotations>')
+    p = ssd(tmp_path, demo, system(OSC + gain(), [conn("osc.x", "gain.u")]).replace(
+        "  </ssd:System>", f"    {ann}\n  </ssd:System>"))
+    out = tmp_path / "r.csv"
+    assert main(["run", str(p), "-o", str(out), "-q"]) == 0
+    side = json.loads(out.with_suffix(".json").read_text())
+    assert any("annotation type 'org.openmodelica'" in w for w in side["warnings"])
