@@ -31,6 +31,11 @@ def add_scenario_options(p):
     p.add_argument("--solver", choices=["cvode", "rk4"], help="Model Exchange integrator "
                    f"(default cvode); {single}")
     p.add_argument("--rtol", type=float, help=f"Model Exchange relative tolerance; {single}")
+    p.add_argument("--no-strict", action="store_true",
+                   help="run FMUs whose modelDescription.xml fails fmpy's validation (as "
+                   "'validate = false' on every instance): the problems become warnings; "
+                   "the binary, its functions, the GUID and the connected variables are "
+                   "still checked")
 
 
 def add_run_options(p):
@@ -59,7 +64,7 @@ def load(args):
                          build="check" if getattr(args, "no_build", False) else True,
                          fmu_options={k: getattr(args, k, None)
                                       for k in ("interface", "solver", "rtol")},
-                         **overrides(args))
+                         strict=not getattr(args, "no_strict", False), **overrides(args))
 
 
 def register(sub):
