@@ -224,6 +224,7 @@ cyclo-cosim build                     # models_src/*.py -> fmus/fmi2|fmi3/*.fmu
 cyclo-cosim validate scenarios/step.toml
 cyclo-cosim run scenarios/step.toml -o results/step.csv
 cyclo-cosim report results/step.csv --step plant.{out}:ctrl.ref --effort ctrl.u
+python -m pip install pytest          # the project's tests run under pytest
 python -m pytest -q tests
 ```
 
