@@ -37,7 +37,7 @@ def test_unset_lets_a_swapped_in_fmu_without_the_parameter_run(chain, tmp_path, 
     swap = ["--swap", f"gain={lag}"]
     assert main(["run", str(chain), *swap, "--stop", "0.2", "-o", str(tmp_path / "x.csv")]) == 2
     err = capsys.readouterr().err
-    assert "k: missing (set as a parameter; --unset gain.k drops the value)" in err
+    assert "k: missing (set as a parameter)" in err and "--unset gain.k drops the value" in err
     assert not (tmp_path / "x.csv").exists()
 
     out = tmp_path / "unset.csv"

@@ -462,11 +462,10 @@ def _check_swap(name, old, new, connections, params, item, mapping=None, old_map
                             f"{v.causality} {v.type}")
     for var in params:
         if var not in new_view.variables:
-            problems.append(f"{var}: missing (set as a parameter; --unset {name}.{var} drops "
-                            "the value)"
+            problems.append(f"{var}: missing (set as a parameter)"
                             + new.closest(var, theirs).replace(" (closest:",
                                                               "; closest in the new FMU:")
-                            .rstrip(")"))
+                            .rstrip(")") + f"; --unset {name}.{var} drops the value")
     if problems:
         raise ScenarioError(f"--swap {item}: {new.path} does not fit instance '{name}':\n  "
                        + "\n  ".join(problems)
