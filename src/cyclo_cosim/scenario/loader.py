@@ -74,9 +74,11 @@ def read_file(path) -> dict:
         return other
     try:
         with open(path, "rb") as f:
-            return tomllib.load(f)
+            data = tomllib.load(f)
     except tomllib.TOMLDecodeError as err:
         raise ScenarioError(f"{path}: invalid TOML: {err}") from None
+    from .extends import resolve  # extends = "base.toml": its chain merged in (extends.py)
+    return resolve(path, data)
 
 
 def load(path, sets=(), swaps=(), algorithm=None, start=None, stop=None, step=None,
