@@ -256,9 +256,9 @@ BUS = ["x", "y", "z", "vx", "vy", "vz", "roll", "pitch", "yaw", "qw", "qx", "qy"
 
 
 def _toml(path):
-    import tomllib
-    with open(path, "rb") as f:
-        return tomllib.load(f)
+    """The scenario as it resolves (mission_realistic.toml extends mission.toml)."""
+    from cyclo_cosim.scenario import read_file
+    return read_file(path)
 
 
 def test_realistic_mission_is_the_mission_with_controllers_and_fsm_fed_from_nav():

@@ -102,11 +102,9 @@ def test_scenario_with_gust_aborts_the_landing_and_retries(tmp_path):
     """scenarios/mission_abort.toml: the mission's system plus a side gust during the first
     landing. Landing -> Hovering (A_GOAROUND) -> Landing -> Landed, and still every mission
     criterion passes."""
-    import tomllib
-    with open(paths.SCENARIO_DIR / "mission.toml", "rb") as f:
-        base = tomllib.load(f)
-    with open(paths.SCENARIO_DIR / "mission_abort.toml", "rb") as f:
-        abort = tomllib.load(f)
+    from cyclo_cosim.scenario import read_file  # resolved: the file extends mission.toml
+    base = read_file(paths.SCENARIO_DIR / "mission.toml")
+    abort = read_file(paths.SCENARIO_DIR / "mission_abort.toml")
     assert set(base["connections"]) <= set(abort["connections"])   # the same system + gust
     assert {k: v for k, v in abort["instances"].items() if k != "gust"} == base["instances"]
     result = run_scenario(paths.SCENARIO_DIR / "mission_abort.toml", output=tmp_path / "a.csv")
@@ -124,11 +122,9 @@ def test_scenario_with_gust_aborts_the_landing_and_retries(tmp_path):
 def test_study_scenario_is_the_mission_system():
     """aerial_pid_vs_nmpc.toml must fly the mission's system (mode hardware included): an FSM
     without the hardware connected waits in A_STATIC for a gear that never opens."""
-    import tomllib
-    with open(paths.SCENARIO_DIR / "mission.toml", "rb") as f:
-        base = tomllib.load(f)
-    with open(paths.SCENARIO_DIR / "aerial_pid_vs_nmpc.toml", "rb") as f:
-        study = tomllib.load(f)
+    from cyclo_cosim.scenario import read_file  # resolved: the file extends mission.toml
+    base = read_file(paths.SCENARIO_DIR / "mission.toml")
+    study = read_file(paths.SCENARIO_DIR / "aerial_pid_vs_nmpc.toml")
     assert set(study["connections"]) == set(base["connections"])
     assert study["instances"] == base["instances"]
 
@@ -168,11 +164,9 @@ def test_aquatic_two_rotors_cost_half_of_four_for_the_same_path(tmp_path):
 def test_ideal_mission_is_the_mission_on_eqs_3_to_5_and_passes(tmp_path):
     """scenarios/mission_ideal.toml: the mission's system with the plants' parameter ideal = 1
     (printed eqs. 3-5: no lags, drag, slip, rolling resistance), and nothing else changed."""
-    import tomllib
-    with open(paths.SCENARIO_DIR / "mission.toml", "rb") as f:
-        base = tomllib.load(f)
-    with open(paths.SCENARIO_DIR / "mission_ideal.toml", "rb") as f:
-        ideal = tomllib.load(f)
+    from cyclo_cosim.scenario import read_file  # resolved: the file extends mission.toml
+    base = read_file(paths.SCENARIO_DIR / "mission.toml")
+    ideal = read_file(paths.SCENARIO_DIR / "mission_ideal.toml")
     assert ideal["connections"] == base["connections"] and ideal["record"] == base["record"]
     for name, inst in ideal["instances"].items():
         extra = {"ideal": 1} if name in ("terrestrial", "aerial", "aquatic") else {}
