@@ -14,6 +14,10 @@ def run(args):
     sc = load(args)
     plan = sc.resolved.plan
     print(f"scenario: {sc.path}")
+    from ..scenario.extends import chain
+    files = chain(sc.path)
+    if len(files) > 1:  # extends = "...": the files merged, each extending the next
+        print("file chain: " + " -> ".join(map(str, files)))
     print(plan.describe())
     conversions = getattr(sc.resolved, "conversions", [])
     print(f"connection conversions ({len(conversions)}):")

@@ -111,7 +111,9 @@ def _resolve(path, data, above):
     for key in _unset_keys(data.get(UNSET), where):
         _delete(base, key, where, base_chain)
     note = f" (chain: {_chain_text([path, *base_chain])})"
-    return _merge(base, own, where, "", note), [path, *base_chain]
+    merged = _merge(base, own, where, "", note)
+    merged = {**{k: merged[k] for k in OWN_KEYS if k in merged}, **merged}  # name first
+    return merged, [path, *base_chain]
 
 
 def _unset_keys(raw, where):
@@ -204,3 +206,28 @@ def _rebase_paths(data, base_dir, top_dir):
     if isinstance(data.get("inputs"), dict) and "csv" in data["inputs"]:
         data["inputs"] = dict(data["inputs"], csv=moved(data["inputs"]["csv"]))
     return data
+
+
+def as_toml(data, files, name=None) -> str:
+    """A resolved scenario (``Scenario.data``: bases merged, overrides applied) as TOML text
+    that runs as its own file from the first file's directory, headed by the chain it came
+    from; ``name`` is written out so that a flattened copy keeps the extension's name."""
+    import tomli_w  # the writer half of tomllib (pyproject: dependencies)
+
+    out = dict(data)
+    if isinstance(out.get("instances"), dict):  # the loader's empty default, not the file's
+        out["instances"] = {n: ({k: v for k, v in i.items() if not (k == "parameters" and v == {})}
+                                if isinstance(i, dict) else i)
+                            for n, i in out["instances"].items()}
+    if name is not None:
+        out = {"name": name, **{k: v for k, v in out.items() if k != "name"}}
+    head = [f"# resolved from {_chain_text(files)}" if len(files) > 1 else
+            f"# resolved from {files[0]} (it extends nothing)",
+            f"# relative paths are relative to {Path(files[0]).parent.as_posix()}/ "
+            "(the directory of the first file)"]
+    try:
+        body = tomli_w.dumps(out)
+    except TypeError as err:
+        raise ScenarioError(f"{files[0]}: the resolved scenario cannot be written as TOML: "
+                            f"{err}") from None
+    return "\n".join(head) + "\n" + body
