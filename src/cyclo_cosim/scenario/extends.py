@@ -108,27 +108,27 @@ def _resolve(path, data, above):
     for key in OWN_KEYS:
         base.pop(key, None)
     own = {k: v for k, v in data.items() if k not in (EXTENDS, UNSET)}
-    for key in _unset_keys(data.get(UNSET), where):
-        _delete(base, key, where, base_chain)
     note = f" (chain: {_chain_text([path, *base_chain])})"
+    for key in _unset_keys(data.get(UNSET), where, note):
+        _delete(base, key, where, note)
     merged = _merge(base, own, where, "", note)
     merged = {**{k: merged[k] for k in OWN_KEYS if k in merged}, **merged}  # name first
     return merged, [path, *base_chain]
 
 
-def _unset_keys(raw, where):
+def _unset_keys(raw, where, note):
     if raw is None:
         return []
     if not isinstance(raw, list) or not all(isinstance(k, str) for k in raw):
         raise ScenarioError(f"{where}: unset: expected a list of dotted keys "
-                            f"(\"instances.gust\", \"instances.fsm.parameters.v_air\")")
+                            f"(\"instances.gust\", \"instances.fsm.parameters.v_air\"){note}")
     keys = []
     for text in raw:
         try:
             parsed = tomllib.loads(f"{text} = 0")
         except tomllib.TOMLDecodeError:
-            raise ScenarioError(f"{where}: unset: {text!r} is not a TOML dotted key "
-                                "(quote a part with dots: instances.x.parameters.\"a.b\")") from None
+            raise ScenarioError(f"{where}: unset: {text!r} is not a TOML dotted key (quote a "
+                                f"part with dots: instances.x.parameters.\"a.b\"){note}") from None
         parts = []
         while isinstance(parsed, dict):
             (k, parsed), = parsed.items()
@@ -137,12 +137,12 @@ def _unset_keys(raw, where):
     return keys
 
 
-def _delete(base, parts, where, base_chain):
+def _delete(base, parts, where, note):
     table = base
     for i, part in enumerate(parts):
         if not isinstance(table, dict) or part not in table:
             raise ScenarioError(f"{where}: unset: {_dotted(parts)}: the base has no "
-                                f"{_dotted(parts[:i + 1])} (chain: {_chain_text(base_chain)})")
+                                f"{_dotted(parts[:i + 1])}{note}")
         if i == len(parts) - 1:
             del table[part]
         else:
@@ -164,6 +164,8 @@ def _merge(base, ext, where, prefix, note):
             out[key] = _merge(old, value, where, f"{name}.", note)
         elif isinstance(value, dict) and value and set(value) <= LIST_EDIT_KEYS:
             out[key] = _edit_list(old, value, where, name, key in out, note)
+        elif isinstance(value, dict) and key not in out:  # a new table: no list edit inside
+            out[key] = _merge({}, value, where, f"{name}.", note)
         else:
             out[key] = value
     return out
