@@ -278,3 +278,16 @@ def test_each_extension_runs_byte_identical_to_its_flattened_copy(name, tmp_path
     assert main(["run", str(src), "-q", "-o", str(tmp_path / "ext.csv")]) == 0
     assert main(["run", str(flat), "-q", "-o", str(tmp_path / "flat.csv")]) == 0
     assert (tmp_path / "ext.csv").read_bytes() == (tmp_path / "flat.csv").read_bytes()
+
+
+def test_a_sweeps_resume_hash_changes_when_a_base_changes(tmp_path):
+    """The sweep skips a run whose hash (scenario bytes, FMUs, overrides, parameters) matches
+    its journal: an edit of the base must change the hash of a sweep over the extension, or a
+    resumed sweep would keep results of the old base. A file without extends hashes as before."""
+    from cyclo_cosim.sweep.driver import Sweep, _sha256
+    base = write(tmp_path, "base.toml", BASE)
+    ext = write(tmp_path, "ext.toml", 'extends = "base.toml"\n')
+    before = Sweep(ext, []).spec({})["scenario_sha256"]
+    assert Sweep(base, []).spec({})["scenario_sha256"] == _sha256(base)
+    base.write_text(base.read_text().replace("k = 2.0", "k = 3.0"))
+    assert Sweep(ext, []).spec({})["scenario_sha256"] != before

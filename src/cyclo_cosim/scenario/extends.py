@@ -233,3 +233,19 @@ def as_toml(data, files, name=None) -> str:
         raise ScenarioError(f"{files[0]}: the resolved scenario cannot be written as TOML: "
                             f"{err}") from None
     return "\n".join(head) + "\n" + body
+
+
+def chain_sha256(path) -> str:
+    """What a cache keyed by "the scenario file's bytes" must hash: the file's sha256 for a
+    file that extends nothing (as before extends existed), else the sha256 of every file of its
+    chain in order, so that an edit of a base invalidates what was computed from an extension
+    (the sweep's resume hash, sweep/driver.py)."""
+    import hashlib
+
+    def digest(p):
+        return hashlib.sha256(Path(p).read_bytes()).hexdigest()
+
+    files = chain(path)
+    if len(files) == 1:
+        return digest(files[0])
+    return hashlib.sha256(" ".join(digest(f) for f in files).encode()).hexdigest()

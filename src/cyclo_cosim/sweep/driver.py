@@ -32,8 +32,9 @@ client writes the output directory (``output``)::
     DIR/runs/run_0007.task.json runs), the master's sidecar, the task record and the runner's
     DIR/runs/run_0007.log       output during the run
 
-The parameter hash covers the scenario file's bytes, the sha256 of every FMU the scenario uses,
-the fixed overrides (``--set``/``--swap``/start/stop/step) and the run's parameter values.
+The parameter hash covers the scenario file's bytes (and its bases' when it ``extends`` one),
+the sha256 of every FMU the scenario uses, the fixed overrides (``--set``/``--swap``/start/
+stop/step) and the run's parameter values.
 Rerunning the same sweep skips every run whose journal record has status ``ok``, the same hash
 and the same metrics (and, with keep_csv, a CSV that matches its ok sidecar); everything else
 runs again.
@@ -338,8 +339,10 @@ class Sweep:
         return hashes
 
     def spec(self, fmu_hashes):
+        from ..scenario import extends as scenario_extends
         return {
-            "scenario": str(self.scenario), "scenario_sha256": _sha256(self.scenario),
+            "scenario": str(self.scenario),  # its bytes, and its bases' when it extends one
+            "scenario_sha256": scenario_extends.chain_sha256(self.scenario),
             "fmus": fmu_hashes, "mode": "explicit" if self.points is not None
             else "monte-carlo" if self.samples else "grid",
             "samples": self.samples, "seed": self.seed if self.samples else None,
