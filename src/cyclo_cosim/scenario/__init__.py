@@ -2,6 +2,7 @@
 
 * ``loader``    -- ``load(path, sets, swaps, ...) -> Scenario``: the TOML reader, overrides
   (``--set``/``--swap``/``--map``), FMU paths (built when missing or stale)
+* ``extends``   -- ``extends = "base.toml"``: a scenario as the changes to another one
 * ``formats``   -- which reader a file needs (TOML, ``.ssp``/``.ssd``, ``OspSystemStructure.xml``,
   a bare ``.fmu``)
 * ``ssp/``, ``osp/`` -- the SSP 1.0/2.0 and libcosim OSP readers (and the SSP writer)

@@ -38,6 +38,7 @@ from .. import paths
 from ..atomic import write_atomic
 from ..results.compare import compare_files, write_report
 from ..errors import CliError
+from .extends import chain_sha256
 
 GOLDEN_DIR = paths.GOLDEN_DIR  # at import; the functions read paths.GOLDEN_DIR (--project)
 
@@ -238,7 +239,7 @@ def update(selected=None, golden_dir=None, log=print) -> dict:
             "name": name, **asdict(ref),
             # location-independent: the scenario file's bytes (the master's scenario hash
             # covers resolved paths)
-            "scenario_sha256": hashlib.sha256(ref.scenario_path.read_bytes()).hexdigest(),
+            "scenario_sha256": chain_sha256(ref.scenario_path),  # an extends chain: every file
             "fmus": {k: v.get("sha256") if isinstance(v, dict) else v
                      for k, v in (side.get("fmus") or {}).items()},
             "step": side.get("step"), "stop": side.get("stop"),
