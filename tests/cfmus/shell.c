@@ -1,6 +1,6 @@
-/* A small hand-written FMI 2.0 / 3.0 shell (Model Exchange and Co-Simulation) for test FMUs.
+/* A small hand-written FMI 1.0 / 2.0 / 3.0 shell (Model Exchange and Co-Simulation) for test FMUs.
  *
- * Built by tests/cfmus/build.py with -DFMI_VERSION=2 or 3 and a generated "model.h" that holds
+ * Built by tests/cfmus/build.py with -DFMI_VERSION=1, 2 or 3 and a generated "model.h" that holds
  * the variable table and four model functions (see build.py). Written independently of the
  * project's CasADi toolchain so that the master's Model Exchange support is tested on FMUs it
  * did not generate, against fmpy's own ME simulation.
@@ -16,7 +16,9 @@
 #include <stdlib.h>
 #include <string.h>
 
-#if FMI_VERSION == 2
+#if FMI_VERSION == 1
+#include "fmi1Functions.h"
+#elif FMI_VERSION == 2
 #include "fmi2Functions.h"
 #else
 #include "fmi3Functions.h"
@@ -374,6 +376,9 @@ fmi2Status fmi2GetStringStatus(fmi2Component c, const fmi2StatusKind s, fmi2Stri
 
 /* everything else (generated stubs) */
 #include "stubs.h"
+#elif FMI_VERSION == 1
+/* ============================== FMI 1 (fmi1/fmi1_api.c) =================================== */
+#include "fmi1_api.c"
 #else
 /* ============================== FMI 3 ===================================================== */
 #undef INST

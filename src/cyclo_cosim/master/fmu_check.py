@@ -13,9 +13,13 @@ and ``run`` checks all of it before instantiating anything. The checks:
   names (fmpy's reader keeps the last of two variables with one name);
 * the shared library for this platform exists and exports every function fmpy binds when it
   loads it (an ELF's dynamic symbol table, read with pyelftools; other formats: presence only);
-* the GUID (FMI 2) / instantiationToken (FMI 3) appears in the library when the library
+* the GUID (FMI 1, 2) / instantiationToken (FMI 3) appears in the library when the library
   holds GUID-like strings at all (as every FMU built here does): a mismatch would make
-  instantiate return NULL.
+  instantiate return NULL;
+* what the master cannot run (``interface_problems``, not cached: it reads only the
+  modelDescription already in memory): an FMI 3 Co-Simulation FMU with clocks (Clock
+  variables, clocked variables, or Event Mode with clocked variables) is refused naming its
+  clocks, as the master steps without Event Mode and would leave every clocked output frozen.
 
 Results are cached per file content (sha256), fmpy version and platform under
 ``$XDG_CACHE_HOME/cyclo-cosim/fmu-checks``: a file checked once need not be parsed again.
@@ -39,22 +43,27 @@ _GUID_RE = re.compile(rb"\{?[0-9a-fA-F]{8}-[0-9a-fA-F]{4}-[0-9a-fA-F]{4}-[0-9a-f
                       rb"[0-9a-fA-F]{12}\}?")
 
 
-def required_functions(fmi: int, interface: str = "cs") -> list[str]:
-    """The C functions fmpy resolves when it loads the library (all of them, or it fails)."""
+def required_functions(fmi: int, interface: str = "cs", identifier: str = "") -> list[str]:
+    """The C functions fmpy resolves when it loads the library (all of them, or it fails).
+    FMI 1.0 names carry the model identifier: ``ID_fmiDoStep`` for fmpy's ``fmi1DoStep``."""
+    from fmpy.fmi1 import FMU1Model, FMU1Slave
     from fmpy.fmi2 import FMU2Model, FMU2Slave
     from fmpy.fmi3 import FMU3Model, FMU3Slave
 
-    cls = {(2, "cs"): FMU2Slave, (2, "me"): FMU2Model,
-           (3, "cs"): FMU3Slave, (3, "me"): FMU3Model}[(fmi, interface)]
+    cls = {(1, "cs"): FMU1Slave, (1, "me"): FMU1Model, (2, "cs"): FMU2Slave,
+           (2, "me"): FMU2Model, (3, "cs"): FMU3Slave, (3, "me"): FMU3Model}[(fmi, interface)]
     prefix = f"fmi{fmi}"
-    return sorted(n for n, _ in inspect.getmembers(cls) if n.startswith(prefix))
+    names = sorted(n for n, _ in inspect.getmembers(cls) if n.startswith(prefix))
+    if fmi == 1:
+        names = [f"{identifier}_fmi{n[len(prefix):]}" for n in names]
+    return names
 
 
 def library_path(fmi: int, identifier: str) -> str:
     """The zip entry fmpy loads on this platform."""
     from fmpy import platform, platform_tuple, sharedLibraryExtension
 
-    plat = platform if fmi == 2 else platform_tuple
+    plat = platform if fmi < 3 else platform_tuple
     return f"binaries/{plat}/{identifier}{sharedLibraryExtension}"
 
 
@@ -124,13 +133,14 @@ def binary_problems(zf: zipfile.ZipFile, fmi: int, identifier: str, token: str,
     out = []
     symbols = _exported_symbols(data)
     if symbols is not None:
-        missing = [f for f in required_functions(fmi, interface) if f not in symbols]
+        missing = [f for f in required_functions(fmi, interface, identifier)
+                   if f not in symbols]
         if missing:
             out.append(f"{lib} does not export {', '.join(missing)}")
     guids = {g.strip(b"{}").lower() for g in _GUID_RE.findall(data)}
     want = token.strip("{}").lower().encode()
     if guids and want not in guids:
-        what = "guid" if fmi == 2 else "instantiationToken"
+        what = "guid" if fmi < 3 else "instantiationToken"
         out.append(f"{lib} was built for another modelDescription: its {what} "
                    f"'{token}' is not in the binary, which holds "
                    f"{', '.join(sorted(g.decode() for g in guids))}")
@@ -160,8 +170,40 @@ def _cache_file(model):
     return os.path.join(base, "cyclo-cosim", "fmu-checks", key + ".json")
 
 
+def clocks(md) -> list[str]:
+    """Names of an FMI 3 modelDescription's Clock variables and of the clocks its clocked
+    variables name (``clocks="..."``), in modelDescription order."""
+    out = []
+    for v in md.modelVariables:
+        names = [v.name] if v.type == "Clock" else []
+        names += [c.name if hasattr(c, "name") else str(c) for c in (v.clocks or [])]
+        out += [n for n in names if n not in out]
+    return out
+
+
+def interface_problems(model) -> list[str]:
+    """What the master cannot run for the FMI version and interface of ``model``: today an
+    FMI 3 Co-Simulation FMU with clocks (see the module docstring), named with its clocks."""
+    md = model.md
+    if model.fmi != 3 or getattr(model, "interface", "cs") != "cs":
+        return []
+    names = clocks(md)
+    event_mode = bool(getattr(md.coSimulation, "hasEventMode", False))
+    if not names:
+        return []
+    return [f"FMI 3 Co-Simulation with clocks is not supported: clock(s) "
+            f"{', '.join(names)}{' (hasEventMode)' if event_mode else ''}; the master steps "
+            "without Event Mode, so the clocks would never tick and every clocked variable "
+            "would stay frozen"]
+
+
 def problems(model) -> list[str]:
     """Every static problem of ``model`` (an ``FmuModel``), as one line each; [] = fine."""
+    return interface_problems(model) + _file_problems(model)
+
+
+def _file_problems(model) -> list[str]:
+    """The problems of the file (zip, binary, modelDescription), cached per content."""
     cache = _cache_file(model)
     try:
         with open(cache) as f:
@@ -171,7 +213,7 @@ def problems(model) -> list[str]:
     with zipfile.ZipFile(model.path) as zf:
         out = zip_problems(zf)
         if not out:  # the binary's bytes can be trusted only in a sound zip
-            token = model.md.guid if model.fmi == 2 else model.md.instantiationToken
+            token = model.md.guid if model.fmi < 3 else model.md.instantiationToken
             out += binary_problems(zf, model.fmi, model.identifier, token or "",
                                    model.interface)
     out += description_problems(model)

@@ -6,6 +6,12 @@ called Real/Integer here, as in FMI 2) and the declared output dependencies, whi
 connection graph needs. ``FmuInstance`` wraps fmpy's ``FMU2Slave``/``FMU3Slave`` for the
 once-per-run calls (instantiate, parameters, initialization, terminate); the per-step calls go
 through the raw C function pointers that ``fn_pointers`` hands to the stepping kernel.
+FMI 1.0 FMUs (Co-Simulation and Model Exchange) have their own thin wrappers in ``fmi1.py``;
+``FmuInstance(name, model)`` of an FMI 1.0 model is one of them.
+
+An FMI 1.0 modelDescription is read into the same table: its ``variability="parameter"``
+variables are parameters (causality ``parameter``, variability ``fixed``, as FMI 2 writes them)
+and its ``internal``/``none`` variables are locals, so the rest of the master sees one vocabulary.
 """
 from __future__ import annotations
 
@@ -44,8 +50,9 @@ FLOAT32_MAX = 3.4028234663852886e38
 
 
 def api_name(code, fmi):
-    """The FMI function suffix for a type code: fmi2Get<Real>, fmi3Get<Float64>, ..."""
-    if fmi == 2:
+    """The FMI function suffix for a type code: fmi2Get<Real>, fmi3Get<Float64>, ... (FMI 1.0
+    has FMI 2's four types and names)."""
+    if fmi in (1, 2):
         return {0: "Real", 1: "Integer", 2: "Boolean", 11: "String"}.get(code)
     return {0: "Float64", 1: "Int32"}.get(code, CODE_NAMES[code])
 
@@ -140,19 +147,26 @@ class FmuModel:
             md = read_model_description(str(self.path), validate=False)
         except Exception as err:  # fmpy raises plain Exceptions for bad XML
             raise FmuError(f"{self.path}: cannot read modelDescription.xml ({err})") from None
-        self.interface = interface  # cs | me (model_exchange.MeInstance runs "me")
+        self.fmi = int(md.fmiVersion.split(".")[0])
+        if self.fmi not in (1, 2, 3):
+            raise FmuError(f"{self.path}: FMI {md.fmiVersion} is not supported (1.0, 2.0 or 3.0)")
+        # cs | me (model_exchange.MeInstance runs "me"); None: read only (inspect), any interface
+        self.interface = interface
         if interface == "me" and md.modelExchange is None:
             raise FmuError(f"{self.path}: has no Model Exchange interface (interface = \"me\")")
-        if interface != "me" and md.coSimulation is None:
+        if interface == "cs" and md.coSimulation is None:
+            if getattr(md, "scheduledExecution", None) is not None and md.modelExchange is None:
+                raise FmuError(f"{self.path}: offers FMI 3 Scheduled Execution only: Scheduled "
+                               "Execution is not supported (the master runs Co-Simulation and "
+                               "Model Exchange)")
             raise FmuError(f"{self.path}: not a co-simulation FMU" + (
                 " (it has Model Exchange: set interface = \"me\")" if md.modelExchange else ""))
         self.md = md
-        self.fmi = int(md.fmiVersion.split(".")[0])
-        if self.fmi not in (2, 3):
-            raise FmuError(f"{self.path}: FMI {md.fmiVersion} is not supported (2.0 or 3.0)")
         self.model_name = md.modelName
-        self.identifier = (md.modelExchange if interface == "me" else
-                           md.coSimulation).modelIdentifier
+        iface = (md.modelExchange if interface == "me" else md.coSimulation
+                 if interface == "cs" else
+                 md.coSimulation or md.modelExchange or getattr(md, "scheduledExecution", None))
+        self.identifier = iface.modelIdentifier if iface is not None else md.modelName
         self.sha256 = sha256_file(self.path)
         self.flush_to_zero = declares_flush_to_zero(self.path)  # see fp_mode.py
         self._unzipdir = None
@@ -204,15 +218,21 @@ class FmuModel:
     def _var(self, v, shapes, depends_on):
         fmi_type = v.type
         vtype = _TYPE_NAMES.get(fmi_type, fmi_type) if self.fmi == 3 else fmi_type
+        causality, variability = v.causality, v.variability or "continuous"
+        if self.fmi == 1:  # FMI 1.0's vocabulary as FMI 2's (see the module docstring)
+            if variability == "parameter" and causality != "input":
+                causality, variability = "parameter", "fixed"
+            elif causality in ("internal", "none"):
+                causality = "local"
         if vtype == "Enumeration":
-            code = TYPE_CODE["Integer" if self.fmi == 2 else "Int64"]
+            code = TYPE_CODE["Integer" if self.fmi < 3 else "Int64"]
         else:
             code = TYPE_CODE.get(vtype, -1) if vtype in TYPES else -1
         unit = getattr(v, "unit", None)
         if unit is None and getattr(v, "declaredType", None) is not None:
             unit = getattr(v.declaredType, "unit", None)
         depends = None
-        if v.causality == "output":
+        if causality == "output":
             depends = []
             for d in depends_on:
                 depends += ([f"{d.name}[{','.join(map(str, i))}]" for i in
@@ -225,8 +245,8 @@ class FmuModel:
         if vtype not in TYPES:
             self.problems[v.name] = f"type {fmi_type} is not supported by the master"
         shape = shapes.get(v.name, ()) if v.name in shapes else ()
-        return Var(v.name, int(v.valueReference), vtype, v.causality,
-                   v.variability or "continuous", unit, v.start, depends,
+        return Var(v.name, int(v.valueReference), vtype, causality,
+                   variability, unit, v.start, depends,
                    v.description or "", code, None, 0, shape,
                    dt.name if dt is not None else None, items, fmi_type)
 
@@ -344,7 +364,7 @@ class FmuModel:
         dlclose for the one dlopen, however many instances."""
         entry = self._library.get(cls)
         if entry is None:
-            template = cls(guid=self.md.guid if self.fmi == 2 else self.md.instantiationToken,
+            template = cls(guid=self.md.guid if self.fmi < 3 else self.md.instantiationToken,
                            unzipDirectory=self.unzipdir, modelIdentifier=self.identifier,
                            instanceName=instance_name)
             entry = self._library[cls] = [template, 0]
@@ -438,6 +458,20 @@ def fit(var: Var, x):
 class FmuInstance:
     """One instantiated slave. Every FMI status above Warning becomes ``FmuCallError``."""
 
+    FMI1 = False  # the FMI 1.0 wrappers (fmi1.py) say True
+
+    def __new__(cls, name, model, *args, **kwargs):
+        # an FMI 1.0 model gets its standard's wrapper: FmuInstance -> fmi1.Fmi1Slave,
+        # model_exchange.MeInstance -> fmi1.Fmi1Model (the callers need not know the version)
+        if getattr(model, "fmi", None) == 1 and not cls.FMI1:
+            cls = cls.fmi1_class()
+        return super().__new__(cls)
+
+    @classmethod
+    def fmi1_class(cls):
+        from .fmi1 import Fmi1Slave
+        return Fmi1Slave
+
     def __init__(self, name: str, model: FmuModel, fmi_logging=None):
         self.name = name
         self.model = model
@@ -508,11 +542,14 @@ class FmuInstance:
             pass
         try:
             if getattr(s, "component", None):
-                getattr(s, f"fmi{self.model.fmi}FreeInstance")(s.component)
+                self._free_instance(s)
         except Exception:
             pass
         # instantiate returned NULL, or the instance is freed: release the library reference
         self.model.release_slave(s)
+
+    def _free_instance(self, s):
+        getattr(s, f"fmi{self.model.fmi}FreeInstance")(s.component)
 
     def discard_status(self):
         """After an FMI 2 doStep Discard: (fmi2Terminated, fmi2LastSuccessfulTime or None)."""
@@ -560,8 +597,7 @@ class FmuInstance:
                 else:
                     vals += [given[e.name] for e in elements]
                 vrs.append(base.vr)
-            api = api_name(code, self.model.fmi)
-            self._call(f"set{api}", getattr(self.slave, "set" + api), vrs, vals)
+            self._set(code, vrs, vals)
 
     def get_values(self, vars_):
         """Values of ``vars_``: floats for numbers (Integer/Boolean exactly), str for String."""
@@ -576,6 +612,10 @@ class FmuInstance:
                     out[e.name] = x if code == TYPE_CODE["String"] else float(x)
                 off += base.size
         return [out[v.name] for v in vars_]
+
+    def _set(self, code, vrs, vals):
+        api = api_name(code, self.model.fmi)
+        self._call(f"set{api}", getattr(self.slave, "set" + api), vrs, vals)
 
     def _get(self, code, vrs, n):
         api = api_name(code, self.model.fmi)
@@ -596,9 +636,14 @@ class FmuInstance:
             groups.setdefault(base.name, (base, []))[1].append(v)
         return [(c, list(g.values())) for c, g in by_code.items()]
 
+    def c_function(self, name):
+        """The ctypes function ``fmiN<name>`` (``"DoStep"``, ``"GetReal"``, ...) the Python
+        executor calls with raw buffers, in the C types of program.py's tables."""
+        return self.slave._functions[f"fmi{self.model.fmi}{name}"]
+
     def fn_pointers(self):
         """Addresses of the C functions the kernel calls: doStep, get/set per type code."""
-        prefix = "fmi2" if self.model.fmi == 2 else "fmi3"
+        prefix = f"fmi{self.model.fmi}"
         funcs = self.slave._functions
 
         def addr(name):

@@ -45,6 +45,7 @@ static unsigned int fp_set(unsigned int mode) {
 
 typedef int (*get2)(void *, const uint32_t *, size_t, void *);
 typedef int (*get3)(void *, const uint32_t *, size_t, void *, size_t);
+typedef int (*step1)(void *, double, double, char); /* FMI 1.0: fmiBoolean newStep */
 typedef int (*step2)(void *, double, double, int);
 typedef int (*step3)(void *, double, double, _Bool, _Bool *, _Bool *, _Bool *, double *);
 
@@ -73,6 +74,7 @@ static int64_t pack(int64_t ty, int fmi, const double *vals, const int64_t *ix, 
         case T_REAL: ((double *)buf)[i] = x; break;
         case T_BOOL:
             if (fmi == 2) ((int32_t *)buf)[i] = x != 0.0;
+            else if (fmi == 1) ((char *)buf)[i] = x != 0.0; /* fmiBoolean */
             else ((_Bool *)buf)[i] = x != 0.0;
             break;
         case T_F32:
@@ -117,7 +119,8 @@ static int64_t unpack(int64_t ty, int fmi, const void *buf, const int64_t *ix, i
         case T_F32: x = ((const float *)buf)[i]; if (!isfinite(x)) return i << 1; break;
         case T_BOOL:
             x = fmi == 2 ? (double)(((const int32_t *)buf)[i] != 0)
-                         : (double)(((const _Bool *)buf)[i] != 0);
+                : fmi == 1 ? (double)(((const char *)buf)[i] != 0) /* fmiBoolean */
+                           : (double)(((const _Bool *)buf)[i] != 0);
             break;
         case T_INT: x = ((const int32_t *)buf)[i]; break;
         case T_I8: x = ((const int8_t *)buf)[i]; break;
@@ -185,8 +188,9 @@ int64_t cosim_run(const uint64_t *comp, const int64_t *fmi, const int64_t *ftz,
             if (code == OP_STEP) {
                 void *c = (void *)comp[in];
                 double hh = per > 1 ? (double)(step_tick * per) / ticks_per_s : h;
-                if (fmi[in] == 2) {
-                    st = ((step2)dostep[in])(c, t, hh, 1);
+                if (fmi[in] < 3) { /* FMI 1.0 Discard is no termination: Python says so */
+                    st = fmi[in] == 1 ? ((step1)dostep[in])(c, t, hh, 1)
+                                      : ((step2)dostep[in])(c, t, hh, 1);
                     if (st == 2) { if (!stop_rc) { stop_rc = 4; stop_op = o; } continue; }
                 } else {
                     _Bool evt = 0, term = 0, early = 0;
@@ -204,12 +208,12 @@ int64_t cosim_run(const uint64_t *comp, const int64_t *fmi, const int64_t *ftz,
                     int64_t bad = pack(ty, (int)fmi[in], vals, ix, n, buf);
                     if (bad >= 0) { rc = 7; fail[0] = k; fail[1] = o; fail[2] = bad; break; }
                 }
-                st = fmi[in] == 2 ? ((get2)f)(c, vr, nvr, buf) : ((get3)f)(c, vr, nvr, buf, n);
+                st = fmi[in] < 3 ? ((get2)f)(c, vr, nvr, buf) : ((get3)f)(c, vr, nvr, buf, n);
             } else if (code == OP_GET) {
                 void *c = (void *)comp[in], *f = (void *)getf[in * NTYPES + ty];
                 const uint32_t *vr = vrs + op[4];
                 int64_t nvr = op[6];
-                st = fmi[in] == 2 ? ((get2)f)(c, vr, nvr, buf) : ((get3)f)(c, vr, nvr, buf, n);
+                st = fmi[in] < 3 ? ((get2)f)(c, vr, nvr, buf) : ((get3)f)(c, vr, nvr, buf, n);
                 if (st <= 1 && ty == T_REAL) {
                     int64_t i = 0;
                     for (; i < n && isfinite(((double *)buf)[i]); i++)

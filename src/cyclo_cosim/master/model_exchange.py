@@ -24,6 +24,11 @@ Solvers: ``cvode`` is fmpy's ``CVodeSolver`` (SUNDIALS CVODE, BDF, bundled with 
 scenario's ``rtol`` / ``atol`` / ``max_step``; ``rk4`` is explicit fixed-step RK4 with
 ``max_step`` as its step. ME instances run in the Python executor (the C kernel steps
 co-simulation FMUs only); the sidecar's ``executor`` says so.
+
+FMI 1.0 Model Exchange (``fmi1.Fmi1Model``, made by ``MeInstance(...)`` of an FMI 1.0 model)
+runs the same integration; its standard has no Event Mode, so the mode switches below are
+hooks (``_enter_event_mode``, ``_enter_continuous_time_mode``) it leaves empty, and its event
+iteration is ``fmiEventUpdate`` until ``iterationConverged``.
 """
 from __future__ import annotations
 
@@ -115,7 +120,7 @@ class _Calls:
 
     def __init__(self, inst):
         self.inst = inst
-        self.prefix = "fmi2" if inst.model.fmi == 2 else "fmi3"
+        self.prefix = f"fmi{inst.model.fmi}"
         self.error = None
 
     def __call__(self, name):
@@ -218,6 +223,13 @@ class RK4Solver:
 class MeInstance(FmuInstance):
     """An ME FMU instance with the master's solver; stepped by ``do_step(t, t1)``."""
 
+    NOMINALS = "GetNominalsOfContinuousStates"  # FMI 1.0: GetNominalContinuousStates
+
+    @classmethod
+    def fmi1_class(cls):
+        from .fmi1 import Fmi1Model
+        return Fmi1Model
+
     def __init__(self, name, model, settings: MeSettings, start, stop):
         super().__init__(name, model)
         self.settings = settings
@@ -273,7 +285,7 @@ class MeInstance(FmuInstance):
             now = tuple(buf)
             if now == last[0]:
                 return 0  # unchanged: the FMU holds the value
-            self._call("enterEventMode", self.slave.enterEventMode)
+            self._enter_event_mode()
             status = fn(comp, vr, nvr, buf, *n)
             if status > 1:
                 return status
@@ -281,7 +293,7 @@ class MeInstance(FmuInstance):
             if self._event_iteration():
                 self._terminate = True
             else:
-                self._call("enterContinuousTimeMode", self.slave.enterContinuousTimeMode)
+                self._enter_continuous_time_mode()
                 self._restart = True
             return status
         return set_in_event_mode
@@ -304,7 +316,7 @@ class MeInstance(FmuInstance):
         from fmpy import sundials
 
         max_step = s.max_step if s.max_step is not None else (self.stop - self.start) / 50.0
-        solver = sundials.CVodeSolver(get_nominals=c("GetNominalsOfContinuousStates"),
+        solver = sundials.CVodeSolver(get_nominals=c(self.NOMINALS),
                                       set_time=c("SetTime"), input=_NoInput(),
                                       startTime=self.time, maxStep=max_step,
                                       relativeTolerance=s.rtol, **args)
@@ -314,6 +326,19 @@ class MeInstance(FmuInstance):
             if sundials.CVodeSVtolerances(solver.cvode_mem, s.rtol, solver.abstol) != 0:
                 raise FmuCallError(self.name, "CVODE refused the tolerances")
         return solver
+
+    def _enter_event_mode(self):
+        self._call("enterEventMode", self.slave.enterEventMode)
+
+    def _enter_continuous_time_mode(self):
+        self._call("enterContinuousTimeMode", self.slave.enterContinuousTimeMode)
+
+    def _needs_step_event(self):
+        return bool(self.model.md.modelExchange.needsCompletedIntegratorStep)
+
+    def _completed_integrator_step(self):
+        """(enter Event Mode, terminate) after a completed solver step."""
+        return self._call("completedIntegratorStep", self.slave.completedIntegratorStep)
 
     def _event_iteration(self):
         """newDiscreteStates/updateDiscreteStates until done; True if termination requested."""
@@ -347,7 +372,7 @@ class MeInstance(FmuInstance):
             self._restart = False
             self.solver.reset(t)
             self.calls.check()
-        needs_step_event = bool(self.model.md.modelExchange.needsCompletedIntegratorStep)
+        needs_step_event = self._needs_step_event()
         time = t
         while time < t1 and not math.isclose(time, t1):
             t_next = t1
@@ -365,17 +390,16 @@ class MeInstance(FmuInstance):
             self._call("setTime", self.slave.setTime, time)
             step_event = False
             if needs_step_event:
-                step_event, terminate = self._call("completedIntegratorStep",
-                                                   self.slave.completedIntegratorStep)
+                step_event, terminate = self._completed_integrator_step()
                 if terminate:
                     self.time = time
                     return True
             if time_event or state_event or step_event:
-                self._call("enterEventMode", self.slave.enterEventMode)
+                self._enter_event_mode()
                 if self._event_iteration():
                     self.time = time
                     return True
-                self._call("enterContinuousTimeMode", self.slave.enterContinuousTimeMode)
+                self._enter_continuous_time_mode()
                 self.solver.reset(time)
                 self.calls.check()
         self.time = t1

@@ -402,17 +402,16 @@ class Executor:
                 self._calls.append((code, self.instances[inst].do_step, None, 0, None,
                                     self.step_tick * per, None, per))
                 continue
-            prefix = "fmi2" if fmi == 2 else "fmi3"
+            c_function = self.instances[inst].c_function  # fmiNName (FMI 1.0: fmi1.py)
             if code == OP_STEP:
-                fn = slave._functions[prefix + "DoStep"]
+                fn = c_function("DoStep")
                 h = self.step_tick * per / TICKS_PER_SECOND
                 self._calls.append((code, fn, slave.component, fmi, None, h, None, per))
                 continue
             ctype = (_CT2 if fmi == 2 else _CT3)[ty]
             vr = (ctypes.c_uint32 * nvr)(*self.vrs[off_vr:off_vr + nvr].tolist())
             buf = (ctype * n)()
-            fn = slave._functions[prefix + ("Set" if code == OP_SET else "Get")
-                                  + api_name(ty, fmi)]
+            fn = c_function(("Set" if code == OP_SET else "Get") + api_name(ty, fmi))
             if me and code == OP_SET and self._discrete_set(inst, len(self._calls)):
                 fn = self.instances[inst].event_setter(fn)  # set in Event Mode
             elif me and code == OP_SET:
@@ -524,7 +523,7 @@ class Executor:
                     except FmuCallError as err:
                         return Failure(k, o, 0, 5, err.reason)
                     continue
-                if fmi == 2:
+                if fmi < 3:  # FMI 1.0 and 2.0: doStep(c, t, h, newStep / noSetFMUStatePrior)
                     st = fn(comp, t, extra, 1)
                     if st == 2:
                         self.stop = self.stop or (4, o)
@@ -540,12 +539,12 @@ class Executor:
                 if bad >= 0:
                     return Failure(k, o, bad, 7)
                 try:
-                    st = fn(comp, vr, nvr, buf) if fmi == 2 else fn(comp, vr, nvr, buf, n)
+                    st = fn(comp, vr, nvr, buf) if fmi < 3 else fn(comp, vr, nvr, buf, n)
                 except FmuCallError as err:  # a discrete ME input set in Event Mode
                     return Failure(k, o, 0, 5, err.reason)
             else:
                 vr, buf, n, nvr = extra
-                st = fn(comp, vr, nvr, buf) if fmi == 2 else fn(comp, vr, nvr, buf, n)
+                st = fn(comp, vr, nvr, buf) if fmi < 3 else fn(comp, vr, nvr, buf, n)
                 if st <= 1:
                     got, bad = self._unpack(ty, buf)
                     if bad is not None:
