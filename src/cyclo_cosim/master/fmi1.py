@@ -102,6 +102,23 @@ class _Fmi1:
             raise
         except Exception as err:
             raise FmuError(f"{m.path}: cannot load the shared library ({err})") from None
+        fix_status_types(self.slave)
+
+
+# the FMI 1.0 functions that return a string; every other fmi1X returning a pointer in fmpy's
+# bindings returns an fmiStatus in the standard
+_STRING_RESULTS = ("fmi1GetTypesPlatform", "fmi1GetModelTypesPlatform", "fmi1GetVersion")
+
+
+def fix_status_types(slave):
+    """fmpy 0.3.32 declares fmiInitializeSlave, fmiDoStep, fmiCancelStep and the fmiGetXStatus
+    functions of FMU1Slave as returning ``fmi1String``: ctypes then reads a status as a
+    pointer, and any status other than OK (0, read as NULL) dereferences address 1..4 and
+    crashes the process (measured: fmiInitializeSlave returning fmiError is a segfault).
+    The functions are shared by all instances of the library, so this is done once."""
+    for name, fn in slave._functions.items():
+        if fn.restype is ctypes.c_char_p and name not in _STRING_RESULTS:
+            fn.restype = ctypes.c_int
 
 
 class Fmi1Slave(_Fmi1, FmuInstance):
