@@ -26,6 +26,7 @@ from . import fmu_check
 from .fmu_instance import FmuCallError, FmuError, FmuInstance, FmuModel, convert, fit
 from . import units
 from .graph import ALGORITHMS, check_connections, make_plan
+from .clocks import uses_clocks
 from .model_exchange import MeInstance, MeSettings, check_inputs
 from .observer import Recorder, capacity, left_out, select_signals
 from .values import check_column, check_value
@@ -453,6 +454,10 @@ def choose_executor(kernel, prog, r):
     if r.me:
         python.append(f"Model Exchange instance(s) {', '.join(r.me)}: integrated by the "
                       "master's solver in Python")
+    clocked = [n for n, m in r.models.items() if uses_clocks(m)]
+    if clocked:
+        python.append(f"FMI 3 instance(s) with clocks {', '.join(clocked)}: Event Mode at the "
+                      "clock ticks is run in Python (master/clocks.py)")
     if prog.blocks:
         python.append("algebraic loops are iterated within the step")
     if prog.has_strings:

@@ -17,9 +17,9 @@ and ``run`` checks all of it before instantiating anything. The checks:
   holds GUID-like strings at all (as every FMU built here does): a mismatch would make
   instantiate return NULL;
 * what the master cannot run (``interface_problems``, not cached: it reads only the
-  modelDescription already in memory): an FMI 3 Co-Simulation FMU with clocks (Clock
-  variables, clocked variables, or Event Mode with clocked variables) is refused naming its
-  clocks, as the master steps without Event Mode and would leave every clocked output frozen.
+  modelDescription already in memory): the clocks of an FMI 3 Co-Simulation FMU it cannot
+  honour (``clocks.unsupported``: clocks without Event Mode would leave every clocked output
+  frozen), each refused naming the clocks.
 
 Results are cached per file content (sha256), fmpy version and platform under
 ``$XDG_CACHE_HOME/cyclo-cosim/fmu-checks``: a file checked once need not be parsed again.
@@ -182,19 +182,14 @@ def clocks(md) -> list[str]:
 
 
 def interface_problems(model) -> list[str]:
-    """What the master cannot run for the FMI version and interface of ``model``: today an
-    FMI 3 Co-Simulation FMU with clocks (see the module docstring), named with its clocks."""
-    md = model.md
-    if model.fmi != 3 or getattr(model, "interface", "cs") != "cs":
+    """What the master cannot run for the FMI version and interface of ``model``: the clocks
+    of an FMI 3 Co-Simulation FMU that ``clocks.ClockedSlave`` cannot honour (no Event Mode,
+    tunable/changing/triggered input clocks, clocked inputs or arrays), each naming them."""
+    from . import clocks as clock_support
+
+    if not clock_support.uses_clocks(model):
         return []
-    names = clocks(md)
-    event_mode = bool(getattr(md.coSimulation, "hasEventMode", False))
-    if not names:
-        return []
-    return [f"FMI 3 Co-Simulation with clocks is not supported: clock(s) "
-            f"{', '.join(names)}{' (hasEventMode)' if event_mode else ''}; the master steps "
-            "without Event Mode, so the clocks would never tick and every clocked variable "
-            "would stay frozen"]
+    return clock_support.unsupported(model)
 
 
 def problems(model) -> list[str]:

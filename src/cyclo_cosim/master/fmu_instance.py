@@ -459,12 +459,17 @@ class FmuInstance:
     """One instantiated slave. Every FMI status above Warning becomes ``FmuCallError``."""
 
     FMI1 = False  # the FMI 1.0 wrappers (fmi1.py) say True
+    EVENT_MODE = False  # FMI 3 eventModeUsed (clocks.ClockedSlave says True)
 
     def __new__(cls, name, model, *args, **kwargs):
         # an FMI 1.0 model gets its standard's wrapper: FmuInstance -> fmi1.Fmi1Slave,
         # model_exchange.MeInstance -> fmi1.Fmi1Model (the callers need not know the version)
         if getattr(model, "fmi", None) == 1 and not cls.FMI1:
             cls = cls.fmi1_class()
+        elif cls is FmuInstance and getattr(model, "fmi", None) == 3:
+            from . import clocks  # an FMI 3 CS FMU with clocks: Event Mode at their ticks
+            if clocks.uses_clocks(model):
+                cls = clocks.ClockedSlave
         return super().__new__(cls)
 
     @classmethod
@@ -502,7 +507,8 @@ class FmuInstance:
                        callbacks=fmu_log.fmi2_callbacks(self.name), loggingOn=on)
         else:
             self._call("instantiate", self.slave.instantiate, loggingOn=on,
-                       logMessage=fmu_log.fmi3_log_message(self.name))
+                       logMessage=fmu_log.fmi3_log_message(self.name),
+                       **({"eventModeUsed": True} if self.EVENT_MODE else {}))
         self.state = "instantiated"
         if on:
             self._call("setDebugLogging", self.slave.setDebugLogging, True,
