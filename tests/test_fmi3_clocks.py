@@ -138,3 +138,22 @@ def test_clocks_the_master_cannot_drive_are_refused(clocks3, tmp_path, capsys, o
     bad = rewritten(clocks3, tmp_path / "bad.fmu", old, new)
     assert main(["validate", str(bad)]) == 2
     assert what in capsys.readouterr().err
+
+
+def test_model_exchange_with_clocks_is_refused(clocks3, tmp_path):
+    me = rewritten(clocks3, tmp_path / "me.fmu", b'<CoSimulation modelIdentifier="clocks3"',
+                   b'<ModelExchange modelIdentifier="clocks3"')
+    me = rewritten(me, tmp_path / "me2.fmu", b' canHandleVariableCommunicationStepSize="true"\n'
+                   b'    canGetAndSetFMUState="false" canSerializeFMUState="false" hasEventMode="true"\n'
+                   b'    providesIntermediateUpdate="false" canReturnEarlyAfterIntermediateUpdate="false"/>',
+                   b"/>")
+    with pytest.raises(FmuError, match="FMI 3 Model Exchange with clocks is not supported: "
+                                       f"clock\\(s\\) {CLOCKS}"):
+        simulate(System([InstanceSpec("c", me, {}, "me")], [], 0.0, 1.0, 0.05))
+
+
+def test_inspect_lists_the_clocks(clocks3, capsys):
+    assert main(["inspect", str(clocks3)]) == 0
+    out = capsys.readouterr().out
+    assert "tick       input        Clock" in out and "not runnable" not in out
+    assert "a Clock is not a value the master connects or records" in out

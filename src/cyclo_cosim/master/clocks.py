@@ -184,6 +184,13 @@ class ClockedSlave(FmuInstance):
             for var, x in zip(vars_, FmuInstance.get_values(self, vars_)):
                 self.kept[var.vr] = x
 
+    def get_state(self):
+        raise FmuCallError(self.name, "an instance with clocks cannot be rolled back (its "
+                           "clock schedule lives in the master): iterating an algebraic loop "
+                           "through it with rollback is not supported")
+
+    set_state = get_state
+
     # -- stepping -----------------------------------------------------------------------------
     def watch_inputs(self, buffers):
         pass  # inputs are set in Step Mode, as for any co-simulation FMU

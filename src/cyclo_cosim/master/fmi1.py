@@ -87,7 +87,7 @@ class _Fmi1:
 
     def get_state(self):
         raise FmuCallError(self.name, "FMI 1.0 has no FMU state (getFMUstate): iterating an "
-                           "algebraic loop needs FMI 2 or 3 FMUs (or loop = \"delay\")")
+                           "algebraic loop with rollback needs FMI 2 or 3 FMUs")
 
     set_state = get_state
 

@@ -170,23 +170,19 @@ def _cache_file(model):
     return os.path.join(base, "cyclo-cosim", "fmu-checks", key + ".json")
 
 
-def clocks(md) -> list[str]:
-    """Names of an FMI 3 modelDescription's Clock variables and of the clocks its clocked
-    variables name (``clocks="..."``), in modelDescription order."""
-    out = []
-    for v in md.modelVariables:
-        names = [v.name] if v.type == "Clock" else []
-        names += [c.name if hasattr(c, "name") else str(c) for c in (v.clocks or [])]
-        out += [n for n in names if n not in out]
-    return out
-
-
 def interface_problems(model) -> list[str]:
     """What the master cannot run for the FMI version and interface of ``model``: the clocks
     of an FMI 3 Co-Simulation FMU that ``clocks.ClockedSlave`` cannot honour (no Event Mode,
     tunable/changing/triggered input clocks, clocked inputs or arrays), each naming them."""
     from . import clocks as clock_support
 
+    if getattr(model, "fmi", None) == 3 and getattr(model, "interface", "cs") == "me":
+        clock_vars, clocked = clock_support.clocks_of(model.md)
+        if clock_vars or clocked:
+            names = [v.name for v in clock_vars] or sorted({c.name for cs in clocked.values()
+                                                            for c in cs})
+            return [f"FMI 3 Model Exchange with clocks is not supported: clock(s) "
+                    f"{', '.join(names)} (run its Co-Simulation interface if it has one)"]
     if not clock_support.uses_clocks(model):
         return []
     return clock_support.unsupported(model)

@@ -242,7 +242,10 @@ class FmuModel:
         dt = getattr(v, "declaredType", None)
         items = tuple((it.name, int(it.value)) for it in (dt.items if dt is not None else ())
                       if vtype == "Enumeration")
-        if vtype not in TYPES:
+        if vtype == "Clock":
+            self.problems[v.name] = ("a Clock is not a value the master connects or records "
+                                     "(the variables it clocks are)")
+        elif vtype not in TYPES:
             self.problems[v.name] = f"type {fmi_type} is not supported by the master"
         shape = shapes.get(v.name, ()) if v.name in shapes else ()
         return Var(v.name, int(v.valueReference), vtype, causality,
