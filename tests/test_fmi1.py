@@ -166,3 +166,33 @@ def test_a_discarded_fmi1_step_is_a_failure_not_a_crash(fmu1, kernel):
     assert r.status == "failed"
     assert r.failure["time"] == 8.0 and "discard" in r.failure["reason"]
     assert r.column("m.counter")[-1] == 9
+
+
+def test_a_scenario_file_runs_fmi1_me_and_cs_together(fmu1, tmp_path):
+    """The TOML path (interface = "me" for the FMI 1.0 ME ball) through the CLI."""
+    import csv
+
+    from cyclo_cosim.cli import main
+    scen = tmp_path / "s.toml"
+    scen.write_text(f"""
+[run]
+stop = 3.0
+step = 0.01
+
+[instances.ball]
+fmu = "{fmu1('bouncing_ball', 'me')}"
+interface = "me"
+rtol = 1e-6
+
+[instances.stair]
+fmu = "{fmu1('stair', 'cs')}"
+""")
+    out = tmp_path / "r.csv"
+    assert main(["validate", str(scen)]) == 0
+    assert main(["run", str(scen), "-o", str(out)]) == 0
+    rows = list(csv.DictReader(open(out)))
+    ref = fmpy.simulate_fmu(str(fmu1("bouncing_ball", "me")), stop_time=3.0,
+                            output_interval=0.01, record_events=False, relative_tolerance=1e-6)
+    h = np.array([float(r["ball.h"]) for r in rows])
+    assert len(h) == len(ref) and np.max(np.abs(h - ref["h"])) < ME_TOL
+    assert rows[-1]["stair.counter"] == "4"

@@ -157,3 +157,9 @@ def test_inspect_lists_the_clocks(clocks3, capsys):
     out = capsys.readouterr().out
     assert "tick       input        Clock" in out and "not runnable" not in out
     assert "a Clock is not a value the master connects or records" in out
+
+
+def test_a_name_mapped_clocked_output_keeps_its_schedule(clocks3):
+    spec = InstanceSpec("c", clocks3, {}, map={"ticks": "n_ticks"})
+    r = simulate(System([spec], [], 0.0, 1.0, 0.05, record=["c.n_ticks"]))
+    assert np.array_equal(r.column("c.n_ticks"), closed_form(r.times)[0])

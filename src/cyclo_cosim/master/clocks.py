@@ -124,11 +124,14 @@ class ClockedSlave(FmuInstance):
         clock_vars, clocked = clocks_of(md)
         self.inputs = [v for v in clock_vars if v.causality == "input"]
         self.outputs = [v for v in clock_vars if v.causality == "output"]
-        # clocked outputs the executor reads: value reference -> (model Var, clock names)
-        by_name = {v.name: v for v in model.declared}
-        self.clocked = {by_name[n].vr: (by_name[n], {c.name for c in cs})
-                        for n, cs in clocked.items()
-                        if n in by_name and by_name[n].causality == "output"}
+        # clocked outputs the executor reads: value reference -> (model Var, clock names);
+        # by value reference, so a name-mapped model (FmuModel.renamed) finds them too
+        by_vr = {v.vr: v for v in model.declared}
+        self.clocked = {}
+        for v in md.modelVariables:
+            var = by_vr.get(int(v.valueReference))
+            if v.clocks and var is not None and var.causality == "output":
+                self.clocked[var.vr] = (var, {c.name for c in v.clocks})
         self.kept = {}  # value reference -> value after the last event that set it
         self.schedule = {}  # input clock name -> next tick time
         self.periodic = {}  # input clock name -> (interval, shift, k of the next tick)
