@@ -76,6 +76,7 @@ def test_stair_counts_the_closed_form(fmu1, kind):
     spec = InstanceSpec("m", fmu1("stair", kind), {}, kind,
                         MeSettings("cvode") if kind == "me" else None)
     r = simulate(System([spec], [], 0.0, 5.0, 0.25))
+    assert r.status == "ok" and len(r.times) == 21, r.failure
     assert np.array_equal(r.column("m.counter"), np.floor(r.times + 1e-9) + 1)
 
 

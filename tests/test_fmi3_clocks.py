@@ -103,6 +103,7 @@ def test_clocked_outputs_follow_the_closed_form_schedule(clocks3, step, stop):
 
 def test_a_parameter_moves_the_countdown(clocks3):
     r = simulate(System([InstanceSpec("c", clocks3, {"delay": 0.05})], [], 0.0, 1.0, 0.05))
+    assert r.status == "ok" and len(r.times) == 21, r.failure
     ticks, _, echo = closed_form(r.times, delay=0.05)
     assert np.allclose(r.column("c.echo_time"), echo, rtol=0, atol=1e-12)
 
@@ -162,4 +163,5 @@ def test_inspect_lists_the_clocks(clocks3, capsys):
 def test_a_name_mapped_clocked_output_keeps_its_schedule(clocks3):
     spec = InstanceSpec("c", clocks3, {}, map={"ticks": "n_ticks"})
     r = simulate(System([spec], [], 0.0, 1.0, 0.05, record=["c.n_ticks"]))
+    assert r.status == "ok", r.failure
     assert np.array_equal(r.column("c.n_ticks"), closed_form(r.times)[0])

@@ -12,9 +12,10 @@
  * x (vr 6) = time - start is a continuous output. Closed forms for the test: after the events
  * at t, ticks = #{k >= 0: 0.1 + 0.25 k <= t}, alarms = floor(ticks / 4), echo_time = the
  * largest 0.2 + 0.25 k <= t (or -1).
- * Calls out of sequence (a clock set outside Event Mode, a clocked variable read while its
- * clock is inactive in Event Mode, doStep in Event Mode) print "Illegal call sequence" and
- * return fmi3Error. Stub definitions of the other FMI functions come from stubs.h.
+ * Calls out of sequence (a clock set outside Event Mode, a clocked variable read other than
+ * in Initialization Mode or in Event Mode while its clock is active, doStep in Event Mode)
+ * print "Illegal call sequence" and return fmi3Error: an importer must keep clocked values
+ * from their ticks. Stub definitions of the other FMI functions come from stubs.h.
  */
 #include <stdio.h>
 #include <stdlib.h>
@@ -34,6 +35,14 @@ typedef struct {
 } Inst;
 
 #define I ((Inst *)instance)
+
+/* a clocked variable may be read in Initialization Mode or while its clock is active */
+static int clocked_ok(Inst *c, int active, const char *name) {
+    if (c->state == INIT || c->state == INSTANTIATED || (c->state == EVENT && active)) return 1;
+    fprintf(stderr, "clocks3: Illegal call sequence: %s read while its clock is inactive\n",
+            name);
+    return 0;
+}
 
 static int bad(Inst *c, const char *fn, int ok) {
     if (ok) return 0;
@@ -137,7 +146,6 @@ fmi3Status fmi3GetClock(fmi3Instance instance, const fmi3ValueReference vr[], si
     for (i = 0; i < n; i++) {
         if (vr[i] != 7) { fprintf(stderr, "clocks3: fmi3GetClock of vr %u\n", vr[i]); return fmi3Error; }
         v[i] = I->alarm_active ? fmi3ClockActive : fmi3ClockInactive;
-        I->alarm_active = 0; /* an output clock is reset when it is read */
     }
     return fmi3OK;
 }
@@ -193,11 +201,7 @@ fmi3Status fmi3GetFloat64(fmi3Instance instance, const fmi3ValueReference vr[], 
         switch (vr[i]) {
         case 0: v[i] = I->time; break;
         case 4:
-            if (I->state == EVENT && !I->echo_active) {
-                fprintf(stderr, "clocks3: Illegal call sequence: echo_time read while echo is "
-                        "inactive\n");
-                return fmi3Error;
-            }
+            if (!clocked_ok(I, I->echo_active, "echo_time")) return fmi3Error;
             v[i] = I->echo_time;
             break;
         case 5: v[i] = I->delay; break;
@@ -213,9 +217,13 @@ fmi3Status fmi3GetInt32(fmi3Instance instance, const fmi3ValueReference vr[], si
     size_t i;
     (void)nv;
     for (i = 0; i < n; i++) {
-        if (vr[i] == 2) v[i] = I->ticks;
-        else if (vr[i] == 8) v[i] = I->alarms;
-        else return fmi3Error;
+        if (vr[i] == 2) {
+            if (!clocked_ok(I, I->tick_active, "ticks")) return fmi3Error;
+            v[i] = I->ticks;
+        } else if (vr[i] == 8) {
+            if (!clocked_ok(I, I->alarm_active, "alarms")) return fmi3Error;
+            v[i] = I->alarms;
+        } else return fmi3Error;
     }
     return fmi3OK;
 }
