@@ -197,3 +197,18 @@ fmu = "{fmu1('stair', 'cs')}"
     h = np.array([float(r["ball.h"]) for r in rows])
     assert len(h) == len(ref) and np.max(np.abs(h - ref["h"])) < ME_TOL
     assert rows[-1]["stair.counter"] == "4"
+
+
+def test_a_sweep_runner_preloads_an_fmi1_library(fmu1):
+    """Sweep runners dlopen each FMU before the first run (ModelCache.load_libraries) with
+    the model's own fmpy class (it was FMU3Slave for anything not FMI 2)."""
+    from cyclo_cosim.sweep.runner import ModelCache
+    cache = ModelCache()
+    try:
+        m = cache.get(fmu1("stair", "cs"), "cs")
+        cache.load_libraries({"s": m})
+        r = simulate(System([InstanceSpec("s", m.path, {})], [], 0.0, 2.0, 0.5),
+                     models={"s": m})
+        assert r.status == "ok" and list(r.column("s.counter")) == [1, 1, 2, 2, 3]
+    finally:
+        cache.dispose()

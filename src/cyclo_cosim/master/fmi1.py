@@ -95,9 +95,12 @@ class _Fmi1:
         pass
 
     def _load(self, cls):
+        from . import fmu_log
+
         m = self.model
+        logger = fmu_log.call_logger(self.name) if self.fmi_logging is not None else None
         try:
-            self.slave = m.new_slave(cls, self.name)
+            self.slave = m.new_slave(cls, self.name, logger)
         except FmuError:
             raise
         except Exception as err:
@@ -125,9 +128,7 @@ class Fmi1Slave(_Fmi1, FmuInstance):
     """An FMI 1.0 Co-Simulation instance (``fmiDoStep`` from the stepping kernel)."""
 
     def instantiate(self):
-        from fmpy.fmi1 import FMU1Slave
-
-        self._load(FMU1Slave)
+        self._load(self.model.slave_class())
         self._call("fmiInstantiateSlave", self.slave.instantiate, functions=callbacks(),
                    loggingOn=self.fmi_logging is not None)
         if not self.slave.component:

@@ -356,6 +356,17 @@ class FmuModel:
                 raise FmuError(f"{self.path}: cannot extract ({err})") from None
         return self._unzipdir
 
+    def slave_class(self):
+        """fmpy's Co-Simulation class for this FMI version (FMU1Slave, FMU2Slave, FMU3Slave)."""
+        if self.fmi == 1:
+            from fmpy.fmi1 import FMU1Slave
+            return FMU1Slave
+        if self.fmi == 2:
+            from fmpy.fmi2 import FMU2Slave
+            return FMU2Slave
+        from fmpy.fmi3 import FMU3Slave
+        return FMU3Slave
+
     def new_slave(self, cls, instance_name, call_logger=None):
         """An fmpy slave object for one instance, on this model's one loaded library.
 
@@ -489,13 +500,10 @@ class FmuInstance:
 
     # -- lifecycle -----------------------------------------------------------------------------
     def instantiate(self):
-        from fmpy.fmi2 import FMU2Slave
-        from fmpy.fmi3 import FMU3Slave
-
         from . import fmu_log
 
         m = self.model
-        cls = FMU2Slave if m.fmi == 2 else FMU3Slave
+        cls = m.slave_class()
         on = self.fmi_logging is not None
         try:
             self.slave = m.new_slave(cls, self.name,

@@ -111,13 +111,10 @@ class ModelCache:
 
     def load_libraries(self, models):
         """Extract and dlopen now (before the first run's clock starts)."""
-        from fmpy.fmi2 import FMU2Slave
-        from fmpy.fmi3 import FMU3Slave
-
         for m in {id(m): m for m in models.values()}.values():
             if m.interface == "me":
                 continue  # Model Exchange instances load their library themselves
-            s = m.new_slave(FMU2Slave if m.fmi == 2 else FMU3Slave, "runner-preload")
+            s = m.new_slave(m.slave_class(), "runner-preload")
             m.release_slave(s)
 
     def dispose(self):
