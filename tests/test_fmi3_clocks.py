@@ -7,7 +7,8 @@ tick), with a clocked output each (ticks, echo_time, alarms). The master (master
 enters Event Mode at the ticks, activates the input clocks, reads the output clock and keeps
 the clocked outputs; a row at t holds the values after the events at t. Closed forms:
 ticks(t) = #{k >= 0: 0.1 + 0.25 k <= t}, alarms = floor(ticks / 4), echo_time(t) = the last
-0.1 + 0.25 k + delay <= t (or -1).
+0.1 + 0.25 k + delay <= t (or -1); flag (not clocked) turns true at the FMU's own time event
+(nextEventTime) at flag_at.
 
 What it cannot honour is refused before anything is instantiated, naming the clocks: clocks
 without Event Mode (run that way, every clocked output would stay frozen while the run reports
@@ -98,7 +99,18 @@ def test_clocked_outputs_follow_the_closed_form_schedule(clocks3, step, stop):
     assert np.array_equal(r.column("c.alarms"), alarms)
     assert np.allclose(r.column("c.echo_time"), echo, rtol=0, atol=1e-12)
     assert np.allclose(r.column("c.x"), r.times, rtol=0, atol=1e-12)  # not clocked
+    # the FMU's own time event (nextEventTime 0.6), on or off the communication grid
+    assert np.array_equal(r.column("c.flag"), (r.times >= 0.6 - 1e-12).astype(float))
     assert r.column("c.ticks")[-1] > 4  # the schedule was exercised, alarms included
+
+
+def test_a_time_event_inside_a_step_splits_it(clocks3):
+    """flag_at = 0.33 lies inside the step 0.3 -> 0.4: doStep(0.3, 0.03), the event, then
+    doStep(0.33, 0.07); x (= time) shows the FMU stayed on the master's time."""
+    r = simulate(System([InstanceSpec("c", clocks3, {"flag_at": 0.33})], [], 0.0, 1.0, 0.1))
+    assert r.status == "ok", r.failure
+    assert list(r.column("c.flag")) == [0.0] * 4 + [1.0] * 7
+    assert np.allclose(r.column("c.x"), r.times, rtol=0, atol=1e-12)
 
 
 def test_a_parameter_moves_the_countdown(clocks3):

@@ -9,7 +9,8 @@
  *  - echo  (vr 3): countdown input clock; on activation echo_time = time (vr 4);
  *  - alarm (vr 7): triggered output clock, active in the Event Mode of every 4th tick
  *    (fmi3GetClock), counting alarms (vr 8).
- * x (vr 6) = time - start is a continuous output. Closed forms for the test: after the events
+ * x (vr 6) = time - start is a continuous output; flag (vr 10, not clocked) turns true at the
+ * FMU's own time event at flag_at (vr 9, nextEventTime of fmi3UpdateDiscreteStates). Closed forms for the test: after the events
  * at t, ticks = #{k >= 0: 0.1 + 0.25 k <= t}, alarms = floor(ticks / 4), echo_time = the
  * largest 0.2 + 0.25 k <= t (or -1).
  * Calls out of sequence (a clock set outside Event Mode, a clocked variable read other than
@@ -32,6 +33,8 @@ typedef struct {
     int tick_active, echo_active, alarm_active, echo_pending;
     int ticks, alarms;
     double echo_time;
+    double flag_at;
+    int flag;
 } Inst;
 
 #define I ((Inst *)instance)
@@ -71,6 +74,7 @@ fmi3Instance fmi3InstantiateCoSimulation(
     c->event_mode_used = eventMode;
     c->delay = 0.1;
     c->echo_time = -1.0;
+    c->flag_at = 0.6;
     c->state = INSTANTIATED;
     return c;
 }
@@ -118,12 +122,13 @@ fmi3Status fmi3UpdateDiscreteStates(fmi3Instance instance, fmi3Boolean *needed,
         if (I->ticks % 4 == 0) { I->alarm_active = 1; I->alarms += 1; }
     }
     if (I->echo_active == 1) { I->echo_active = 2; I->echo_time = I->time; }
+    if (!I->flag && I->time >= I->flag_at - 1e-12) I->flag = 1; /* the time event */
     *needed = fmi3False;
     *term = fmi3False;
     *nominalsChanged = fmi3False;
     *valuesChanged = fmi3False;
-    *nextDefined = fmi3False;
-    *next = 0.0;
+    *nextDefined = I->flag ? fmi3False : fmi3True;
+    *next = I->flag ? 0.0 : I->flag_at;
     return fmi3OK;
 }
 
@@ -205,6 +210,7 @@ fmi3Status fmi3GetFloat64(fmi3Instance instance, const fmi3ValueReference vr[], 
             v[i] = I->echo_time;
             break;
         case 5: v[i] = I->delay; break;
+        case 9: v[i] = I->flag_at; break;
         case 6: v[i] = I->time - I->start; break;
         default: return fmi3Error;
         }
@@ -228,13 +234,25 @@ fmi3Status fmi3GetInt32(fmi3Instance instance, const fmi3ValueReference vr[], si
     return fmi3OK;
 }
 
+fmi3Status fmi3GetBoolean(fmi3Instance instance, const fmi3ValueReference vr[], size_t n,
+                          fmi3Boolean v[], size_t nv) {
+    size_t i;
+    (void)nv;
+    for (i = 0; i < n; i++) {
+        if (vr[i] != 10) return fmi3Error;
+        v[i] = I->flag ? fmi3True : fmi3False;
+    }
+    return fmi3OK;
+}
+
 fmi3Status fmi3SetFloat64(fmi3Instance instance, const fmi3ValueReference vr[], size_t n,
                           const fmi3Float64 v[], size_t nv) {
     size_t i;
     (void)nv;
     for (i = 0; i < n; i++) {
-        if (vr[i] != 5 || (I->state != INSTANTIATED && I->state != INIT)) return fmi3Error;
-        I->delay = v[i];
+        if ((vr[i] != 5 && vr[i] != 9) || (I->state != INSTANTIATED && I->state != INIT))
+            return fmi3Error;
+        if (vr[i] == 5) I->delay = v[i]; else I->flag_at = v[i];
     }
     return fmi3OK;
 }
@@ -251,6 +269,7 @@ fmi3Status fmi3Reset(fmi3Instance instance) {
     I->event_mode_used = em;
     I->delay = 0.1;
     I->echo_time = -1.0;
+    I->flag_at = 0.6;
     return fmi3OK;
 }
 

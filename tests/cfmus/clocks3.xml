@@ -25,6 +25,10 @@
       description="output clock: ticks with every 4th tick"/>
     <Int32 name="alarms" valueReference="8" causality="output" variability="discrete"
       clocks="7" initial="exact" start="0" description="number of alarm ticks"/>
+    <Float64 name="flag_at" valueReference="9" causality="parameter" variability="fixed"
+      start="0.6" description="time of the FMU's own time event"/>
+    <Boolean name="flag" valueReference="10" causality="output" variability="discrete"
+      initial="exact" start="false" description="true from the time event at flag_at on (not clocked)"/>
   </ModelVariables>
   <ModelStructure>
     <Output valueReference="2"/>
@@ -32,6 +36,7 @@
     <Output valueReference="6"/>
     <Output valueReference="7"/>
     <Output valueReference="8"/>
+    <Output valueReference="10"/>
     <InitialUnknown valueReference="7"/>
   </ModelStructure>
 </fmiModelDescription>

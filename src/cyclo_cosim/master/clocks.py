@@ -39,6 +39,7 @@ from .fmu_instance import FmuCallError, FmuInstance
 
 PERIODIC = ("constant", "fixed")
 TOL = 1e-9  # s, relative to 1 + |t|: an event this close to a time is at that time
+MAX_EVENTS_PER_STEP = 100_000
 
 
 def _close(a, b):
@@ -138,7 +139,7 @@ class ClockedSlave(FmuInstance):
         self.next_time_event = None
         self.start = 0.0
         self.time = 0.0
-        self.events = 0  # events handled (sidecar/tests)
+        self.events = 0  # events handled (tests)
 
     # -- lifecycle -----------------------------------------------------------------------------
     def enter_initialization(self, start, stop):
@@ -214,7 +215,7 @@ class ClockedSlave(FmuInstance):
         """Step from communication point t to t1 through every event in (t, t1]; True when
         the FMU asks to terminate (at ``self.time``); FmuCallError on failure."""
         time = t
-        while True:
+        for _ in range(MAX_EVENTS_PER_STEP):
             te, due = self._next_event()
             if te is None or (te > t1 and not _close(te, t1)):
                 break
@@ -227,6 +228,9 @@ class ClockedSlave(FmuInstance):
             time = max(te, time)
             if self._event(time, due):
                 return True
+        else:
+            raise FmuCallError(self.name, f"more than {MAX_EVENTS_PER_STEP} clock events in the "
+                               f"step {t!r} -> {t1!r} (a countdown of interval 0 in a loop?)")
         if t1 > time and not _close(time, t1):
             done, needed = self._step(time, t1)
             if done:
