@@ -17,9 +17,13 @@ and ``run`` checks all of it before instantiating anything. The checks:
   error in both modes;
 * the shared library for this platform exists and exports every function fmpy binds when it
   loads it (an ELF's dynamic symbol table, read with pyelftools; other formats: presence only);
-* the GUID (FMI 2) / instantiationToken (FMI 3) appears in the library when the library
+* the GUID (FMI 1, 2) / instantiationToken (FMI 3) appears in the library when the library
   holds GUID-like strings at all (as every FMU built here does): a mismatch would make
-  instantiate return NULL.
+  instantiate return NULL;
+* what the master cannot run (``interface_problems``, not cached: it reads only the
+  modelDescription already in memory): the clocks of an FMI 3 Co-Simulation FMU it cannot
+  honour (``clocks.unsupported``: clocks without Event Mode would leave every clocked output
+  frozen), each refused naming the clocks.
 
 Results are cached per file content (sha256), fmpy version and platform under
 ``$XDG_CACHE_HOME/cyclo-cosim/fmu-checks``: a file checked once need not be parsed again.
@@ -37,28 +41,33 @@ from ..atomic import atomic_path
 
 MAX_UNPACKED_BYTES = 1 << 30  # 1 GiB: what one FMU may take on disk once unpacked
 MAX_ENTRIES = 100_000
-CHECK_VERSION = 3  # bump when the checks change: invalidates the cache
+CHECK_VERSION = 4  # bump when the checks change: invalidates the cache
 
 _GUID_RE = re.compile(rb"\{?[0-9a-fA-F]{8}-[0-9a-fA-F]{4}-[0-9a-fA-F]{4}-[0-9a-fA-F]{4}-"
                       rb"[0-9a-fA-F]{12}\}?")
 
 
-def required_functions(fmi: int, interface: str = "cs") -> list[str]:
-    """The C functions fmpy resolves when it loads the library (all of them, or it fails)."""
+def required_functions(fmi: int, interface: str = "cs", identifier: str = "") -> list[str]:
+    """The C functions fmpy resolves when it loads the library (all of them, or it fails).
+    FMI 1.0 names carry the model identifier: ``ID_fmiDoStep`` for fmpy's ``fmi1DoStep``."""
+    from fmpy.fmi1 import FMU1Model, FMU1Slave
     from fmpy.fmi2 import FMU2Model, FMU2Slave
     from fmpy.fmi3 import FMU3Model, FMU3Slave
 
-    cls = {(2, "cs"): FMU2Slave, (2, "me"): FMU2Model,
-           (3, "cs"): FMU3Slave, (3, "me"): FMU3Model}[(fmi, interface)]
+    cls = {(1, "cs"): FMU1Slave, (1, "me"): FMU1Model, (2, "cs"): FMU2Slave,
+           (2, "me"): FMU2Model, (3, "cs"): FMU3Slave, (3, "me"): FMU3Model}[(fmi, interface)]
     prefix = f"fmi{fmi}"
-    return sorted(n for n, _ in inspect.getmembers(cls) if n.startswith(prefix))
+    names = sorted(n for n, _ in inspect.getmembers(cls) if n.startswith(prefix))
+    if fmi == 1:
+        names = [f"{identifier}_fmi{n[len(prefix):]}" for n in names]
+    return names
 
 
 def library_path(fmi: int, identifier: str) -> str:
     """The zip entry fmpy loads on this platform."""
     from fmpy import platform, platform_tuple, sharedLibraryExtension
 
-    plat = platform if fmi == 2 else platform_tuple
+    plat = platform if fmi < 3 else platform_tuple
     return f"binaries/{plat}/{identifier}{sharedLibraryExtension}"
 
 
@@ -144,13 +153,14 @@ def binary_problems(zf: zipfile.ZipFile, fmi: int, identifier: str, token: str,
     out = []
     symbols = _exported_symbols(data)
     if symbols is not None:
-        missing = [f for f in required_functions(fmi, interface) if f not in symbols]
+        missing = [f for f in required_functions(fmi, interface, identifier)
+                   if f not in symbols]
         if missing:
             out.append(f"{lib} does not export {', '.join(missing)}")
     guids = {g.strip(b"{}").lower() for g in _GUID_RE.findall(data)}
     want = token.strip("{}").lower().encode()
     if guids and want not in guids:
-        what = "guid" if fmi == 2 else "instantiationToken"
+        what = "guid" if fmi < 3 else "instantiationToken"
         out.append(f"{lib} was built for another modelDescription: its {what} "
                    f"'{token}' is not in the binary, which holds "
                    f"{', '.join(sorted(g.decode() for g in guids))}")
@@ -186,6 +196,24 @@ def _cache_file(model):
     return os.path.join(base, "cyclo-cosim", "fmu-checks", key + ".json")
 
 
+def interface_problems(model) -> list[str]:
+    """What the master cannot run for the FMI version and interface of ``model``: the clocks
+    of an FMI 3 Co-Simulation FMU that ``clocks.ClockedSlave`` cannot honour (no Event Mode,
+    tunable/changing/triggered input clocks, clocked inputs or arrays), each naming them."""
+    from . import clocks as clock_support
+
+    if getattr(model, "fmi", None) == 3 and getattr(model, "interface", "cs") == "me":
+        clock_vars, clocked = clock_support.clocks_of(model.md)
+        if clock_vars or clocked:
+            names = [v.name for v in clock_vars] or sorted({c.name for cs in clocked.values()
+                                                            for c in cs})
+            return [f"FMI 3 Model Exchange with clocks is not supported: clock(s) "
+                    f"{', '.join(names)} (run its Co-Simulation interface if it has one)"]
+    if not clock_support.uses_clocks(model):
+        return []
+    return clock_support.unsupported(model)
+
+
 def problems(model) -> list[str]:
     """Every static problem of ``model`` (an ``FmuModel``), as one line each; [] = fine."""
     return check(model)[0]
@@ -194,10 +222,12 @@ def problems(model) -> list[str]:
 def check(model, strict=True) -> tuple[list[str], list[str]]:
     """(problems, warnings) of ``model``. ``strict=False`` turns the modelDescription's
     validation problems into warnings; the archive, the binary, its exported functions, the
-    GUID/instantiationToken and the variable names are checked in both modes (and the
-    variables a scenario uses are checked against its connections by ``graph``)."""
+    GUID/instantiationToken, the variable names and what the master cannot run
+    (``interface_problems``) are checked in both modes (and the variables a scenario uses are
+    checked against its connections by ``graph``)."""
     found = _found(model)
-    errors, warnings = list(found["errors"]), list(found["warnings"])
+    errors = interface_problems(model) + list(found["errors"])
+    warnings = list(found["warnings"])
     if strict:
         errors += found["description"]
     else:
@@ -207,6 +237,7 @@ def check(model, strict=True) -> tuple[list[str], list[str]]:
 
 
 def _found(model) -> dict:
+    """The problems of the file (zip, binary, modelDescription), cached per content."""
     cache = _cache_file(model)
     try:
         with open(cache) as f:
@@ -219,7 +250,7 @@ def _found(model) -> dict:
     with zipfile.ZipFile(model.path) as zf:
         errors = zip_problems(zf, warnings)
         if not errors:  # the binary's bytes can be trusted only in a sound zip
-            token = model.md.guid if model.fmi == 2 else model.md.instantiationToken
+            token = model.md.guid if model.fmi < 3 else model.md.instantiationToken
             errors += binary_problems(zf, model.fmi, model.identifier, token or "",
                                       model.interface)
     errors += name_problems(model)
