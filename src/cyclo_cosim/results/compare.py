@@ -96,16 +96,20 @@ def read_table(path):
     """A wide CSV as a pandas DataFrame with a numeric, non-decreasing ``time`` column."""
     import pandas as pd
 
-    from .files import verify
+    from .files import result_format, verify
+    from .formats import read_frame
 
     path = Path(path)
     if not path.is_file():
         raise CompareError(f"{path}: no such file")
     verify(path)  # a CSV beside a sidecar must be the one the sidecar describes
-    try:
-        df = pd.read_csv(path)
-    except Exception as err:  # pandas raises many types for malformed files
-        raise CompareError(f"{path}: cannot read as CSV ({err})") from None
+    if result_format(path, reading=True) != "csv":  # .parquet / .mat (results/formats.py)
+        df = read_frame(path)
+    else:
+        try:
+            df = pd.read_csv(path)
+        except Exception as err:  # pandas raises many types for malformed files
+            raise CompareError(f"{path}: cannot read as CSV ({err})") from None
     if "time" not in df.columns:
         raise CompareError(f"{path}: no 'time' column (columns: {', '.join(map(str, df.columns[:8]))})")
     if len(df) == 0:

@@ -49,6 +49,7 @@ import numpy as np
 
 from ..atomic import OutputError, _MODE, atomic_path, write_atomic
 from ..errors import CliError
+from . import formats
 
 FORMAT = "cyclo-cosim-results/1"
 CHUNK_ROWS = 4096  # rows formatted at a time: bounded memory whatever the run's length
@@ -78,6 +79,7 @@ def check_output(csv_path, probe=True) -> tuple[Path, Path]:
     if csv_path.suffix.lower() == ".json" or side == csv_path:
         raise OutputError(f"{csv_path}: the sidecar is the CSV's path with .json, which would "
                           "overwrite the CSV; give the CSV a .csv name")
+    result_format(csv_path)  # .csv, .parquet or .mat; any other name is refused
     for p in (csv_path, side):
         _check_target(p)
     parent = csv_path.parent if str(csv_path.parent) else Path(".")
@@ -152,6 +154,34 @@ def _check_target(p: Path):
     if not stat.S_ISREG(st.st_mode):
         raise OutputError(f"{p}: is not a regular file (a device, FIFO or socket); results "
                           "are written only to regular files, and this one is never replaced")
+
+
+# -- formats ---------------------------------------------------------------------------------
+FORMATS = {".csv": "csv", ".parquet": "parquet", ".mat": "mat"}  # docs/results.md
+
+
+def result_format(path, reading=False) -> str:
+    """``csv``, ``parquet`` or ``mat`` from the file name; ``OutputError`` (exit 2) for any
+    other suffix, so ``-o out.h5`` never gets CSV text under a name that promises HDF5. When
+    ``reading``, a name without a known suffix is read as CSV (tables from other tools)."""
+    fmt = FORMATS.get(Path(path).suffix.lower())
+    if fmt is None:
+        if reading:
+            return "csv"
+        raise OutputError(f"{path}: unknown result format "
+                          f"'{Path(path).suffix or '(no suffix)'}'; name the output .csv, "
+                          ".parquet or .mat")
+    return fmt
+
+
+def _encoded(result, fmt):
+    """The result file's bytes in pieces: CSV streamed a few thousand rows at a time, Parquet
+    and MAT made in memory (``formats``)."""
+    if fmt == "csv":
+        for text in _chunks(result):
+            yield text.encode()
+    else:
+        yield formats.encode(result, fmt)
 
 
 # -- CSV text ----------------------------------------------------------------------------------
@@ -297,13 +327,15 @@ def write(csv_path, result, scenario=None):
     try:
         with _tmp_beside(csv_path) as (cfd, ctmp), _tmp_beside(side) as (sfd, stmp):
             h, size = hashlib.sha256(), 0
-            for text in _chunks(result):
-                data = text.encode()
+            fmt = result_format(csv_path)
+            for data in _encoded(result, fmt):
                 h.update(data)
                 size += len(data)
                 _write_all(cfd, data)
             meta = sidecar(result, scenario)
             meta.update(csv_sha256=h.hexdigest(), csv_bytes=size)
+            if fmt != "csv":  # csv_sha256/csv_bytes then describe the Parquet/MAT file
+                meta["file_format"] = fmt
             _write_all(sfd, (json.dumps(meta, indent=2) + "\n").encode())
             for fd, tmp in ((cfd, ctmp), (sfd, stmp)):
                 os.fchmod(fd, _MODE)
@@ -408,10 +440,14 @@ def verify(csv_path, required=False) -> dict | None:
 
 
 def read(csv_path, check=True):
-    """(columns, times, data) from a result CSV, values exactly as written; the pair is
-    verified against its sidecar first (``check``)."""
+    """(columns, times, data) from a result file (CSV, Parquet or MAT), values exactly as
+    written; the pair is verified against its sidecar first (``check``)."""
     if check:
         verify(csv_path)
+    if result_format(csv_path, reading=True) != "csv":
+        df = formats.read_frame(csv_path)
+        return list(df.columns[1:]), df["time"].to_numpy(float), \
+            df.iloc[:, 1:].to_numpy(float).reshape(len(df), -1)
     with open(csv_path, newline="") as f:
         reader = csv.reader(f)
         header = next(reader)
@@ -421,17 +457,22 @@ def read(csv_path, check=True):
 
 
 def read_csv(path):
-    """Any result CSV as a DataFrame (needs a time column and two rows)."""
+    """Any result file (CSV, Parquet, MAT by its suffix) as a DataFrame (needs a time column
+    and two rows); ``df.attrs["sidecar"]`` is its sidecar (None without one)."""
     import pandas as pd
 
     path = Path(path)
     if not path.is_file():
         raise CliError(f"{path}: result file not found")
-    verify(path)  # refuse a CSV that does not match its sidecar (truncated, another run)
-    try:
-        df = pd.read_csv(path)
-    except (pd.errors.ParserError, pd.errors.EmptyDataError, UnicodeDecodeError) as err:
-        raise CliError(f"{path}: not a readable CSV ({err})") from None
+    meta = verify(path)  # refuse a file that does not match its sidecar (truncated, another run)
+    if result_format(path, reading=True) != "csv":
+        df = formats.read_frame(path)
+    else:
+        try:
+            df = pd.read_csv(path)
+        except (pd.errors.ParserError, pd.errors.EmptyDataError, UnicodeDecodeError) as err:
+            raise CliError(f"{path}: not a readable CSV ({err})") from None
+    df.attrs["sidecar"] = meta
     if "time" not in df.columns:
         raise CliError(f"{path}: no 'time' column (not a cyclo-cosim result?)")
     if len(df) < 2:
