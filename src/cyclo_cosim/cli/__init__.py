@@ -32,6 +32,7 @@ COMMANDS = [
     "compare_runs",
     "init",
     "where",
+    "view",
 ]
 
 EPILOG = """\

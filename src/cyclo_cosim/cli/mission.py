@@ -22,6 +22,7 @@ def register(sub):
                    help="replace an instance's FMU, e.g. ctrl_aerial=fmus/fmi2/nmpc.fmu")
     p.add_argument("--step", type=float, help="communication step (s)")
     p.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
+    p.add_argument("--no-view", action="store_true", help="skip the HTML view (DIR/view.html)")
     p.add_argument("--kernel", choices=["auto", "c", "python"], default="auto",
                    help="stepping loop (see `cyclo-cosim run --help`)")
     from .run import add_run_options
@@ -78,6 +79,9 @@ def run(args):
         print(f"  [{'ok' if row.passed else 'FAIL'}] {row.criterion}: {row.value:.4g} "
               f"(limit {row.limit:g})")
     print(f"result     {csv_path}\nsidecar    {side}\nlog        {out / 'mission.log'}")
+    if not args.no_view:
+        from .view import make_view
+        paths["view"] = make_view([csv_path], out / "view.html")
     for name, p in paths.items():
         print(f"{name:10s} {p}")
     ok = criteria.passed(checks)

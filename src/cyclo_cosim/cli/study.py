@@ -50,6 +50,7 @@ def register(sub):
                    help="--tradeoff: NMPC sweep parameter (repeatable; default "
                    "ctrl_aerial.w_pos_xy x ctrl_aerial.w_thrust, 3 x 3)")
     p.add_argument("--stop", type=float, help="--tradeoff: stop time of every run (default 70 s)")
+    p.add_argument("--no-view", action="store_true", help="skip the HTML view (DIR/view.html)")
     p.add_argument("--workers", type=int, default=2, help="--tradeoff: Dask worker processes "
                    "(default 2)")
     p.set_defaults(func=run)
@@ -77,6 +78,10 @@ def run(args):
     print(f"\nwritten to {args.output}/ (comparison.md, comparison.csv, tracking_xyz.png, "
           f"errors_xyz.png, aerial_xyz.png, path3d.png, steps.png, pid.csv, nmpc.csv, "
           f"steps/{extra})")
+    if not args.no_view:
+        from .view import make_view
+        out = Path(args.output)
+        print(f"view       {make_view([out / 'pid.csv', out / 'nmpc.csv'], out / 'view.html', diff=True)}")
     return 0
 
 

@@ -28,6 +28,7 @@ def register(sub):
     p.add_argument("scenario", help="scenario file (.toml, .ssp or .ssd) or a sweep file "
                    "(TOML with a [sweep] table)")
     add_design_options(p)
+    p.add_argument("--no-view", action="store_true", help="skip the HTML view (DIR/view.html)")
     add_run_options(p, output_help="output directory (default: results/sweep_<scenario>)",
                     quiet_help="no progress bar, no table")
     p.set_defaults(func=run)
@@ -68,4 +69,7 @@ def run(args):
           + ", ".join(f"{n} {k}" for k, n in sorted(counts.items()))
           + f" -> {out / 'summary.csv'}, {out / 'summary.parquet'}"
           + ("" if df.attrs.get("keep_csv") else " (no per-run CSVs: --keep-csv)"))
+    if not args.no_view:
+        from .view import make_view
+        print(f"view       {make_view([out], out / 'view.html')}")
     return 0 if (df["status"] == "ok").all() else 1

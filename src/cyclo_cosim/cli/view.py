@@ -1,0 +1,89 @@
+"""``cyclo-cosim view RESULT|RUN_DIR|SWEEP_DIR [more ...] [-o view.html] [--open]``: one
+self-contained HTML page to look at results in a browser, offline (docs/view.md).
+
+A result file (.csv, .parquet or .mat with its sidecar) or a run directory (every result file
+with a sidecar in it, e.g. results/mission, or a study's pid.csv and nmpc.csv): every recorded
+signal, one panel per instance and unit, units from the FMUs, a signal picker, zoom linked along
+time; several results are overlaid, and --diff adds a switch to their differences to the first.
+A mission result also gets the mode/phase timeline and the 3-D path against the reference.
+A sweep directory (summary.csv + sweep.json): a sortable, filterable table of the runs, a
+heatmap for 2-D grids, a scatter matrix of parameters against metrics for Monte Carlo.
+
+Default output: RESULT_view.html beside a single file, DIR/view.html for a directory, view.html
+in the working directory for several inputs. mission, study and sweep write DIR/view.html by
+default (--no-view skips it).
+"""
+import sys
+from pathlib import Path
+
+
+def register(sub):
+    p = sub.add_parser("view", help="interactive HTML page of results, comparisons or a "
+                       "sweep (offline, one file)", description=__doc__)
+    p.add_argument("paths", nargs="+", metavar="PATH", help="result file, run directory or "
+                   "sweep directory")
+    p.add_argument("-o", "--output", metavar="HTML", help="page to write (see above)")
+    p.add_argument("--open", action="store_true", help="open the page in the web browser")
+    p.add_argument("--diff", action="store_true", help="several runs: also their differences "
+                   "to the first (a switch on the page)")
+    p.add_argument("--max-points", type=int, default=None, metavar="N",
+                   help="points per signal on the page (default 3000; the files are not "
+                   "changed)")
+    p.set_defaults(func=run)
+
+
+def default_output(paths) -> Path:
+    if len(paths) == 1:
+        p = Path(paths[0])
+        return p / "view.html" if p.is_dir() else p.with_name(f"{p.stem}_view.html")
+    return Path("view.html")
+
+
+def make_view(paths, output, diff=False, max_points=None) -> Path:
+    """Write the page of ``paths`` to ``output``; returns its path."""
+    from ..errors import CliError
+    from ..results import view
+    from ..results.view_sweep import sweep_page
+
+    paths = [Path(p) for p in paths]
+    output = Path(output)
+    if output.suffix.lower() not in (".html", ".htm"):
+        raise CliError(f"{output}: the page is HTML; name it .html")
+    sweeps = [p for p in paths if view.is_sweep_dir(p)]
+    if sweeps:
+        if len(paths) > 1:
+            raise CliError(f"{sweeps[0]}: a sweep directory is viewed on its own")
+        return view.write(output, sweep_page(sweeps[0]))
+    if max_points is not None and max_points < 10:
+        raise CliError(f"--max-points must be at least 10, got {max_points}")
+    runs = view.load_runs(paths)
+    extras = _mission_extras(runs)
+    return view.write(output, view.run_page(runs, extras, diff=diff,
+                                            max_points=max_points or view.MAX_POINTS))
+
+
+def _mission_extras(runs):
+    from ..vehicle.columns import mission_columns
+    from ..vehicle.view import has_mission_columns, mission_extras
+
+    cols = mission_columns()
+    if not any(has_mission_columns(r.df, cols) for r in runs):
+        return None
+    from ..errors import CosimError
+    from ..vehicle.criteria import mission_waypoints
+    try:
+        waypoints = mission_waypoints()[0]
+    except CosimError:  # a project without the FSM's waypoints: the path without them
+        waypoints = ()
+    return mission_extras(runs, cols, waypoints)
+
+
+def run(args):
+    out = Path(args.output) if args.output else default_output(args.paths)
+    path = make_view(args.paths, out, diff=args.diff, max_points=args.max_points)
+    print(f"view       {path} ({path.stat().st_size / 1e6:.1f} MB)")
+    if args.open:
+        import webbrowser
+        if not webbrowser.open(path.resolve().as_uri()):
+            print(f"cyclo-cosim view: no web browser found; open {path}", file=sys.stderr)
+    return 0
