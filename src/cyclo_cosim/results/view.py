@@ -200,7 +200,11 @@ def signals_figure(runs, extras=None, diff=False, max_points=MAX_POINTS):
     total = sum(heights) + 40 * nrows + 80
     fig = make_subplots(rows=nrows, cols=1, shared_xaxes=True, row_heights=heights,
                         vertical_spacing=min(0.3 / max(nrows - 1, 1), 36 / total))
-    traces = []  # per trace: {"kind", "signal", "run"}
+    traces = []  # per trace: {"kind", "signal", "run", "panel"}
+    panels = [{"row": r, "height": h, "timeline": r <= len(tl_rows),
+               "legend": None if r <= len(tl_rows) else
+               ("legend" if r == len(tl_rows) + 1 else f"legend{r - len(tl_rows)}")}
+              for r, h in enumerate(heights, start=1)]
     for r, name in enumerate(tl_rows, start=1):
         segs = extras.timeline[name]
         fig.add_trace(go.Bar(
@@ -210,7 +214,7 @@ def signals_figure(runs, extras=None, diff=False, max_points=MAX_POINTS):
             hovertext=[f"{s.text}: {s.start:g} - {s.stop:g} s" for s in segs],
             hoverinfo="text", showlegend=False, name=name), row=r, col=1)
         fig.update_yaxes(fixedrange=True, row=r, col=1)
-        traces.append({"kind": "timeline"})
+        traces.append({"kind": "timeline", "panel": r - 1})
     t0 = runs[0].df["time"].to_numpy(float)
     for g, (inst, unit, cols) in enumerate(groups):
         row = len(tl_rows) + g + 1
@@ -246,7 +250,8 @@ def signals_figure(runs, extras=None, diff=False, max_points=MAX_POINTS):
                         + (f" {html.escape(unit)}" if unit not in ("", "?") else "")
                         + "<extra>" + html.escape(desc[:60]) + "</extra>"),
                         row=row, col=1)
-                    traces.append({"kind": kind, "signal": col, "run": run.label})
+                    traces.append({"kind": kind, "signal": col, "run": run.label,
+                                   "panel": row - 1})
         fig.update_yaxes(title_text=_axis_title(inst, unit), title_font_size=11, row=row, col=1)
     # one legend per panel, beside it
     for g in range(len(groups)):
@@ -255,17 +260,18 @@ def signals_figure(runs, extras=None, diff=False, max_points=MAX_POINTS):
         key = "legend" if g == 0 else f"legend{g + 1}"
         fig.layout[key] = dict(y=top, yanchor="top", x=1.01, xanchor="left",
                                font=dict(size=10), tracegroupgap=0)
-    for s in extras.bands:
-        fig.add_vrect(x0=s.start, x1=s.stop, fillcolor=s.color, opacity=0.08, line_width=0,
-                      layer="below", row="all", col=1)
+    for s in extras.bands:  # on the paper's full height: they stay put when panels fold
+        fig.add_shape(type="rect", xref="x", yref="paper", x0=s.start, x1=s.stop, y0=0, y1=1,
+                      fillcolor=s.color, opacity=0.07, line_width=0, layer="below")
     fig.update_xaxes(showgrid=True, gridcolor="#e5e5e5", showline=True, linecolor="#888",
                      ticks="outside")
     fig.update_yaxes(showgrid=True, gridcolor="#e5e5e5", showline=True, linecolor="#888",
                      zeroline=False)
     fig.update_xaxes(title_text="time [s]", row=nrows, col=1)
     fig.update_layout(height=total, margin=dict(l=80, r=230, t=30, b=50),
-                      plot_bgcolor="white", hovermode="x unified", barmode="overlay",
-                      uirevision="keep")
+                      plot_bgcolor="rgba(0,0,0,0)", hovermode="x unified", barmode="overlay",
+                      uirevision="keep", showlegend=True)
+    fig._cyclo_panels = panels  # noqa: SLF001  (read by run_page for the page's JavaScript)
     return fig, traces
 
 
@@ -282,7 +288,8 @@ def run_page(runs, extras=None, diff=False, max_points=MAX_POINTS, title=None) -
                 signals[col] = {"name": col, "instance": col.split(".", 1)[0] if "." in col
                                 else "(no instance)", "unit": run.signals.unit(col),
                                 "description": run.signals.descriptions.get(col, "")}
-    meta = {"traces": traces, "signals": list(signals.values()),
+    meta = {"traces": traces, "signals": list(signals.values()), "panels": fig._cyclo_panels,
+            "gap": 40, "margin": 80,
             "runs": [r.label for r in runs], "diff": diff and len(runs) > 1}
     title = title or "cyclo-cosim view: " + ", ".join(r.label for r in runs)
     head = [_run_summary(r, max_points) for r in runs] + \
@@ -383,7 +390,31 @@ PICKER_JS = r"""
     const vis = meta.traces.map(t => t.kind === 'timeline' ? true :
       (shown.has(t.signal) && t.kind === mode));
     Plotly.restyle(gd, {visible: vis});
+    layoutPanels(vis);
     document.getElementById('picker-count').textContent = shown.size + ' of ' + meta.signals.length;
+  }
+  function layoutPanels(vis) {
+    // a panel whose traces are all hidden folds away; the lowest shown panel gets the time axis
+    const on = meta.panels.map(p => p.timeline);
+    meta.traces.forEach((t, i) => { if (vis[i] && !t.timeline && t.kind !== 'timeline') on[t.panel] = true; });
+    const rows = meta.panels.filter((p, i) => on[i]);
+    const px = rows.reduce((a, p) => a + p.height, 0) + meta.gap * Math.max(rows.length - 1, 0);
+    const upd = {height: px + meta.margin}, last = rows.length ? rows[rows.length - 1].row : 0;
+    let top = px;
+    meta.panels.forEach((p, i) => {
+      const n = p.row === 1 ? '' : p.row, show = on[i];
+      upd['yaxis' + n + '.visible'] = show;
+      upd['xaxis' + n + '.visible'] = show;
+      upd['xaxis' + n + '.showticklabels'] = p.row === last;
+      upd['xaxis' + n + '.title.text'] = p.row === last ? 'time [s]' : '';
+      if (!show) { upd['yaxis' + n + '.domain'] = [0, 0.0001]; return; }
+      const hi = top / px, lo = (top - p.height) / px;
+      upd['yaxis' + n + '.domain'] = [Math.max(lo, 0), Math.min(hi, 1)];
+      if (p.legend) upd[p.legend + '.y'] = Math.min(hi, 1);
+      top -= p.height + meta.gap;
+    });
+    gd.style.height = upd.height + 'px';
+    Plotly.relayout(gd, upd);
   }
   document.getElementById('picker-count').textContent = shown.size + ' of ' + meta.signals.length;
   window.cycloView = {apply: apply, shown: shown};
