@@ -69,6 +69,7 @@ def run(args):
               file=sys.stderr)
         return 1
     df = result.frame()
+    df.attrs["sidecar"] = {"fmus": result.fmus}  # the plots' axis units (results/units.py)
     paths, checks = make_report(df, mission_columns(), out, csv_path, True, not args.no_plots)
     sim_t = result.stop - result.start
     print(f"mission: {result.steps} steps of {result.step:g} s ({sim_t:g} s simulated) in "

@@ -132,6 +132,16 @@ def _safe(name):
     return "".join(c if c.isalnum() or c in "._-" else "_" for c in name)
 
 
+def _signal_label(frames, signal):
+    """``signal [unit]``, the unit from the first run's sidecar or file (``results.units``);
+    the name alone when no run says its unit, or the runs disagree."""
+    from .units import for_frame
+
+    found = {for_frame(df).unit(signal) for df in frames.values()}
+    found.discard(None)
+    return f"{signal} [{found.pop()}]" if len(found) == 1 and "" not in found else signal
+
+
 def plot_overlay(frames: dict, spec: StepSpec | None, signal: str, path: Path, source=""):
     """``signal`` of every run (label -> DataFrame) against time, with the reference."""
     import matplotlib
@@ -144,7 +154,7 @@ def plot_overlay(frames: dict, spec: StepSpec | None, signal: str, path: Path, s
         first = next(iter(frames.values()))
         ax.plot(first["time"], spec.reference(first, source), "k--", lw=1, label=spec.ref)
     ax.set_xlabel("time [s]")
-    ax.set_ylabel(signal)
+    ax.set_ylabel(_signal_label(frames, signal))
     ax.grid(True, alpha=0.3)
     ax.legend(fontsize=8)
     fig.tight_layout()

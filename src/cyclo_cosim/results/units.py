@@ -110,3 +110,25 @@ def from_sidecar(meta: dict | None, columns) -> Signals:
         return Signals(units={"time": "s", **meta["units"]},
                        descriptions=dict(meta.get("descriptions") or {}))
     return from_fmus(meta.get("fmus") or {}, columns)
+
+
+def for_frame(df) -> Signals:
+    """Units of a DataFrame read by ``files.read_csv`` (Parquet/MAT carry theirs in
+    ``df.attrs["units"]``, a CSV's come from its sidecar in ``df.attrs["sidecar"]``), or set
+    by the caller as ``df.attrs["units"]``. Nothing known: no units, said in ``problems``."""
+    attrs = getattr(df, "attrs", {}) or {}
+    if attrs.get("units"):
+        return Signals(units={"time": "s", **attrs["units"]},
+                       descriptions=dict(attrs.get("descriptions") or {}))
+    return from_sidecar(attrs.get("sidecar"), list(df.columns))
+
+
+def axis_unit(signals: Signals, columns) -> str:
+    """' (unit)' for an axis drawing ``columns`` when they share one declared unit; '' when a
+    unit is dimensionless, unknown or the columns differ (the legend then names them)."""
+    found = {signals.unit(c) for c in columns}
+    if len(found) == 1:
+        (u,) = found
+        if u:
+            return f" ({u})"
+    return ""

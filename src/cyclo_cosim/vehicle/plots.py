@@ -1,5 +1,9 @@
 """PNG plots of a result (matplotlib, Agg backend: no display needed, same files every run).
 
+Axis labels carry the units the FMUs declare (``results.units.for_frame``: from
+``df.attrs["units"]``, or the sidecar ``files.read_csv`` puts in ``df.attrs["sidecar"]``); a
+column whose unit is not known is labelled by its name alone, never with an assumed unit.
+
 ``plot_all`` writes path3d.png (3-D path coloured by mode, waypoints marked), tracking.png
 (x, y, z against time with the references, modes shaded), attitude.png (roll, pitch, yaw with
 the +-pi/6 tilt bound) and actuators.png (rotor speed and servo commands, and the aerial
@@ -19,6 +23,7 @@ import numpy as np  # noqa: E402
 from ..atomic import save_figure
 from .columns import MODE_NAMES, Columns  # noqa: E402
 from ..results.metrics import segments  # noqa: E402
+from ..results.units import axis_unit, for_frame  # noqa: E402
 
 MODE_COLORS = {1: "tab:brown", 2: "tab:blue", 3: "tab:cyan"}
 
@@ -49,9 +54,10 @@ def plot_path3d(df, cols: Columns, path, waypoints=()):
     if len(waypoints):
         ax.scatter(*np.asarray(waypoints, dtype=float).T, color="red", marker="o", s=20,
                    label="waypoints")
-    ax.set_xlabel("x (m)")
-    ax.set_ylabel("y (m)")
-    ax.set_zlabel("z (m)")
+    units = for_frame(df)
+    for setter, name, col in zip((ax.set_xlabel, ax.set_ylabel, ax.set_zlabel), "xyz",
+                                 cols.position):
+        setter(name + axis_unit(units, [col]))
     ax.legend(loc="upper left")
     ax.set_title("vehicle path by mode")
     return _save(fig, path)
@@ -60,14 +66,15 @@ def plot_path3d(df, cols: Columns, path, waypoints=()):
 def plot_tracking(df, cols: Columns, path):
     t = df[cols.time]
     fig, axes = plt.subplots(3, 1, figsize=(10, 7.5), sharex=True)
+    units = for_frame(df)
     for ax, m, r, name in zip(axes, cols.position, cols.reference, "xyz"):
         _shade_modes(ax, df, cols)
         ax.plot(t, df[m], lw=1.2, label=name)
         ax.plot(t, df[r], "k--", lw=0.8, label=f"{name} ref")
-        ax.set_ylabel(f"{name} (m)")
+        ax.set_ylabel(name + axis_unit(units, [m, r]))
         ax.legend(loc="upper left")
         ax.grid(alpha=0.3)
-    axes[-1].set_xlabel("time (s)")
+    axes[-1].set_xlabel("time (s)")  # the master's time is in seconds
     axes[0].set_title("position and reference (shading: brown terrestrial, blue aerial, "
                       "cyan aquatic)")
     return _save(fig, path)
@@ -76,6 +83,7 @@ def plot_tracking(df, cols: Columns, path):
 def plot_attitude(df, cols: Columns, path):
     t = df[cols.time]
     fig, axes = plt.subplots(3, 1, figsize=(10, 7), sharex=True)
+    units = for_frame(df)
     for ax, c, name in zip(axes, cols.attitude, ("roll", "pitch", "yaw")):
         _shade_modes(ax, df, cols)
         ax.plot(t, df[c], lw=1.0, label=name)
@@ -84,7 +92,7 @@ def plot_attitude(df, cols: Columns, path):
                 ax.axhline(b, color="r", ls=":", lw=0.8)
         elif cols.yaw_ref in df.columns:
             ax.plot(t, df[cols.yaw_ref], "k--", lw=0.8, label="yaw ref")
-        ax.set_ylabel(f"{name} (rad)")
+        ax.set_ylabel(name + axis_unit(units, [c]))
         ax.legend(loc="upper left")
         ax.grid(alpha=0.3)
     axes[-1].set_xlabel("time (s)")
@@ -96,10 +104,11 @@ def plot_actuators(df, cols: Columns, path):
     t = df[cols.time]
     act = [c for c in cols.actuators if c in df.columns]
     aer = [c for c in cols.aerial_commands if c in df.columns]
-    panels = [("rotor speed commands (rad/s)", [c for c in act if "omega" in c]),
-              ("servo command (rad)", [c for c in act if "servo" in c]),
-              ("aerial thrust (N)", aer[:1]), ("aerial torques (N.m)", aer[1:])]
-    panels = [p for p in panels if p[1]]
+    units = for_frame(df)
+    panels = [("rotor speed commands", [c for c in act if "omega" in c]),
+              ("servo command", [c for c in act if "servo" in c]),
+              ("aerial thrust", aer[:1]), ("aerial torques", aer[1:])]
+    panels = [(label + axis_unit(units, names), names) for label, names in panels if names]
     fig, axes = plt.subplots(len(panels), 1, figsize=(10, 2.3 * len(panels) + 0.5),
                              sharex=True, squeeze=False)
     for ax, (label, names) in zip(axes[:, 0], panels):
