@@ -39,6 +39,8 @@ def _open(browser, html_path):
     page.on("console", lambda m: problems.append(f"console {m.type}: {m.text}")
             if m.type == "error" else None)
     page.on("pageerror", lambda e: problems.append(f"page error: {e}"))
+    page.on("request", lambda r: problems.append(f"not offline: {r.url}")
+            if not r.url.startswith(("file:", "data:", "blob:")) else None)
     page.on("requestfailed", lambda r: problems.append(f"request failed: {r.url}"))
     page.goto(Path(html_path).resolve().as_uri())
     return page, problems
