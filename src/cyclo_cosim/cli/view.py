@@ -27,8 +27,8 @@ def register(sub):
     p.add_argument("--diff", action="store_true", help="several runs: also their differences "
                    "to the first (a switch on the page)")
     p.add_argument("--max-points", type=int, default=None, metavar="N",
-                   help="points per signal on the page (default 3000; the files are not "
-                   "changed)")
+                   help="points per trace on the page (default 3000 for one run, shared "
+                   "by the traces of several; the files are not changed)")
     p.set_defaults(func=run)
 
 
@@ -58,8 +58,7 @@ def make_view(paths, output, diff=False, max_points=None) -> Path:
         raise CliError(f"--max-points must be at least 10, got {max_points}")
     runs = view.load_runs(paths)
     extras = _mission_extras(runs)
-    return view.write(output, view.run_page(runs, extras, diff=diff,
-                                            max_points=max_points or view.MAX_POINTS))
+    return view.write(output, view.run_page(runs, extras, diff=diff, max_points=max_points))
 
 
 def _mission_extras(runs):

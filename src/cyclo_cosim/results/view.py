@@ -33,7 +33,8 @@ import numpy as np
 
 from ..errors import CliError
 
-MAX_POINTS = 3000  # per trace: a 360 s mission at 0.02 s (18001 rows) shows every 12th row's extremes
+MAX_POINTS = 3000  # per trace of a single run: a 360 s mission at 0.02 s (18001 rows) shows
+# the extremes of every 12 rows
 ROW_PX = 190       # height of one signal panel
 DASHES = ("solid", "dash", "dot", "dashdot", "longdash", "longdashdot")
 COLORS = ("#1f77b4", "#ff7f0e", "#2ca02c", "#d62728", "#9467bd", "#8c564b", "#e377c2",
@@ -244,7 +245,8 @@ def signals_figure(runs, extras=None, diff=False, max_points=MAX_POINTS):
                     fig.add_trace(go.Scatter(
                         x=xs, y=ys, mode="lines", name=label, legend=legend,
                         visible=kind == "value",
-                        line=dict(color=color, width=1.3, dash=DASHES[k % len(DASHES)],
+                        line=dict(color=color, width=1.3,
+                                  dash="solid" if kind == "diff" else DASHES[k % len(DASHES)],
                                   shape="hv" if steps else "linear"),
                         hovertemplate=f"{html.escape(label)}: %{{y:.6g}}"
                         + (f" {html.escape(unit)}" if unit not in ("", "?") else "")
@@ -275,11 +277,18 @@ def signals_figure(runs, extras=None, diff=False, max_points=MAX_POINTS):
     return fig, traces
 
 
-def run_page(runs, extras=None, diff=False, max_points=MAX_POINTS, title=None) -> str:
-    """The HTML page of one or several runs."""
-    from .units import Signals  # noqa: F401  (documented type of Run.signals)
+def default_points(runs, diff=False) -> int:
+    """``MAX_POINTS`` for one run; for several, the same budget per signal shared by its
+    traces (each run's, and the differences), at least 1000 each."""
+    traces = len(runs) + (len(runs) - 1 if diff else 0)
+    return MAX_POINTS if traces <= 1 else max(1000, 2 * MAX_POINTS // traces)
 
+
+def run_page(runs, extras=None, diff=False, max_points=None, title=None) -> str:
+    """The HTML page of one or several runs (``max_points`` None: ``default_points``)."""
     extras = extras or Extras()
+    if max_points is None:
+        max_points = default_points(runs, diff and len(runs) > 1)
     fig, traces = signals_figure(runs, extras, diff and len(runs) > 1, max_points)
     signals = {}
     for run in runs:
