@@ -146,3 +146,22 @@ def test_view_command_outputs_and_errors(tmp_path, built_fmus, capsys):
     assert main(["view", str(out), "-o", str(tmp_path / "v.png")]) == 2
     assert main(["view", str(tmp_path)]) == 2  # no result with a sidecar in it
     assert "no result file" in capsys.readouterr().err
+
+
+def test_sweep_writes_its_view_unless_no_view(tmp_path, built_fmus, capsys):
+    args = ["sweep", str(CHAIN), "--param", "gain.k=1:3:3", "--param", "lag.tau=0.02:0.2:2",
+            "-q", "--workers", "1"]
+    assert main(args + ["-o", str(tmp_path / "a")]) == 0
+    out = capsys.readouterr().out
+    assert f"view       {tmp_path / 'a' / 'view.html'}" in out
+    page = (tmp_path / "a" / "view.html").read_text()
+    assert "heatmap" in page and '"rows": [[0, "ok", null, 1, 0.02,' in page
+    assert main(args + ["-o", str(tmp_path / "b"), "--no-view"]) == 0
+    assert not (tmp_path / "b" / "view.html").exists()
+
+
+def test_a_view_that_cannot_be_made_is_reported_not_fatal(tmp_path, capsys):
+    from cyclo_cosim.cli.view import view_beside
+
+    assert view_beside([tmp_path / "missing.csv"], tmp_path / "view.html") is None
+    assert "view.html not written" in capsys.readouterr().err

@@ -81,8 +81,8 @@ def run(args):
               f"(limit {row.limit:g})")
     print(f"result     {csv_path}\nsidecar    {side}\nlog        {out / 'mission.log'}")
     if not args.no_view:
-        from .view import make_view
-        paths["view"] = make_view([csv_path], out / "view.html")
+        from .view import view_beside
+        paths["view"] = view_beside([csv_path], out / "view.html") or "(not written)"
     for name, p in paths.items():
         print(f"{name:10s} {p}")
     ok = criteria.passed(checks)

@@ -79,9 +79,10 @@ def run(args):
           f"errors_xyz.png, aerial_xyz.png, path3d.png, steps.png, pid.csv, nmpc.csv, "
           f"steps/{extra})")
     if not args.no_view:
-        from .view import make_view
+        from .view import view_beside
         out = Path(args.output)
-        print(f"view       {make_view([out / 'pid.csv', out / 'nmpc.csv'], out / 'view.html', diff=True)}")
+        page = view_beside([out / "pid.csv", out / "nmpc.csv"], out / "view.html", diff=True)
+        print(f"view       {page}")
     return 0
 
 

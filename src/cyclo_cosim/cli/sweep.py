@@ -70,6 +70,6 @@ def run(args):
           + f" -> {out / 'summary.csv'}, {out / 'summary.parquet'}"
           + ("" if df.attrs.get("keep_csv") else " (no per-run CSVs: --keep-csv)"))
     if not args.no_view:
-        from .view import make_view
-        print(f"view       {make_view([out], out / 'view.html')}")
+        from .view import view_beside
+        print(f"view       {view_beside([out], out / 'view.html')}")
     return 0 if (df["status"] == "ok").all() else 1

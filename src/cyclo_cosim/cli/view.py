@@ -61,6 +61,18 @@ def make_view(paths, output, diff=False, max_points=None) -> Path:
     return view.write(output, view.run_page(runs, extras, diff=diff, max_points=max_points))
 
 
+def view_beside(paths, output, diff=False):
+    """``make_view`` for mission, study and sweep: their results stand whatever happens to the
+    page, so a page that cannot be made is reported on stderr (with the reason) and the
+    command's exit code is left as it is. Returns the page's path, or None."""
+    from ..errors import CosimError
+    try:
+        return make_view(paths, output, diff=diff)
+    except (CosimError, OSError) as err:
+        print(f"cyclo-cosim view: {output} not written: {err}", file=sys.stderr)
+        return None
+
+
 def _mission_extras(runs):
     from ..vehicle.columns import mission_columns
     from ..vehicle.view import has_mission_columns, mission_extras

@@ -97,13 +97,15 @@ def sweep_page(directory, title=None) -> str:
 
 
 def _cell(v):
-    if isinstance(v, (float, np.floating)):
-        return None if not math.isfinite(v) else float(v)
-    if isinstance(v, (np.integer,)):
+    """A table cell as JSON: numbers stay numbers (the table sorts them as numbers), NaN and
+    missing are null."""
+    if v is None or isinstance(v, (bool, np.bool_)):
+        return None if v is None else bool(v)
+    if isinstance(v, (int, np.integer)):
         return int(v)
-    if isinstance(v, (bool, np.bool_)):
-        return bool(v)
-    return None if v is None or (isinstance(v, float) and math.isnan(v)) else str(v)
+    if isinstance(v, (float, np.floating)):
+        return float(v) if math.isfinite(v) else None
+    return str(v)
 
 
 def _run_signals(d, df):
