@@ -165,3 +165,16 @@ def test_a_view_that_cannot_be_made_is_reported_not_fatal(tmp_path, capsys):
 
     assert view_beside([tmp_path / "missing.csv"], tmp_path / "view.html") is None
     assert "view.html not written" in capsys.readouterr().err
+
+
+def test_the_sidecar_kept_with_a_frame_is_shared_not_copied(tmp_path, built_fmus):
+    """pandas deep-copies DataFrame.attrs on every column access; a copied mission sidecar
+    made df[col] 7x slower in the report and plots."""
+    from cyclo_cosim.results.files import read_csv
+
+    out = tmp_path / "a.csv"
+    assert main(["run", str(CHAIN), "-o", str(out), "-q"]) == 0
+    df = read_csv(out)
+    assert df["gain.y"].attrs["sidecar"] is df.attrs["sidecar"]
+    assert df.attrs["sidecar"]["csv_sha256"] == json.loads(out.with_suffix(".json")
+                                                           .read_text())["csv_sha256"]

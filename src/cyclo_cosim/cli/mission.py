@@ -38,6 +38,7 @@ def run(args):
 
     from .. import log
     from ..results import files as results
+    from ..results.units import attach
     from ..scenario import loader as scenario
     from ..master.fmu_log import Logging
     from .run import progress_mode
@@ -69,7 +70,7 @@ def run(args):
               file=sys.stderr)
         return 1
     df = result.frame()
-    df.attrs["sidecar"] = {"fmus": result.fmus}  # the plots' axis units (results/units.py)
+    attach(df, {"fmus": result.fmus})  # the FMUs give the plots' axis units
     paths, checks = make_report(df, mission_columns(), out, csv_path, True, not args.no_plots)
     sim_t = result.stop - result.start
     print(f"mission: {result.steps} steps of {result.step:g} s ({sim_t:g} s simulated) in "

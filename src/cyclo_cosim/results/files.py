@@ -472,7 +472,9 @@ def read_csv(path):
             df = pd.read_csv(path)
         except (pd.errors.ParserError, pd.errors.EmptyDataError, UnicodeDecodeError) as err:
             raise CliError(f"{path}: not a readable CSV ({err})") from None
-    df.attrs["sidecar"] = meta
+    if meta is not None:
+        from .units import attach
+        attach(df, meta)
     if "time" not in df.columns:
         raise CliError(f"{path}: no 'time' column (not a cyclo-cosim result?)")
     if len(df) < 2:

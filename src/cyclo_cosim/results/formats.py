@@ -143,8 +143,8 @@ def _read_parquet(path):
             units[f.name] = md[b"unit"].decode()
         if b"description" in md:
             descriptions[f.name] = md[b"description"].decode()
-    df.attrs.update(units=units, descriptions=descriptions)
-    return df
+    from .units import attach
+    return attach(df, units=units, descriptions=descriptions)
 
 
 def _read_mat(path):
@@ -161,9 +161,10 @@ def _read_mat(path):
     if data.ndim != 2 or data.shape[1] != len(names):
         raise CliError(f"{path}: 'data' is {data.shape}, 'names' has {len(names)} entries")
     df = pd.DataFrame(data, columns=names)
+    from .units import attach
     if "units" in m and len(m["units"]) == len(names):
-        df.attrs["units"] = {n: str(u).rstrip() for n, u in zip(names, m["units"])}
+        attach(df, units={n: str(u).rstrip() for n, u in zip(names, m["units"])})
     if "descriptions" in m and len(m["descriptions"]) == len(names):
-        df.attrs["descriptions"] = {n: str(d).rstrip() for n, d in zip(names, m["descriptions"])
-                                    if str(d).strip()}
+        attach(df, descriptions={n: str(d).rstrip() for n, d in zip(names, m["descriptions"])
+                                 if str(d).strip()})
     return df

@@ -112,6 +112,24 @@ def from_sidecar(meta: dict | None, columns) -> Signals:
     return from_fmus(meta.get("fmus") or {}, columns)
 
 
+class Shared(dict):
+    """A read-only table kept in ``DataFrame.attrs``: pandas deep-copies ``attrs`` on every
+    derived frame and column access (a mission sidecar made ``df[col]`` 7x slower); this one
+    is shared instead of copied. Never modify it in place."""
+
+    def __deepcopy__(self, memo):
+        return self
+
+
+def attach(df, meta=None, units=None, descriptions=None):
+    """Keep a result's sidecar (or its units/descriptions) with its DataFrame, for the plots'
+    and views' axis units (``for_frame``)."""
+    for key, value in (("sidecar", meta), ("units", units), ("descriptions", descriptions)):
+        if value is not None:
+            df.attrs[key] = Shared(value)
+    return df
+
+
 def for_frame(df) -> Signals:
     """Units of a DataFrame read by ``files.read_csv`` (Parquet/MAT carry theirs in
     ``df.attrs["units"]``, a CSV's come from its sidecar in ``df.attrs["sidecar"]``), or set
