@@ -11,6 +11,11 @@ FMU, package versions, algorithm, step, wall time, status, and the CSV's own sha
 row count. If an FMU failed, the CSV holds every row up to the last good communication point
 and the sidecar says ``"status": "failed"`` with time, instance and reason.
 
+``-o out.parquet`` / ``-o out.mat`` write the same table as Parquet or MAT (``formats``,
+units and descriptions inside) with the same sidecar; any other suffix is refused
+(``result_format``, exit 2) rather than getting CSV text under a name that promises another
+format. The readers (``read``, ``read_csv``) take all three by their suffix.
+
 The pair is one unit (docs/results.md):
 
 * ``check_output`` refuses, before anything is simulated, an output that could not be written
