@@ -115,7 +115,7 @@ def test_parquet_and_mat_hold_the_csv_values_exactly_with_units(tmp_path, built_
                  "-o", str(tmp_path / "rep")]) == 0
 
 
-@pytest.mark.parametrize("name", ["out.h5", "out.txt", "out"])
+@pytest.mark.parametrize("name", ["out.h5", "out.txt", "out.CSV.gz"])
 def test_an_unknown_output_suffix_is_refused_before_the_run(tmp_path, capsys, name):
     assert main(["run", str(CHAIN), "-o", str(tmp_path / name), "-q"]) == 2
     assert "unknown result format" in capsys.readouterr().err

@@ -166,15 +166,17 @@ FORMATS = {".csv": "csv", ".parquet": "parquet", ".mat": "mat"}  # docs/results.
 
 
 def result_format(path, reading=False) -> str:
-    """``csv``, ``parquet`` or ``mat`` from the file name; ``OutputError`` (exit 2) for any
-    other suffix, so ``-o out.h5`` never gets CSV text under a name that promises HDF5. When
-    ``reading``, a name without a known suffix is read as CSV (tables from other tools)."""
-    fmt = FORMATS.get(Path(path).suffix.lower())
+    """``csv``, ``parquet`` or ``mat`` from the file name (a name without a suffix is CSV, as
+    it always was); ``OutputError`` (exit 2) for any other suffix, so ``-o out.h5`` never gets
+    CSV text under a name that promises HDF5. When ``reading``, a name without a known suffix
+    is read as CSV (tables from other tools)."""
+    suffix = Path(path).suffix.lower()
+    fmt = FORMATS.get(suffix) or ("csv" if not suffix else None)
     if fmt is None:
         if reading:
             return "csv"
         raise OutputError(f"{path}: unknown result format "
-                          f"'{Path(path).suffix or '(no suffix)'}'; name the output .csv, "
+                          f"'{Path(path).suffix}'; name the output .csv, "
                           ".parquet or .mat")
     return fmt
 
