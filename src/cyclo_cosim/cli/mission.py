@@ -19,6 +19,7 @@ def register(sub):
     from .scenario_options import add_scenario_options
     add_scenario_options(p, what="the mission (e.g. fsm.v_air=4)")
     p.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
+    p.add_argument("--no-view", action="store_true", help="skip the HTML view (DIR/view.html)")
     p.add_argument("--kernel", choices=["auto", "c", "python"], default="auto",
                    help="stepping loop (see `cyclo-cosim run --help`)")
     from .run import add_run_options
@@ -34,6 +35,7 @@ def run(args):
 
     from .. import log
     from ..results import files as results
+    from ..results.units import attach
     from ..scenario import loader as scenario
     from ..master.fmu_log import Logging
     from .run import progress_mode
@@ -65,6 +67,7 @@ def run(args):
               file=sys.stderr)
         return 1
     df = result.frame()
+    attach(df, {"fmus": result.fmus})  # the FMUs give the plots' axis units
     paths, checks = make_report(df, mission_columns(), out, csv_path, True, not args.no_plots)
     sim_t = result.stop - result.start
     print(f"mission: {result.steps} steps of {result.step:g} s ({sim_t:g} s simulated) in "
@@ -75,6 +78,9 @@ def run(args):
         print(f"  [{'ok' if row.passed else 'FAIL'}] {row.criterion}: {row.value:.4g} "
               f"(limit {row.limit:g})")
     print(f"result     {csv_path}\nsidecar    {side}\nlog        {out / 'mission.log'}")
+    if not args.no_view:
+        from .view import view_beside
+        paths["view"] = view_beside([csv_path], out / "view.html") or "(not written)"
     for name, p in paths.items():
         print(f"{name:10s} {p}")
     ok = criteria.passed(checks)

@@ -51,6 +51,7 @@ def register(sub):
                    "ctrl_aerial.w_pos_xy x ctrl_aerial.w_thrust, 3 x 3)")
     from .scenario_options import add_scenario_options
     add_scenario_options(p, what="every run of the study (--tradeoff: --stop defaults to 70 s)")
+    p.add_argument("--no-view", action="store_true", help="skip the HTML view (DIR/view.html)")
     p.add_argument("--workers", type=int, default=2, help="--tradeoff: Dask worker processes "
                    "(default 2)")
     p.set_defaults(func=run)
@@ -80,6 +81,11 @@ def run(args):
     print(f"\nwritten to {args.output}/ (comparison.md, comparison.csv, tracking_xyz.png, "
           f"errors_xyz.png, aerial_xyz.png, path3d.png, steps.png, pid.csv, nmpc.csv, "
           f"steps/{extra})")
+    if not args.no_view:
+        from .view import view_beside
+        out = Path(args.output)
+        page = view_beside([out / "pid.csv", out / "nmpc.csv"], out / "view.html", diff=True)
+        print(f"view       {page}")
     return 0
 
 
