@@ -3,7 +3,8 @@
 The mission's view (written by `cyclo-cosim mission` itself) must render its plots (SVG paths
 with data, the 3-D path's canvas), show units on the axes, let the signal picker change what is
 drawn, log no console error; a sweep's table must sort. The screenshot of the mission view is
-the one docs/view.md shows (docs/img/view_mission.png).
+the one docs/view.md shows (docs/img/view_mission.png, rewritten with
+CYCLO_COSIM_DOCS_SCREENSHOT=1).
 
 Skipped when chromium or playwright is missing (.ci/run installs both:
 `apt-get install chromium`, the test extra `playwright`; `playwright install` is never needed).
@@ -16,7 +17,9 @@ from cyclo_cosim import paths
 from cyclo_cosim.cli import main
 
 CHROMIUM = Path("/usr/bin/chromium")
-SCREENSHOT = Path(__file__).resolve().parents[1] / "docs" / "img" / "view_mission.png"
+# the docs' screenshot is rewritten only when asked (CYCLO_COSIM_DOCS_SCREENSHOT=1): a test run
+# leaves the checkout as it found it
+DOCS_SCREENSHOT = Path(__file__).resolve().parents[1] / "docs" / "img" / "view_mission.png"
 
 sync_api = pytest.importorskip("playwright.sync_api")
 pytestmark = pytest.mark.skipif(not CHROMIUM.exists(), reason="no /usr/bin/chromium "
@@ -73,7 +76,7 @@ def mission_view(tmp_path_factory, built_fmus):
         os.chdir(cwd)
 
 
-def test_mission_view_renders_with_units_and_picker(browser, mission_view):
+def test_mission_view_renders_with_units_and_picker(browser, mission_view, tmp_path):
     page, problems = _open(browser, mission_view)
     page.wait_for_selector("#signals .scatterlayer .trace path.js-line")
     traces = _drawn_traces(page)
@@ -104,9 +107,12 @@ def test_mission_view_renders_with_units_and_picker(browser, mission_view):
     page.fill("#picker-filter", "")
     page.wait_for_timeout(500)
     assert len(_drawn_traces(page)) == 12
-    SCREENSHOT.parent.mkdir(parents=True, exist_ok=True)
-    page.screenshot(path=str(SCREENSHOT))
-    assert SCREENSHOT.stat().st_size > 50_000
+    import os
+    shot = (DOCS_SCREENSHOT if os.environ.get("CYCLO_COSIM_DOCS_SCREENSHOT") == "1"
+            else tmp_path / "view_mission.png")
+    shot.parent.mkdir(parents=True, exist_ok=True)
+    page.screenshot(path=str(shot))
+    assert shot.stat().st_size > 50_000
     assert problems == []
 
 
@@ -152,8 +158,13 @@ def test_sweep_table_sorts_and_filters(browser, tmp_path, built_fmus):
     header.click()
     down = [float(v) for v in column("lag.y.final")]
     assert down == sorted(up, reverse=True)
-    page.fill("#tbl-filter", "0.02")  # lag.tau = 0.02: three runs
-    assert sorted(column("lag.tau")) == ["0.02"] * 3
+    page.fill("#tbl-filter", "0.02")  # the three lag.tau = 0.02 runs, and any other row
+    rows = page.evaluate("() => [...document.querySelectorAll('#runs tbody tr')]"
+                         ".map(tr => tr.textContent)")   # whose text holds 0.02 (a wall time)
+    assert column("lag.tau").count("0.02") == 3 and all("0.02" in r for r in rows)
+    page.fill("#tbl-filter", "no such text")
+    assert page.locator("#runs tbody tr").count() == 0
+    page.fill("#tbl-filter", "")
     assert page.locator("#sweep0 .heatmaplayer, #sweep0 .hm").count() + \
         page.locator("#sweep0 image").count() > 0  # the 2-D grid's heatmap
     page.locator("#runs tbody tr").first.click()  # kept CSVs: the run's signals below
