@@ -4,7 +4,8 @@ Same inputs (x y z vx vy vz roll pitch yaw qw qx qy qz wx wy wz, x_ref y_ref z_r
 active) and outputs (thrust, tau_x, tau_y, tau_z) as the PID, so ``--swap`` exchanges them.
 Extra outputs: ``solve_time`` (wall time of the last doStep's update = the solve, s),
 ``iterations`` (ADMM iterations of the last solve: stopped on the primal and dual residuals,
-at most ``Config.admm_iter``), ``status``
+at most ``Config.admm_iter`` = 80; a solve that ends at the cap has not met its tolerances),
+``status``
 (0 solved, 1 fallback, 2 inactive, 3 holding between solves), ``fallback_count`` (rejected
 iterates so far; the shifted previous plan was applied instead), ``solved`` (1 when this
 step ran the solver, so solve-time statistics can skip the holding steps) and ``qp_residual``
@@ -19,7 +20,7 @@ communication step = dt it solves every step. Like the PID, the command computed
 All of the update (reference-velocity estimate, warm-start shift, linearisation, Riccati
 factorisation, the ADMM iterations, the feasibility projection of the command and the fallback)
 is one CasADi MX Function generated to C (libc/libm only); the discrete state holds the previous
-trajectory, ADMM slacks and duals. See docs/nmpc.md.
+trajectory, ADMM slacks, duals and penalty rho (adapted from sample to sample). See docs/nmpc.md.
 
 Parameters: the main cost weights (``nmpc_formulation.WEIGHTS``: w_pos_xy, w_pos_z, w_yaw,
 w_vel_xy, w_vel_z, w_rate, w_thrust, w_torque, w_dthrust, w_dtorque, w_terminal; fixed, unit
@@ -47,7 +48,7 @@ def define(cfg: Config = Config()) -> Model:
     nmpc = Nmpc(cfg)
     m = Model("nmpc_aerial", description=f"aerial NMPC (multiple shooting, N={cfg.N}, "
               f"dt={cfg.dt} s, RTI, ADMM on a Riccati recursion stopped on its residuals, "
-              f"at most {cfg.admm_iter} iterations, generated C)")
+              f"at most {cfg.admm_iter} iterations, adaptive rho, soft tilt rows, generated C)")
     # cost weights: fixed parameters, passed to the update/output Functions as p (declaration
     # order = WEIGHTS); defaults = the Config's weights
     for (name, _, _, desc), value in zip(WEIGHTS, nmpc.weights_default()):
@@ -78,11 +79,11 @@ def define(cfg: Config = Config()) -> Model:
              description="number of rejected solver iterates so far", type="Integer")
     m.output("solved", at("solved"), description="1 if this step ran the solver", type="Integer")
     m.output("qp_residual", at("qp_residual"), "1", description="ADMM primal residual of the last "
-             f"solve (normalised constraint rows; stop at <= {cfg.admm_eps_p:g}; -1 after a "
-             "fallback)")
+             f"solve (normalised constraint rows; stop at <= {cfg.admm_eps_p:g} + "
+             f"{cfg.admm_eps_rel:g} x the rows' scale; -1 after a fallback)")
     m.output("dual_residual", at("dual_residual"), "1", description="ADMM dual residual rho "
-             f"max|z_k - z_(k-1)| of the last solve (stop at <= {cfg.admm_eps_d:g}; -1 after a "
-             "fallback)")
+             f"max|z_k - z_(k-1)| of the last solve (stop at <= {cfg.admm_eps_d:g} + "
+             f"{cfg.admm_eps_rel:g} x max|multiplier|; -1 after a fallback)")
     m.timer_output("solve_time", "wall time of the last update call (the NMPC solve), s")
     m.update_function = nmpc.update_function()
     m.output_function = nmpc.output_function()

@@ -35,22 +35,32 @@ Per sample: one Gauss-Newton SQP step. The QP in (dx, du) is
     min 1/2 sum dx'Q_k dx + q_k'dx + du'R du + r_k'du
     s.t. dx_{k+1} = A_k dx_k + B_k du_k + c_k, dx_0 = 0, lb <= G_k dx_k + g_k <= ub (tilt),
          lb <= D du_k + D u_k <= ub (rotor/yaw rows)
-and is solved by ADMM (scaled form, penalty rho_x / rho_u on the normalised constraint rows),
-stopped when the primal residual max|G dx + g - z| <= ``admm_eps_p`` and the dual residual
-rho max|z_k - z_{k-1}| <= ``admm_eps_d`` (after at least one iteration), at the latest after
-``admm_iter`` iterations (outputs ``iterations``, ``qp_residual``, ``dual_residual``); the
-iterations after convergence are skipped in the generated C (``Function.conditional``): the dynamics are eliminated exactly by a Riccati factorisation of
-the augmented cost (computed once per sample), each iteration is one backward pass for the linear
-terms, one forward rollout, a box projection and a dual update. The number of iterations is
-capped: the solve time is bounded by construction. Warm start: the previous trajectory, slacks and
-scaled duals shifted by one interval.
+and is solved by ADMM (scaled form, penalty rho on the normalised tilt rows, rho rho_u/rho_x on
+the input rows, over-relaxed with ``admm_alpha`` = 1.6), stopped when the primal residual
+max|G dx + g - z| <= ``admm_eps_p`` + ``admm_eps_rel`` max(|G dx + g|, |z|) and the dual
+residual rho max|z_k - z_{k-1}| <= ``admm_eps_d`` + ``admm_eps_rel`` max|y| (y = rho lambda,
+the multipliers: OSQP's relative criteria; after at least one iteration), at the latest after
+``admm_iter`` = 80 iterations (outputs ``iterations``, ``qp_residual``, ``dual_residual``); the
+iterations after convergence are skipped in the generated C (``Function.conditional``): the
+dynamics are eliminated exactly by a Riccati factorisation of the augmented cost (computed once
+per sample), each iteration is one backward pass for the linear terms, one forward rollout, a
+projection of the slacks and a dual update. The number of iterations is capped: the solve time
+is bounded by construction. Warm start: the previous trajectory, slacks and scaled duals shifted
+by one interval. Adaptive rho (``rho_adapt``): rho is a discrete state; after each solve it is
+rescaled by sqrt((r_p / tol_p) / (r_d / tol_d)) (OSQP's rule, at most 5x per sample, within
+[rho_min, rho_max]) and the scaled duals with it; the factorisation is per sample anyway, so
+the next sample's rho costs nothing.
 
-Hard vs soft: after the iterations the linearised constraints hold only to the ADMM's
-residual (output ``qp_residual``). The applied command is then made feasible exactly by scaling
-its deviation from hover (an interior point) until every rotor / yaw / thrust row holds: the
-actuator and thrust limits are hard. The tilt limit is enforced on the prediction through the
-QP (approximately, to the ADMM residual and the linearisation error) and is verified on the plant
-(tests/test_nmpc.py).
+Hard vs soft: the input rows are hard; the tilt rows are soft (``tilt_penalty`` > 0): an exact
+L1 penalty tilt_penalty |violation| in the slack projection (z = the prox of the penalty
+instead of the clip to [-1, 1]), so a QP whose tilt rows cannot be met (a state already beyond
+the bound, an unreachable reference) still has a solution the ADMM converges to, equal to the
+hard one whenever that exists and its multipliers are below the penalty. After the iterations
+the linearised constraints hold only to the ADMM's residual (output ``qp_residual``). The
+applied command is then made feasible exactly by scaling its deviation from hover (an interior
+point) until every rotor / yaw / thrust row holds: the actuator and thrust limits are hard. The
+tilt limit is enforced on the prediction through the QP (approximately, to the ADMM residual and
+the linearisation error) and is verified on the plant (tests/test_nmpc.py).
 """
 from __future__ import annotations
 
@@ -114,6 +124,10 @@ class Config:
                                 # linearisation and plant mismatch; measured plant max: nmpc.md)
     acc_min: float = -5.0
     acc_max: float = 15.0
+    thrust_headroom: float = 1.0  # the collective thrust row at this fraction of the rotors'
+                                # 4 k_T omega_max^2 (< 1: torque authority is left at full
+                                # thrust, and the four rotor rows cannot all bind at once, the
+                                # degenerate vertex the ADMM converges slowly on)
     yaw_share: float = 0.8
     motor_lag: bool = True      # predict the actuators' first-order lag (4 extra states)
     carrot: float = 3.0         # m
@@ -124,11 +138,23 @@ class Config:
                                 # added to the acceleration estimate per sample (0: off)
     dist_max: float = 3.0       # m/s2, clamp of the disturbance estimate
     dist_z_min: float = 0.05    # m, the estimate is frozen below (ground contact at z = 0)
-    admm_iter: int = 25         # iteration cap (the solve time stays bounded)
+    admm_iter: int = 80         # iteration cap (the solve time stays bounded)
     admm_eps_p: float = 1e-3    # stop: primal residual max|G dx + g - z| on the normalised rows
     admm_eps_d: float = 1e-2    # ... and dual residual rho max|z_k - z_{k-1}| (both; 0: never)
-    rho_x: float = 20.0         # ADMM penalty on the normalised tilt rows
-    rho_u: float = 20.0         # ADMM penalty on the normalised input rows
+    admm_eps_rel: float = 1e-3  # the dual test relative to the multipliers' scale (OSQP):
+                                # rho max|dz| <= admm_eps_d + admm_eps_rel max|y|, y = rho lambda
+    rho_x: float = 20.0         # ADMM penalty on the normalised tilt rows (first sample)
+    rho_u: float = 20.0         # ADMM penalty on the normalised input rows (first sample)
+    admm_alpha: float = 1.6     # over-relaxation of the slack update (1: none; OSQP: 1.6)
+    rho_adapt: bool = True      # rho a discrete state, rescaled after each solve from the ratio
+                                # of the primal and dual residuals (each relative to its
+                                # tolerance; OSQP's rule, across samples: the Riccati
+                                # factorisation is recomputed every sample anyway)
+    rho_min: float = 1.0        # bounds of the adapted rho_x (rho_u keeps its ratio to rho_x)
+    rho_max: float = 200.0
+    tilt_penalty: float = 100.0  # > 0: the tilt rows are soft, exact L1 penalty (cost per unit of
+                                # the normalised row beyond its bound) in the slack projection;
+                                # 0: hard rows
     P: dict = field(default_factory=lambda: params("aerial"))
 
 
@@ -164,7 +190,7 @@ class Nmpc:
         self.m = P["mass"]
         self.u_hover = np.array([self.m * P["g"], 0.0, 0.0, 0.0])
         self.t_rotor = t_rotor = P["k_T"] * P["omega_max"] ** 2
-        self.t_hi = min(c.acc_max * self.m, 4 * t_rotor)
+        self.t_hi = min(c.acc_max * self.m, c.thrust_headroom * 4 * t_rotor)
         self.t_lo = max(c.acc_min * self.m, 0.0)
         self.tz = c.yaw_share * P["l_y"] * math.tan(P["servo_max"]) * self.m * P["g"] / 2
         big = 1.0  # N.m; tau_x, tau_y are limited by the rotor rows
@@ -398,6 +424,7 @@ class Nmpc:
         dist = ca.MX.sym("dist", 3)
         wp = ca.MX.sym("w", len(WEIGHTS))     # cost weights (FMU parameters, ``WEIGHTS``)
         tsc = ca.MX.sym("tilt_scale", NC)     # ``tilt_scales`` of the FMU parameters
+        rho = ca.MX.sym("rho")                # ADMM penalty of the tilt rows this sample
         W = self.weights(wp)
         # dense 4x4 diagonals, as the former constant matrices (the same C operations)
         Rw = ca.densify(ca.diag(W["r_u"]))
@@ -417,7 +444,7 @@ class Nmpc:
         r = ca.mtimes(Rw, Ub - ca.repmat(ca.DM(self.u_hover), 1, N))
         r = ca.horzcat(r[:, 0] + ca.mtimes(Rdu, Ub[:, 0] - u_last), r[:, 1:])
         gu = ca.mtimes(Dn, Ub)                           # input rows at the linearisation point
-        rx, ru_ = c.rho_x, c.rho_u
+        rx, ru_ = rho, rho * (c.rho_u / c.rho_x)   # the input rows keep their ratio
 
         # augmented Hessians; Riccati backward (stages N-1..0, reversed data)
         Gs_ = ca.SX.sym("G", NC, self.nx)
@@ -425,7 +452,7 @@ class Nmpc:
         Qt = Q + rx * GtG                                # stages 1..N
         # the weights enter only the per-sample Riccati factorisation (recomputed every sample
         # anyway): no precomputed factorisation depends on them
-        DtD = ca.DM(ru_ * self.Dn.T @ self.Dn)
+        DtD = ru_ * ca.DM(self.Dn.T @ self.Dn)
         Rt_rest = Rw + DtD
         Rt0 = R0 + DtD
         Rt = ca.horzcat(ca.repmat(Rt_rest, 1, N - 1), Rt0)  # reversed order: N-1..1, 0
@@ -439,6 +466,7 @@ class Nmpc:
         # one ADMM iteration as a Function (called admm_iter times: compact C)
         sx = [ca.MX.sym(n, *s.shape) for n, s in (("zx", Zx), ("lx", Lx), ("zu", Zu), ("lu", Lu))]
         zx, lx, zu, lu = sx
+        rhos = ca.MX.sym("rho")
         sparse = ("A_r", "B_r", "A", "B")        # the Jacobians keep their sparsity
         data = [ca.MX.sym(n, s.sparsity() if n in sparse else ca.Sparsity.dense(*s.shape))
                 for n, s in
@@ -449,9 +477,12 @@ class Nmpc:
         # linear terms of the augmented Lagrangian
         Gs, Ls, Zs = ca.SX.sym("G", NC, self.nx), ca.SX.sym("l", NC), ca.SX.sym("z", NC)
         gs = ca.SX.sym("g", NC)
-        lin_x = ca.Function("nmpc_linx", [Gs, gs, Zs, Ls], [rx * ca.mtimes(Gs.T, gs - Zs + Ls)])
-        qtl = qd + lin_x.map(N)(Gd, gd, zx, lx)
-        rtl = rd + ru_ * ca.mtimes(Dn.T, gud - zu + lu)
+        rxs, rus = rhos, rhos * (c.rho_u / c.rho_x)
+        rh_ = ca.SX.sym("rho")
+        lin_x = ca.Function("nmpc_linx", [Gs, gs, Zs, Ls, rh_],
+                            [rh_ * ca.mtimes(Gs.T, gs - Zs + Ls)])
+        qtl = qd + lin_x.map(N)(Gd, gd, zx, lx, ca.repmat(rxs, 1, N))
+        rtl = rd + rus * ca.mtimes(Dn.T, gud - zu + lu)
         qt_r = ca.horzcat(_cols_rev(qtl[:, :N - 1], 1, N - 1), ca.DM.zeros(self.nx, 1))
         rt_r = _cols_rev(rtl, 1, N)
         _, d_r = self.back.mapaccum("nmpc_back_acc", N)(qtl[:, N - 1], Ard, Brd, Crd, Pnd, Krd,
@@ -461,26 +492,44 @@ class Nmpc:
         # projections and scaled dual updates
         vx = self._gdx(N).map(N)(Gd, dX)
         sx_ = gd + vx
-        zx1 = ca.fmin(ca.fmax(sx_ + lx, -1), 1)
-        lx1 = lx + sx_ - zx1
+        al = c.admm_alpha           # over-relaxation: the slacks see alpha s + (1 - alpha) z
+        sxh = sx_ if al == 1 else al * sx_ + (1 - al) * zx
+        vxz = sxh + lx
+        zx1 = ca.fmin(ca.fmax(vxz, -1), 1)
+        if c.tilt_penalty > 0:      # prox of the exact L1 penalty on the violation of [-1, 1]
+            step = c.tilt_penalty / rxs
+            zx1 = vxz - ca.fmin(ca.fmax(vxz - zx1, -step), step)
+        lx1 = lx + sxh - zx1
         su = gud + ca.mtimes(Dn, dU)
+        suh = su if al == 1 else al * su + (1 - al) * zu
         lbDn = ca.repmat(ca.DM(self.lbDn), 1, N)
         ubDn = ca.repmat(ca.DM(self.ubDn), 1, N)
-        zu1 = ca.fmin(ca.fmax(su + lu, lbDn), ubDn)
-        lu1 = lu + su - zu1
+        zu1 = ca.fmin(ca.fmax(suh + lu, lbDn), ubDn)
+        lu1 = lu + suh - zu1
         res = ca.fmax(ca.mmax(ca.fabs(sx_ - zx1)), ca.mmax(ca.fabs(su - zu1)))
-        self.admm_step = ca.Function("nmpc_admm", sx + data, [zx1, lx1, zu1, lu1, dX, dU, res])
+        # the scale of the rows (OSQP's max(|A x|, |z|)) for the relative primal tolerance
+        sc_p = ca.fmax(ca.fmax(ca.mmax(ca.fabs(sx_)), ca.mmax(ca.fabs(zx1))),
+                       ca.fmax(ca.mmax(ca.fabs(su)), ca.mmax(ca.fabs(zu1))))
+        self.admm_step = ca.Function("nmpc_admm", sx + data + [rhos],
+                                     [zx1, lx1, zu1, lu1, dX, dU, res, sc_p])
 
         # one iteration with its dual residual and counter, or (converged) the iterate as it is:
         # a Function.conditional, so the generated C skips the iterations after convergence
         dXs, dUs = ca.MX.sym("dX", self.nx, N), ca.MX.sym("dU", NU, N)
         rps, rds, its = ca.MX.sym("rp"), ca.MX.sym("rd"), ca.MX.sym("it")
-        zx1, lx1, zu1, lu1, dX1, dU1, rp1 = self.admm_step(*sx, *data)
-        rd1 = ca.fmax(rx * ca.mmax(ca.fabs(zx1 - zx)), ru_ * ca.mmax(ca.fabs(zu1 - zu)))
-        carry = sx + [dXs, dUs, rps, rds, its]
-        iterate = ca.Function("nmpc_admm_it", carry + data,
-                              [zx1, lx1, zu1, lu1, dX1, dU1, rp1, rd1, its + 1])
-        keep = ca.Function("nmpc_admm_keep", carry + data, carry)
+        zx1, lx1, zu1, lu1, dX1, dU1, rp1, scp1 = self.admm_step(*sx, *data, rhos)
+        rd1 = ca.fmax(rxs * ca.mmax(ca.fabs(zx1 - zx)), rus * ca.mmax(ca.fabs(zu1 - zu)))
+        # the dual tolerance: absolute, plus relative to the multipliers' scale (OSQP)
+        tol_p1, tol_d1 = c.admm_eps_p, c.admm_eps_d
+        if c.admm_eps_rel > 0:
+            ymax = ca.fmax(rxs * ca.mmax(ca.fabs(lx1)), rus * ca.mmax(ca.fabs(lu1)))
+            tol_p1 = c.admm_eps_p + c.admm_eps_rel * scp1
+            tol_d1 = c.admm_eps_d + c.admm_eps_rel * ymax
+        tps, tds = ca.MX.sym("tol_p"), ca.MX.sym("tol_d")
+        carry = sx + [dXs, dUs, rps, rds, its, tps, tds]
+        iterate = ca.Function("nmpc_admm_it", carry + data + [rhos],
+                              [zx1, lx1, zu1, lu1, dX1, dU1, rp1, rd1, its + 1, tol_p1, tol_d1])
+        keep = ca.Function("nmpc_admm_keep", carry + data + [rhos], carry)
         self.admm_or_keep = ca.Function.conditional("nmpc_admm_cond", [keep], iterate)
 
         # each argument in the iteration's input sparsity (the Jacobians sparse, the rest
@@ -491,20 +540,35 @@ class Nmpc:
                      "B", "C", "K"),
                     (q, r, G, g, gu, A_r, B_r, C_r, Pn_r, K_r, Ri_r, A, B, Cdef, K_f))]
         state = [Zx, Lx, Zu, Lu, ca.MX.zeros(self.nx, N), ca.MX.zeros(NU, N), ca.MX(1e30),
-                 ca.MX(1e30), ca.MX(0)]
+                 ca.MX(1e30), ca.MX(0), ca.MX(c.admm_eps_p), ca.MX(c.admm_eps_d)]
         for _ in range(c.admm_iter):
             rp, rd = state[6], state[7]
-            done = ca.logic_and(rp <= c.admm_eps_p, rd <= c.admm_eps_d)
-            state = self.admm_or_keep(ca.if_else(done, 0, 1), *state, *vals)
+            done = ca.logic_and(rp <= state[9], rd <= state[10])
+            state = self.admm_or_keep(ca.if_else(done, 0, 1), *state, *vals, rho)
         z, dX, dU, res, res_d, n_it = state[:4], state[4], state[5], state[6], state[7], state[8]
         Xn, Un = Xb + dX, Ub + dU
         u_cmd = self.make_feasible(Un[:, 0])
+        rho1 = self.rho_next(rho, res, res_d, state[9], state[10])
+        if c.rho_adapt:             # scaled duals lambda = y / rho: the same y under rho1
+            z = [z[0], z[1] * (rho / rho1), z[2], z[3] * (rho / rho1)]
         self.rti = ca.Function(
-            "nmpc_rti", [x0, ref, vref, u_last, Xb, Ub, Zx, Lx, Zu, Lu, dist, wp, tsc],
-            [Xn, Un, *z, u_cmd, res, res_d, n_it],
+            "nmpc_rti", [x0, ref, vref, u_last, Xb, Ub, Zx, Lx, Zu, Lu, dist, wp, tsc, rho],
+            [Xn, Un, *z, u_cmd, res, res_d, n_it, rho1],
             ["x0", "ref", "vref", "u_last", "xbar", "ubar", "zx", "lx", "zu", "lu", "dist", "w",
-             "tilt_scale"],
-            ["xbar1", "ubar1", "zx1", "lx1", "zu1", "lu1", "u", "res", "res_dual", "iterations"])
+             "tilt_scale", "rho"],
+            ["xbar1", "ubar1", "zx1", "lx1", "zu1", "lu1", "u", "res", "res_dual", "iterations",
+             "rho1"])
+
+    def rho_next(self, rho, res_p, res_d, tol_p, tol_d):
+        """The next sample's rho (``rho_adapt``): OSQP's rule rho sqrt(r_p / r_d), each residual
+        relative to its tolerance, so that the two residuals meet their tolerances together;
+        a factor of at most 5 per sample, within [rho_min, rho_max]; the scaled duals are
+        rescaled by rho / rho1 with it (``rescale_duals``). Off: rho as it is."""
+        c = self.cfg
+        if not c.rho_adapt:
+            return rho
+        ratio = ca.sqrt(ca.fmax(res_p / tol_p, 1e-6) / ca.fmax(res_d / tol_d, 1e-6))
+        return ca.fmin(ca.fmax(rho * ca.fmin(ca.fmax(ratio, 0.2), 5.0), c.rho_min), c.rho_max)
 
     def _gdx(self, N):
         G, dx = ca.SX.sym("G", NC, self.nx), ca.SX.sym("dx", self.nx)
@@ -546,15 +610,17 @@ class Nmpc:
         s = ca.fmin(1.0, self.cfg.carrot / dist)
         return ca.vertcat(x0[0:3] + s * e, ref_in[3])
 
-    def solve(self, x0, ref, vref, u_last, start, dist=None, w=None, tilt_scale=None):
+    def solve(self, x0, ref, vref, u_last, start, dist=None, w=None, tilt_scale=None, rho=None):
         """One RTI step (numeric or MX): returns (xbar, ubar, zx, lx, zu, lu, u, res, res_dual,
         iterations): the ADMM stops when both residuals are within ``admm_eps_p`` /
         ``admm_eps_d`` or after ``admm_iter`` iterations.
         ``w``: cost-weight parameters (``WEIGHTS``; None: the Config's); ``tilt_scale``:
-        ``tilt_scales`` of the tilt bound (None: the Config's)."""
+        ``tilt_scales`` of the tilt bound (None: the Config's); ``rho``: the ADMM penalty of
+        the tilt rows (None: ``rho_x``). Also returns rho1, the next sample's rho."""
         return self.rti(x0, ref, vref, u_last, *start, ca.DM.zeros(3) if dist is None else dist,
                         self.weights_default() if w is None else w,
-                        self.tilt_scale if tilt_scale is None else tilt_scale)
+                        self.tilt_scale if tilt_scale is None else tilt_scale,
+                        self.cfg.rho_x if rho is None else rho)
 
     # -- the FMU's discrete state and its update ------------------------------------------
     def layout(self):
@@ -565,7 +631,7 @@ class Nmpc:
                  ("iterations", 1), ("fallback_count", 1), ("initialized", 1), ("t_since", 1),
                  ("solved", 1), ("solve_count", 1), ("ref_prev", 3), ("v_ref", 3),
                  ("ref_valid", 1), ("qp_residual", 1), ("w_act", NU), ("dist", 3),
-                 ("v_pred", 3), ("pred_valid", 1), ("dual_residual", 1),
+                 ("v_pred", 3), ("pred_valid", 1), ("dual_residual", 1), ("rho", 1),
                  ("u_hist", NU * DELAY_MAX)]
         off, out = 0, {}
         for name, n in parts:
@@ -660,6 +726,7 @@ class Nmpc:
                 self.shift(mat("zx", NC)), self.shift(mat("lx", NC)),
                 self.shift(mat("zu", self.nD)), self.shift(mat("lu", self.nD))]
         u_last = ca.if_else(init_s, g_("u_cmd"), ca.DM(self.u_hover))
+        rho_s = ca.if_else(init_s, g_("rho"), c.rho_x)
         # disturbance observer: the velocity the last solve predicted for now vs the measured one
         # integrated into a constant world-frame acceleration d of the prediction model
         upd_d = ca.logic_and(g_("pred_valid")[0] > 0.5, x0_s[2] > c.dist_z_min)
@@ -678,9 +745,8 @@ class Nmpc:
                         lambda x_, r_, *_: r_[:4])
         cold = self.cold_start(x_p, tsc_s)
         start = [ca.if_else(init_s, w_, c_) for w_, c_ in zip(warm, cold)]
-        Xn, Un, zx, lx, zu, lu, u_new, res, res_d, n_it = self.solve(x_p, ref_p, vr_s, u_last,
-                                                                     start, d_new, w_s,
-                                                                     tsc_s)
+        Xn, Un, zx, lx, zu, lu, u_new, res, res_d, n_it, rho1 = self.solve(
+            x_p, ref_p, vr_s, u_last, start, d_new, w_s, tsc_s, rho_s)
         sol = ca.vertcat(*[ca.vec(m_) for m_ in (Xn, Un, zx, lx, zu, lu)])
         # a NaN anywhere makes the sum NaN and the comparison false (fmax would drop it)
         ok = ca.sum1(ca.fabs(ca.vertcat(sol, u_new))) <= 1e30
@@ -696,11 +762,12 @@ class Nmpc:
                          lambda x_, hi, k_, u_, d_, h_: self.delay_prediction(
                              x_, hi, k_, u_, d_, h_)[3:6],
                          lambda x_, hi, k_, u_, d_, h_: self.Fd(x_, u_, d_)[3:6])
-        xd_solved = ca.vertcat(xd_solved, d_new, v_pred, 1, ca.if_else(ok, res_d, -1))
+        xd_solved = ca.vertcat(xd_solved, d_new, v_pred, 1, ca.if_else(ok, res_d, -1),
+                               ca.if_else(ok, rho1, rho_s))
         solve_fn = ca.Function("nmpc_solve_step", [xd_s, x0_s, ref_s, vr_s, p_s, h_s],
                                [xd_solved])
 
-        end = L["dual_residual"].stop           # the part before the command pipe u_hist
+        end = L["rho"].stop                     # the part before the command pipe u_hist
         held = ca.vertcat(xd[:L["status"].start], 3, get("iterations"), get("fallback_count"),
                           get("initialized"), t_since, 0, get("solve_count"),
                           xd[L["ref_prev"].start:L["w_act"].start], get("w_act"),
@@ -708,7 +775,7 @@ class Nmpc:
         # inactive: outputs zero, warm start dropped (the next activation starts cold)
         idle = ca.vertcat(xd[:L["u_cmd"].start], ca.DM.zeros(NU), 2, 0, get("fallback_count"),
                           0, 0, 0, get("solve_count"), ca.DM.zeros(3), ca.DM.zeros(3), 0, 0,
-                          ca.DM.zeros(NU), ca.DM.zeros(3), ca.DM.zeros(3), 0, 0)
+                          ca.DM.zeros(NU), ca.DM.zeros(3), ca.DM.zeros(3), 0, 0, 0)
         xd_active = lazy_if("nmpc_due", due, [xd, x0, ca.vertcat(ref, ref_in[:3]), v_ref, p, h,
                                               held], lambda *a: solve_fn(*a[:6]),
                             lambda *a: a[6])
@@ -754,12 +821,16 @@ class Nmpc:
     # -- reference: the same QP solved exactly (Python only; tests and benchmark) ----------
     def qp_exact(self, x0, ref, vref, u_last, start, w=None):
         """The QP of one RTI step (same linearisation, cost and constraint rows as ``rti``),
-        solved to convergence by qpOASES (reference only: not code-generated): returns (dX, dU) as self.nx x N, NU x N arrays."""
+        solved to convergence by qpOASES (reference only: not code-generated): returns (dX, dU) as self.nx x N, NU x N arrays.
+        Soft tilt rows (``tilt_penalty`` > 0) as the elastic QP: slacks s >= 0 after the
+        other variables, -1 - s <= G dx + g <= 1 + s, cost + tilt_penalty sum s."""
         c, N, nD = self.cfg, self.cfg.N, self.nD
+        ns = NC * N if c.tilt_penalty > 0 else 0
         Xb, Ub = np.array(start[0]), np.array(start[1])
         x0 = np.asarray(x0, float).ravel()
         ref, vref, u_last = (np.asarray(v, float).ravel() for v in (ref, vref, u_last))
-        nv = N * (self.nx + NU)                       # [du_0, dx_1, du_1, dx_2, ..., du_{N-1}, dx_N]
+        nq = N * (self.nx + NU)                       # [du_0, dx_1, du_1, dx_2, ..., du_{N-1}, dx_N]
+        nv = nq + ns                                  # then the slacks
         iu = lambda k: k * (self.nx + NU) + np.arange(NU)
         ix = lambda k: k * (self.nx + NU) + NU + np.arange(self.nx)   # dx_{k+1}
         H, gvec = np.zeros((nv, nv)), np.zeros(nv)
@@ -787,7 +858,17 @@ class Nmpc:
             gvec[ix(k)] += q.ravel()
             G, g = (np.array(v) for v in self.tcon(Xb[:, k], self.tilt_scale))
             r1 = np.zeros((NC, nv)); r1[:, ix(k)] = G
-            Ain.append(r1), lin.append(-1 - g.ravel()), uin.append(1 - g.ravel())
+            if ns:
+                isl = nq + NC * k + np.arange(NC)
+                r1m = r1.copy()
+                r1[:, isl], r1m[:, isl] = -np.eye(NC), np.eye(NC)
+                gvec[isl] = c.tilt_penalty
+                Ain.append(r1), lin.append(-np.inf * np.ones(NC)), uin.append(1 - g.ravel())
+                Ain.append(r1m), lin.append(-1 - g.ravel()), uin.append(np.inf * np.ones(NC))
+                r3 = np.zeros((NC, nv)); r3[:, isl] = np.eye(NC)
+                Ain.append(r3), lin.append(np.zeros(NC)), uin.append(np.inf * np.ones(NC))
+            else:
+                Ain.append(r1), lin.append(-1 - g.ravel()), uin.append(1 - g.ravel())
             r2 = np.zeros((nD, nv)); r2[:, iu(k)] = self.Dn
             gu = self.Dn @ Ub[:, k]
             Ain.append(r2), lin.append(self.lbDn - gu), uin.append(self.ubDn - gu)

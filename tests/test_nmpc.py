@@ -114,17 +114,23 @@ def test_first_move_equals_casadi_python(nmpc_fmu, nmpc, tmp_path, weights):
         fmu.close()
 
 
+X0_TEST = np.r_[0.3, -0.2, 1.0, 0.5, 0.0, -0.2, math.cos(0.1), 0.0, 0.0, math.sin(0.1),
+                0.1, -0.2, 0.05, Nmpc().u_hover]
+REFS_TEST = (np.r_[2.0, 1.0, 2.0, 0.6], np.r_[10.0, 0.0, 1.0, 0.0], np.r_[0.3, -0.2, 1.0, 0.1])
+FIXED = dict(admm_eps_p=0.0, admm_eps_d=0.0, admm_eps_rel=0.0)    # stopping rule off
+
+
 def test_admm_converges_to_the_exact_qp_solution():
-    """The ADMM (fixed iterations: stopping rule off) solves the RTI's QP: with many iterations its step equals
-    qpOASES on the same QP to the precision docs/nmpc.md quotes (measured 1.04e-9 and
-    4.9e-4 relative); with the FMU's iteration count (cold start, tilt and rotor rows active:
-    the hardest case) the first move is within 20 % / 8 % of it (measured 19.9 % and 8.2 %)."""
-    x0 = np.r_[0.3, -0.2, 1.0, 0.5, 0.0, -0.2, math.cos(0.1), 0.0, 0.0, math.sin(0.1),
-               0.1, -0.2, 0.05, Nmpc().u_hover]
-    for ref, tols in ((np.r_[2.0, 1.0, 2.0, 0.6], (1.5e-9, 0.205)),
-                      (np.r_[10.0, 0.0, 1.0, 0.0], (5e-4, 0.085))):
+    """The ADMM (fixed iterations: stopping rule off; over-relaxed, soft tilt rows) solves the
+    RTI's QP: with many iterations its step equals qpOASES on the same (elastic) QP to the
+    precision docs/nmpc.md quotes (measured 8.1e-13 and 7.8e-5 relative); with the FMU's
+    iteration cap (cold start, tilt and rotor rows active: the hardest case) the first move is
+    within 0.5 % / 0.7 % of it (measured 0.34 % and 0.52 %; with the former cap of 25 and no
+    over-relaxation 19.9 % and 8.2 %)."""
+    x0 = X0_TEST
+    for ref, tols in ((REFS_TEST[0], (1e-10, 0.005)), (REFS_TEST[1], (2e-4, 0.007))):
         for it, tol in zip((400, Config().admm_iter), tols):
-            n = Nmpc(Config(admm_iter=it, admm_eps_p=0.0, admm_eps_d=0.0))
+            n = Nmpc(Config(admm_iter=it, **FIXED))
             r = np.array(n.reference(x0, ref)).ravel()
             start = n.cold_start(x0)
             sol = n.solve(x0, r, np.zeros(3), n.u_hover, start)
@@ -134,31 +140,89 @@ def test_admm_converges_to_the_exact_qp_solution():
             assert np.abs(du - dU[:, 0]).max() <= tol * scale, (ref, it, du, dU[:, 0])
 
 
-def test_admm_stops_on_primal_and_dual_residuals():
-    """Stopping rule: the ADMM ends once the primal residual <= admm_eps_p and the dual
-    residual <= admm_eps_d, at the latest at admm_iter. With a high cap it stops well before it
-    with both residuals within their tolerances, and the first move is within 1 % of the
-    converged QP step (400 fixed iterations, which equal qpOASES to 1e-9 / 5e-4: the test
-    above; measured 118 / 166 / 148 iterations, 0.43 / 0.39 / 0.011 %); one iteration fewer
-    and the cap ends it with a residual above its tolerance."""
-    x0 = np.r_[0.3, -0.2, 1.0, 0.5, 0.0, -0.2, math.cos(0.1), 0.0, 0.0, math.sin(0.1),
-               0.1, -0.2, 0.05, Nmpc().u_hover]
-    cfg = Config(admm_iter=400)
+@pytest.mark.parametrize("rel", [0.0, Config().admm_eps_rel], ids=["absolute", "relative"])
+def test_admm_stops_on_primal_and_dual_residuals(rel):
+    """Stopping rule: the ADMM ends once the primal residual <= admm_eps_p (+ admm_eps_rel x
+    the rows' scale) and the dual residual <= admm_eps_d (+ admm_eps_rel x the multipliers'
+    scale, OSQP's relative criteria), at the latest at admm_iter. With a high cap it stops well
+    before it, and the first move is within 1 % of the converged QP step (400 fixed
+    iterations, which equal qpOASES: the test above; measured, absolute: 78 / 117 / 111
+    iterations, 0.39 / 0.30 / 0.007 %; relative: 72 / 86 / 111, 0.46 / 0.48 / 0.007 %); one
+    iteration fewer and the cap ends it before the rule does. Over-relaxation (alpha = 1.6)
+    saves a third of the iterations (alpha = 1: 118 / 166 / 148)."""
+    x0 = X0_TEST
+    cfg = Config(admm_iter=400, admm_eps_rel=rel)
     n = Nmpc(cfg)
-    exact = Nmpc(Config(admm_iter=400, admm_eps_p=0.0, admm_eps_d=0.0))
-    for ref in (np.r_[2.0, 1.0, 2.0, 0.6], np.r_[10.0, 0.0, 1.0, 0.0], np.r_[0.3, -0.2, 1.0, 0.1]):
+    exact = Nmpc(Config(admm_iter=400, **FIXED))
+    plain = Nmpc(Config(admm_iter=400, admm_alpha=1.0, admm_eps_rel=rel))
+    for ref in REFS_TEST:
         r = np.array(n.reference(x0, ref)).ravel()
         start = n.cold_start(x0)
         sol = n.solve(x0, r, np.zeros(3), n.u_hover, start)
         rp, rd, it = float(sol[7]), float(sol[8]), int(sol[9])
-        assert 1 <= it < 400 and rp <= cfg.admm_eps_p and rd <= cfg.admm_eps_d, (ref, it, rp, rd)
+        assert 1 <= it < 400, (ref, it)
+        if rel == 0:
+            assert rp <= cfg.admm_eps_p and rd <= cfg.admm_eps_d, (ref, it, rp, rd)
+        else:   # the relative parts are at most rel x 2 (rows in [0, 2]) and rel x max|y|
+            assert rp <= cfg.admm_eps_p + 2 * rel + 1e-12, (ref, rp)
         du = np.array(sol[1])[:, 0] - n.u_hover
         ref_du = np.array(exact.solve(x0, r, np.zeros(3), n.u_hover, start)[1])[:, 0] - n.u_hover
         assert int(exact.solve(x0, r, np.zeros(3), n.u_hover, start)[9]) == 400
         assert np.abs(du - ref_du).max() <= 0.01 * np.abs(ref_du).max()
-        capped = Nmpc(Config(admm_iter=it - 1)).solve(x0, r, np.zeros(3), n.u_hover, start)
+        capped = Nmpc(Config(admm_iter=it - 1, admm_eps_rel=rel)).solve(
+            x0, r, np.zeros(3), n.u_hover, start)
         assert int(capped[9]) == it - 1
-        assert float(capped[7]) > cfg.admm_eps_p or float(capped[8]) > cfg.admm_eps_d
+        if rel == 0:
+            assert float(capped[7]) > cfg.admm_eps_p or float(capped[8]) > cfg.admm_eps_d
+        it_plain = int(plain.solve(x0, r, np.zeros(3), n.u_hover, start)[9])
+        assert it <= it_plain, (ref, it, it_plain)
+
+
+def test_adaptive_rho_follows_the_residual_ratio():
+    """rho (a discrete state of the FMU) is rescaled after each solve by sqrt((r_p / tol_p) /
+    (r_d / tol_d)), at most 5x per sample and within [rho_min, rho_max]; the scaled duals are
+    rescaled with it, so the multipliers y = rho lambda carried to the next sample are the
+    same as without adaptation."""
+    n = Nmpc(Config())
+    c = n.cfg
+    f = lambda rho, rp, rd: float(n.rho_next(rho, rp, rd, 1e-3, 1e-2))
+    assert f(20.0, 4e-3, 1e-2) == pytest.approx(40.0)      # primal 4x its tolerance: x2
+    assert f(20.0, 1e-3, 4e-2) == pytest.approx(10.0)      # dual 4x its tolerance: /2
+    assert f(20.0, 1.0, 1e-2) == pytest.approx(100.0)      # at most 5x per sample
+    assert f(150.0, 1.0, 1e-2) == c.rho_max and f(1.5, 0.0, 1.0) == c.rho_min
+    off = Nmpc(Config(rho_adapt=False))
+    r = np.array(n.reference(X0_TEST, REFS_TEST[0])).ravel()
+    start = n.cold_start(X0_TEST)
+    a = n.solve(X0_TEST, r, np.zeros(3), n.u_hover, start, rho=20.0)
+    b = off.solve(X0_TEST, r, np.zeros(3), n.u_hover, start, rho=20.0)
+    rho1 = float(a[10])
+    assert float(b[10]) == 20.0 and rho1 != 20.0 and int(a[9]) == int(b[9])
+    for k in (3, 5):        # lambda_x, lambda_u: y = rho lambda unchanged
+        np.testing.assert_allclose(np.array(a[k]) * rho1, np.array(b[k]) * 20.0, rtol=1e-12,
+                                   atol=1e-14)
+
+
+def test_soft_tilt_rows_keep_an_infeasible_qp_solvable():
+    """Rolled at 0.7 rad (beyond the OCP's bound pi/6 - 0.03) and still rolling outward at
+    3 rad/s, no input brings x_1 back within the bound: with hard tilt rows the QP is
+    infeasible (qpOASES fails, the ADMM's primal residual stalls), with the soft rows (exact
+    L1 penalty in the slack projection, ``tilt_penalty``) the ADMM converges within its
+    tolerances to the elastic QP's solution (qpOASES on the same QP)."""
+    x0 = np.r_[0, 0, 5.0, 0, 0, 0, math.cos(0.35), math.sin(0.35), 0, 0, 3.0, 0, 0,
+               Nmpc().u_hover]
+    ref = np.r_[0, 0, 5.0, 0]
+    hard = Nmpc(Config(tilt_penalty=0.0, admm_iter=400))
+    start = hard.cold_start(x0)
+    s = hard.solve(x0, ref, np.zeros(3), hard.u_hover, start)
+    assert int(s[9]) == 400 and float(s[7]) > 10 * hard.cfg.admm_eps_p, (int(s[9]), float(s[7]))
+    with pytest.raises(RuntimeError):
+        hard.qp_exact(x0, ref, np.zeros(3), hard.u_hover, start)
+    soft = Nmpc(Config(admm_iter=400))
+    s = soft.solve(x0, ref, np.zeros(3), soft.u_hover, start)
+    assert int(s[9]) < 400, int(s[9])
+    _, dU = soft.qp_exact(x0, ref, np.zeros(3), soft.u_hover, start)
+    du = np.array(s[1])[:, 0] - soft.u_hover
+    assert np.abs(du - dU[:, 0]).max() <= 0.01 * np.abs(dU[:, 0]).max()
 
 
 def test_reference_feed_forward_removes_ramp_lag(nmpc_fmu, tmp_path):

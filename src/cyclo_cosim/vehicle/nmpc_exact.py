@@ -58,13 +58,27 @@ class ExactOcp:
         self.npar = nx + 4 + 3 + NU + 3 + len(WEIGHTS)
         J, g, lbg, ubg = self._cost(X, U, x0, ref, vref, u_last, w), [], [], []
         tilt = n.tilt_scale
+        # soft tilt rows (Config.tilt_penalty > 0): the FMU's exact L1 penalty as slacks S >= 0,
+        # |row| <= 1 + S, cost + mu sum S (the elastic form of the same problem)
+        mu = c.tilt_penalty
+        S = ca.SX.sym("S", 2, N) if mu > 0 else ca.SX(2, 0)
         xk = x0
         for k in range(N):
             g.append(X[:, k] - n.Fd(xk, U[:, k], d)), lbg.append(np.zeros(nx)), ubg.append(np.zeros(nx))
-            g.append(n.tilt_rows(X[:, k]) / tilt), lbg.append(-np.ones(2)), ubg.append(np.ones(2))
+            row = n.tilt_rows(X[:, k]) / tilt
+            if mu > 0:
+                g.append(row - S[:, k]), lbg.append(-np.inf * np.ones(2)), ubg.append(np.ones(2))
+                g.append(row + S[:, k]), lbg.append(-np.ones(2)), ubg.append(np.inf * np.ones(2))
+            else:
+                g.append(row), lbg.append(-np.ones(2)), ubg.append(np.ones(2))
             g.append(ca.mtimes(ca.DM(n.D), U[:, k])), lbg.append(n.lbD), ubg.append(n.ubD)
             xk = X[:, k]
-        z = ca.vertcat(ca.vec(U), ca.vec(X))
+        if mu > 0:
+            J = J + mu * ca.sum1(ca.vec(S))
+        self.soft = mu > 0
+        self.tilt_abs = ca.Function("tilt_abs", [X], [ca.horzcat(
+            *[ca.fabs(n.tilt_rows(X[:, k]) / tilt) for k in range(N)])])
+        z = ca.vertcat(ca.vec(U), ca.vec(X), ca.vec(S))
         p = ca.vertcat(x0, ref, vref, u_last, d, w)
         self.solver = ca.nlpsol("nmpc_exact", "ipopt", dict(x=z, f=J, g=ca.vertcat(*g), p=p),
                                 {"ipopt.print_level": 0, "print_time": False,
@@ -79,9 +93,14 @@ class ExactOcp:
             Xr.append(xk)
         Xr = ca.horzcat(*Xr)
         rows = ca.vertcat(*[ca.fabs(n.tilt_rows(Xr[:, k]) / tilt) for k in range(N)])
+        Jr = self._cost(Xr, U, x0, ref, vref, u_last, w)
+        # without the tilt penalty: the tracking and effort cost alone (comparable with the
+        # hard-row OCP's cost)
+        self.rollout_smooth = ca.Function("rollout_smooth", [U, x0, ref, vref, u_last, d, w], [Jr])
+        if mu > 0:      # the same penalty on the rollout's tilt violation
+            Jr = Jr + mu * ca.sum1(ca.fmax(rows - 1, 0))
         self.rollout_cost = ca.Function("rollout_cost", [U, x0, ref, vref, u_last, d, w],
-                                        [self._cost(Xr, U, x0, ref, vref, u_last, w),
-                                         ca.mmax(rows), Xr])
+                                        [Jr, ca.mmax(rows), Xr])
 
     def _cost(self, X, U, x0, ref, vref, u_last, w):
         n, c, N = self.n, self.n.cfg, self.n.cfg.N
@@ -101,14 +120,21 @@ class ExactOcp:
     def solve(self, x0, ref, vref, u_last, d, w, U0, X0):
         """Solve from the initial guess (U0, X0); returns (U, X, cost, ok, iterations, s)."""
         t0 = time.perf_counter()
-        r = self.solver(x0=np.r_[np.ravel(U0, "F"), np.ravel(X0, "F")], lbg=self.lbg,
-                        ubg=self.ubg, p=np.r_[x0, ref, vref, u_last, d, w])
+        N = self.n.cfg.N
+        if self.soft:       # slacks: the guess's own tilt violation
+            rows = np.array(self.tilt_abs(X0))
+            s0 = np.ravel(np.maximum(rows - 1, 0), "F")
+            lbx = np.r_[-np.inf * np.ones(NU * N + self.n.nx * N), np.zeros(2 * N)]
+        else:
+            s0, lbx = np.zeros(0), -np.inf * np.ones((NU + self.n.nx) * N)
+        r = self.solver(x0=np.r_[np.ravel(U0, "F"), np.ravel(X0, "F"), s0], lbg=self.lbg,
+                        ubg=self.ubg, lbx=lbx, p=np.r_[x0, ref, vref, u_last, d, w])
         dt = time.perf_counter() - t0
         st = self.solver.stats()
         z = np.array(r["x"]).ravel()
-        N, nx = self.n.cfg.N, self.n.nx
+        nx = self.n.nx
         U = z[:NU * N].reshape((NU, N), order="F")
-        X = z[NU * N:].reshape((nx, N), order="F")
+        X = z[NU * N:(NU + nx) * N].reshape((nx, N), order="F")
         return U, X, float(r["f"]), bool(st["success"]), int(st["iter_count"]), dt
 
 
@@ -210,6 +236,25 @@ def reference_profile(t):
     return np.r_[2.0 + 3.0 * min(t - 6.0, 4.0), 1.0, 3.0, 0.3]
 
 
+def _ramp(s, a=2.0, v=8.0):
+    """Distance covered s seconds into a ramp of acceleration a up to the speed v."""
+    s, ta = max(s, 0.0), v / a
+    return 0.5 * a * s * s if s < ta else 0.5 * a * ta * ta + v * (s - ta)
+
+
+def aggressive_profile(t):
+    """The aggressive scenario's kind of reference (``aerial_aggressive.toml``: v_climb = v_air
+    = 8 m/s, a_ref = 2 m/s2): hover at (0, 0, 2); from 1 s a climb ramping at 2 m/s2 to 8 m/s
+    (above the rotors' ~5.5 m/s: the thrust bound binds) until 7 s (z_ref 34 m); from 7 s a
+    transit along x ramping to 8 m/s (level flight at 8 m/s needs 38 deg of tilt: the tilt
+    bound binds) until 14 s (x_ref 40 m); then hold. The vehicle falls behind; the carrot
+    (3 m) keeps the problem bounded."""
+    return np.r_[_ramp(min(t, 14.0) - 7.0), 0.0, 2.0 + _ramp(min(t, 7.0) - 1.0), 0.0]
+
+
+PROFILES = {"step": (reference_profile, 14.0), "aggressive": (aggressive_profile, 16.0)}
+
+
 def closed_loop(controller, T, fmus, h=0.02, ref=reference_profile, gap_ocp=None,
                 tmp=None):
     """Run ``controller`` ("admm": the nmpc_aerial FMU; or an ``IpoptController``) with the
@@ -230,7 +275,9 @@ def closed_loop(controller, T, fmus, h=0.02, ref=reference_profile, gap_ocp=None
             xd = np.zeros(nxd)
             pv = n.params_default()
     out = dict(t=[], state=[], ref=[], u=[], iterations=[], cost_admm=[], cost_ipopt=[],
-               tilt_rows_admm=[], ipopt_ok=[], shadow_diff=0.0)
+               tilt_rows_admm=[], tilt_rows_ipopt=[], input_viol_admm=[], binding=[],
+               smooth_admm=[], smooth_ipopt=[],
+               ipopt_ok=[], shadow_diff=0.0)
     try:
         for k in range(int(round(T / h))):
             t = k * h
@@ -283,10 +330,23 @@ def _gap(out, ocp, xd_prev, xd, L, y, r):
     U = xd[L["ubar"]].reshape((NU, c.N), order="F")
     X = xd[L["xbar"]].reshape((n.nx, c.N), order="F")
     J_admm, rows, _ = ocp.rollout_cost(U, x0, ref, v_ref, u_last, d, w)
-    _, _, J_opt, ok, _, _ = ocp.solve(x0, ref, v_ref, u_last, d, w, U, X)
+    Ui, Xi, J_opt, ok, _, _ = ocp.solve(x0, ref, v_ref, u_last, d, w, U, X)
     out["cost_admm"].append(float(J_admm))
     out["cost_ipopt"].append(J_opt)
+    out["smooth_admm"].append(float(ocp.rollout_smooth(U, x0, ref, v_ref, u_last, d, w)))
+    out["smooth_ipopt"].append(float(ocp.rollout_smooth(Ui, x0, ref, v_ref, u_last, d, w)))
     out["tilt_rows_admm"].append(float(rows))
+    out["tilt_rows_ipopt"].append(float(np.max(ocp.tilt_abs(Xi))))
+    # the ADMM plan's input rows beyond their bounds (normalised like the ADMM's rows)
+    Dn = n.D @ U
+    half = (n.ubD - n.lbD)[:, None] / 2
+    out["input_viol_admm"].append(float(np.max(np.maximum(Dn - n.ubD[:, None],
+                                                          n.lbD[:, None] - Dn) / half)))
+    # a constraint binds at IPOPT's optimum: a tilt row at its bound or an input row at one
+    Di = n.D @ Ui
+    out["binding"].append(bool(np.max(ocp.tilt_abs(Xi)) >= 1 - 1e-4
+                               or np.any(Di >= n.ubD[:, None] - 1e-4 * half)
+                               or np.any(Di <= n.lbD[:, None] + 1e-4 * half)))
     out["ipopt_ok"].append(ok)
 
 
@@ -297,16 +357,19 @@ def rmse_3d(res, t_from=0.0):
     return float(np.sqrt(np.mean(np.sum(e ** 2, axis=1))))
 
 
-def compare(T=14.0, fmus=None, tmp=None):
-    """ADMM FMU and IPOPT closed loops on ``reference_profile`` for T s: dict of results."""
+def compare(T=14.0, fmus=None, tmp=None, ref=reference_profile, ipopt_loop=True):
+    """ADMM FMU and IPOPT closed loops on ``ref`` (``reference_profile``) for T s: dict of
+    results (without ``ipopt_loop``: the ADMM loop with the per-sample gap only)."""
     from .. import paths
     fmus = fmus or {k: paths.fmu_path(k, 2) for k in ("aerial", "mixer_aerial", "nmpc_aerial")}
     ocp = ExactOcp(Nmpc(Config()))
     t0 = time.perf_counter()
-    a = closed_loop("admm", T, fmus, gap_ocp=ocp, tmp=tmp)
+    a = closed_loop("admm", T, fmus, gap_ocp=ocp, tmp=tmp, ref=ref)
     t1 = time.perf_counter()
+    if not ipopt_loop:
+        return dict(admm=a, ipopt=None, wall=(t1 - t0, 0.0))
     ctrl = IpoptController(ocp)
-    b = closed_loop(ctrl, T, fmus, tmp=tmp)
+    b = closed_loop(ctrl, T, fmus, tmp=tmp, ref=ref)
     t2 = time.perf_counter()
     b["ipopt_log"] = ctrl.log
     return dict(admm=a, ipopt=b, wall=(t1 - t0, t2 - t1))
