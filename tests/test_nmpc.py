@@ -326,11 +326,32 @@ def test_constraints_hold_over_aerial_mission(nmpc_mission, nmpc):
     tilt = np.maximum(np.abs(d["bus.roll"].to_numpy()[on]), np.abs(d["bus.pitch"].to_numpy()[on]))
     assert tilt.max() <= math.pi / 6 + 0.01
     assert d["ctrl_aerial.fallback_count"].max() == 0
+    # the QP is solved to its tolerances: at most 1 % of the solves end at the iteration cap
+    # (measured: 0 of 3729, at most 24 iterations; 12 % at the former cap of 25)
+    solved = d["ctrl_aerial.solved"].to_numpy()[on] > 0.5
+    its = d["ctrl_aerial.iterations"].to_numpy()[on][solved]
+    assert solved.sum() > 3000 and (its >= nmpc.cfg.admm_iter).mean() <= 0.01, np.bincount(its.astype(int))
     # the mission's aerial part completed: landed near (200, 0, 0), then switched to aquatic
     aquatic = np.nonzero(d["fsm.mode"].to_numpy() == 3)[0]
     assert aquatic.size, "the FSM never reached the aquatic mode"
     first = d.iloc[aquatic[0]]
     assert abs(first["bus.x"] - 200) < 1.0 and abs(first["bus.y"]) < 1.0 and first["bus.z"] < 0.05
+
+
+def test_admm_where_the_constraints_bind(nmpc_fmu, nmpc, tmp_path):
+    """aerial_aggressive.toml (8 m/s climb and transit: the thrust and tilt bounds bind) with
+    the NMPC: no fallback, the iterations stay low where nothing binds and the cap is reached
+    on at most 15 % of the solves (measured 327 of 2636 = 12.4 %, median 7 iterations; with
+    the former solver 76 % at its cap of 25: docs/nmpc.md, "Where the constraints bind")."""
+    from cyclo_cosim.vehicle.study import CTRL, NMPC_EXTRA, _run
+    d = _run(paths.SCENARIO_DIR / "aerial_aggressive.toml", (f"{CTRL}={nmpc_fmu}",),
+             [f"{CTRL}.{v}" for v in NMPC_EXTRA], tmp_path / "aggressive.csv")
+    on = d["fsm.engage_aerial"].to_numpy() > 0.5
+    solved = d[f"{CTRL}.solved"].to_numpy()[on] > 0.5
+    its = d[f"{CTRL}.iterations"].to_numpy()[on][solved]
+    assert solved.sum() > 2000 and d[f"{CTRL}.fallback_count"].max() == 0
+    assert np.median(its) <= 10 and (its >= nmpc.cfg.admm_iter).mean() <= 0.15, \
+        (np.median(its), (its >= nmpc.cfg.admm_iter).mean())
 
 
 def test_gauss_newton_terms_equal_ad_of_the_residual(nmpc):
