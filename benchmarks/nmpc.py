@@ -96,7 +96,7 @@ def main():
     x0 = np.r_[0, 0, 1.0, 0, 0, 0, 1, 0, 0, 0, 0, 0, 0, np.zeros(n.nx - 13)]
     start = n.cold_start(x0)
     rti_args = [x0, np.r_[1, 0, 1.5, 0], np.r_[1.0, 0, 0], n.u_hover, *start, np.zeros(3), w,
-                n.tilt_scale]
+                n.tilt_scale, n.cfg.rho_x]
     Xall = np.tile(x0[:, None], (1, N))
     sc_args = [Xall, np.zeros((3, N)), np.zeros((3, N)), np.zeros((1, N)), np.ones((1, N)),
                np.tile(n.state_sqrt_weights()[:, None], (1, N))]
@@ -125,7 +125,7 @@ def main():
     z = ca.MX.sym("z")
     overhead = timed(compiled(ca.Function("triv", [z], [z]), "bench_triv"), [1.0], 2000)
     # per-iteration cost: the stopping rule off (eps 0: exactly admm_iter iterations)
-    n_fixed = Nmpc(dataclasses.replace(n.cfg, admm_eps_p=0.0, admm_eps_d=0.0))
+    n_fixed = Nmpc(dataclasses.replace(n.cfg, admm_eps_p=0.0, admm_eps_d=0.0, admm_eps_rel=0.0))
     n1 = Nmpc(dataclasses.replace(n_fixed.cfg, admm_iter=1))
     t_lin = timed(compiled(n.lin.map(N), "bench_lin"), [Xall, start[1], np.zeros((3, N))]) - overhead
     t_sc = timed(compiled(n.scost.map(N), "bench_scost"), sc_args) - overhead
