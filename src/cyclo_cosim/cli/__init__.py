@@ -92,8 +92,12 @@ def main(argv=None):
 
     args = make_parser().parse_args(argv)
     log.setup(log.level_from(args.log_level, args.verbose, args.quiet))
+    old_term, watch = None, None
     if threading.current_thread() is threading.main_thread():
-        signal.signal(signal.SIGTERM, _raise_terminated)
+        from .interrupts import Watch
+
+        old_term = signal.signal(signal.SIGTERM, _raise_terminated)
+        watch = Watch()  # a SIGTERM or a second Ctrl-C ends even a hung FMU call
     try:
         if args.project:
             paths.use(args.project)
@@ -111,6 +115,10 @@ def main(argv=None):
         if argv is None:  # the program itself, not a caller in Python: leave at once
             _exit_interrupted(code)
         return code
+    finally:  # a caller in Python gets its own handlers back
+        if watch is not None:
+            watch.close()
+            signal.signal(signal.SIGTERM, signal.SIG_DFL if old_term is None else old_term)
 
 
 def _exit_interrupted(code):

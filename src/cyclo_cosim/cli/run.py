@@ -201,11 +201,13 @@ def die_with_parent(parent_pid):
 
 def _run(args, sc, out):
     import logging
+    import time
 
     from .. import log
     from ..results import files as results
     from ..master import simulate
     from ..master.fmu_log import Logging
+    from .interrupts import on_abandon
 
     logger = logging.getLogger("cyclo_cosim.run")
     log_path = args.log_file or out.with_suffix(".log")
@@ -220,8 +222,16 @@ def _run(args, sc, out):
         if getattr(args, "real_time", None) is not None:
             import dataclasses
             sc.system = dataclasses.replace(sc.system, real_time=args.real_time)
-        result = simulate(sc.system, progress=progress_mode(args), kernel=args.kernel,
-                          models=sc.resolved.models, fmi_logging=Logging.parse(args.fmi_logging))
+        t0 = time.perf_counter()
+        # a SIGTERM or second Ctrl-C while an FMU call hangs: the failed sidecar, as on timeout
+        forget = on_abandon(lambda reason: results.write_unfinished(
+            out, sc, reason, time.perf_counter() - t0))
+        try:
+            result = simulate(sc.system, progress=progress_mode(args), kernel=args.kernel,
+                              models=sc.resolved.models,
+                              fmi_logging=Logging.parse(args.fmi_logging))
+        finally:
+            forget()
         csv_path, side = results.write(out, result, sc)
         if result.real_time:
             rt = result.real_time
