@@ -6,8 +6,14 @@ file under the target's name, and every file gets the mode ``open()`` would give
 the umask) rather than ``mkstemp``'s private 0600. A target that exists but is not a regular
 file (a directory, ``/dev/null`` or another device, a FIFO) is refused with ``OutputError``:
 renaming over it would replace the device node for the whole machine.
+
+A temporary file is named ``.TARGET.<pid>-<start time>.<random>.tmp``: a writer killed with
+SIGKILL cannot remove its own, so the first write of a process into a directory removes the
+temporary files there whose writer no longer runs (the pid is gone, or is now another
+process with another start time), as ``master/scratch.py`` reaps unpacked FMUs.
 """
 import os
+import re
 import stat
 import tempfile
 from contextlib import contextmanager
@@ -29,6 +35,69 @@ def _open_mode() -> int:
 # Read once at import: os.umask can only be read by setting it, which is not thread-safe.
 _MODE = _open_mode()
 
+_TMP = re.compile(r"^\..+\.(\d+)-(\w+)\.[^.]+\.(tmp|probe)$")
+_reaped = {}  # pid -> directories this process has reaped (a fork starts afresh)
+
+
+def start_time(pid: int):
+    """A token that tells this pid's process from a later one reusing the pid; None = gone
+    (Linux: field 22 of /proc/PID/stat; elsewhere "0" while the pid runs). The same rule as
+    ``master.scratch.start_time``, which the foundation may not import."""
+    try:
+        with open(f"/proc/{pid}/stat", "rb") as f:
+            text = f.read().decode("ascii", "replace")
+        return text[text.rindex(")") + 2:].split()[19]
+    except FileNotFoundError:
+        if os.path.exists("/proc/self/stat"):
+            return None
+    except (OSError, ValueError, IndexError):
+        pass
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return None
+    except PermissionError:
+        pass
+    return "0"
+
+
+def reap_stale(directory) -> list:
+    """Remove the temporary files in ``directory`` whose writer no longer runs; once per
+    directory and process. Returns the paths removed."""
+    directory = os.path.abspath(directory)
+    seen = _reaped.setdefault(os.getpid(), set())
+    if directory in seen:
+        return []
+    seen.add(directory)
+    removed = []
+    try:
+        entries = list(os.scandir(directory))
+    except OSError:
+        return removed
+    for e in entries:
+        m = _TMP.match(e.name)
+        if m is None or int(m.group(1)) == os.getpid():
+            continue
+        if start_time(int(m.group(1))) != m.group(2):
+            try:
+                os.unlink(e.path)
+                removed.append(e.path)
+            except OSError:
+                pass
+    return removed
+
+
+def mkstemp_beside(target, suffix=".tmp"):
+    """``tempfile.mkstemp`` in ``target``'s directory under a name that records this
+    process (see the module docstring); stale ones of dead writers are reaped first.
+    Returns (fd, path)."""
+    target = Path(target)
+    parent = target.parent if str(target.parent) else Path(".")
+    reap_stale(parent)
+    pid = os.getpid()
+    return tempfile.mkstemp(dir=parent, prefix=f".{target.name}.{pid}-{start_time(pid) or 0}.",
+                            suffix=suffix)
+
 
 @contextmanager
 def atomic_path(target):
@@ -45,7 +114,7 @@ def atomic_path(target):
         raise OutputError(f"{target}: exists and is not a regular file (a directory, device "
                           "or FIFO); refusing to replace it")
     target.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=target.parent, prefix=f".{target.name}.", suffix=".tmp")
+    fd, tmp = mkstemp_beside(target)
     os.close(fd)
     try:
         yield Path(tmp)

@@ -39,7 +39,6 @@ import platform
 import signal
 import stat
 import sys
-import tempfile
 import threading
 from contextlib import contextmanager
 from importlib import metadata
@@ -47,7 +46,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..atomic import OutputError, _MODE, atomic_path, write_atomic
+from ..atomic import OutputError, _MODE, atomic_path, mkstemp_beside, write_atomic
 from ..errors import CliError
 
 FORMAT = "cyclo-cosim-results/1"
@@ -96,7 +95,7 @@ def check_output(csv_path, probe=True) -> tuple[Path, Path]:
                               f"({err.strerror})") from None
     if probe:
         try:
-            fd, tmp = tempfile.mkstemp(dir=parent, prefix=f".{csv_path.name}.", suffix=".probe")
+            fd, tmp = mkstemp_beside(csv_path, suffix=".probe")
             os.close(fd)
             os.unlink(tmp)
         except OSError as err:
@@ -239,7 +238,7 @@ def sidecar(result, scenario=None) -> dict:
 # -- writing -----------------------------------------------------------------------------------
 @contextmanager
 def _tmp_beside(target: Path):
-    fd, tmp = tempfile.mkstemp(dir=target.parent, prefix=f".{target.name}.", suffix=".tmp")
+    fd, tmp = mkstemp_beside(target)  # named after this process: reaped if it is killed
     try:
         yield fd, Path(tmp)
     finally:
