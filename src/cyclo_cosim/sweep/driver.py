@@ -317,8 +317,8 @@ class Sweep:
 
         if not self.scenario.is_file():
             raise CliError(f"{self.scenario}: scenario file not found")
-        if self.timeout is not None and not self.timeout > 0:
-            raise CliError(f"--timeout must be > 0, got {self.timeout}")
+        if self.timeout is not None and not 0 < self.timeout < float("inf"):
+            raise CliError(f"--timeout must be > 0 and finite, got {self.timeout:g}")
         check_metric_functions(self.metrics)
         pts = self.run_points()
         lo = {k: min(p[k] for p in pts) for k in pts[0]}
@@ -361,10 +361,6 @@ def task_hash(spec: dict, params: dict) -> str:
 def run_sweep(sweep: Sweep, out_dir, scheduler=None, workers=2, progress=True, client=None):
     """Run (or resume) the sweep into ``out_dir``; returns the summary DataFrame (read back
     from summary.parquet; ``attrs``: elapsed_s, executed, keep_csv)."""
-    import pandas as pd
-
-    from .output import Output
-
     sweep.scenario = Path(sweep.scenario).resolve()
     fmu_hashes = sweep.check()  # everything that can be wrong with the input, before writing
     spec = sweep.spec(fmu_hashes)
@@ -375,10 +371,29 @@ def run_sweep(sweep: Sweep, out_dir, scheduler=None, workers=2, progress=True, c
     spec["keep_csv"] = keep_csv
     base = None if sweep.command else sweep.base(fmu_hashes, keep_csv)
     out = Path(out_dir).resolve()
+    lock = lock_output_dir(out)  # refuses a bad directory and a second sweep into it
+    try:
+        return _run_locked(sweep, out, spec, pts, keep_csv, base, scheduler, workers,
+                           progress, client)
+    except BaseException:
+        if lock.created and [p.name for p in out.iterdir()] == [LOCK_NAME]:
+            (out / LOCK_NAME).unlink()  # failed before writing anything (e.g. no scheduler):
+            out.rmdir()                 # leave no directory behind either
+        raise
+    finally:
+        lock.release()
+
+
+def _run_locked(sweep, out, spec, pts, keep_csv, base, scheduler, workers, progress, client):
+    import pandas as pd
+
+    from .output import Output
+
     width = max(4, len(str(len(pts) - 1)))
     output = Output(out, len(pts), width, keep_csv)
     hashes = [task_hash(spec, p) for p in pts]
     metrics_spec = [list(sweep.metrics), sweep.metric_signals]
+    output.metrics_spec = metrics_spec
     done = output.done(hashes, metrics_spec)
     todo = [i for i in range(len(pts)) if i not in done]
 
@@ -423,6 +438,69 @@ def run_sweep(sweep: Sweep, out_dir, scheduler=None, workers=2, progress=True, c
                     warmup_s=getattr(output, "warmup_s", 0.0),
                     summary_s=getattr(output, "summary_s", 0.0))
     return df
+
+
+LOCK_NAME = ".sweep.lock"
+
+
+class DirLock:
+    """An exclusive ``flock`` on ``DIR/.sweep.lock`` for the whole sweep; the file holds the
+    holder's pid, for the message that refuses a second sweep. The kernel releases the lock
+    when its holder dies, however it dies, so a stale lock file never blocks a resume."""
+
+    def __init__(self, fd, created):
+        self.fd, self.created = fd, created
+
+    def release(self):
+        if self.fd is not None:
+            os.close(self.fd)
+            self.fd = None
+
+
+def check_output_dir(out: Path):
+    """Refuse (exit 2, before any run) an output directory that is not one or cannot be
+    written: a file, /dev/null, a read-only or missing-permission directory."""
+    if out.exists() and not out.is_dir():
+        raise CliError(f"{out}: the sweep's output must be a directory, and this is "
+                       f"{'a file' if out.is_file() else 'not a directory (a device or FIFO)'}")
+    existing = out
+    while not existing.exists() and existing != existing.parent:
+        existing = existing.parent
+    if not existing.is_dir():
+        raise CliError(f"{out}: {existing} is not a directory")
+    if not os.access(existing, os.W_OK | os.X_OK):
+        raise CliError(f"{out}: cannot write in directory {existing} (permission denied or "
+                       "read-only)")
+
+
+def lock_output_dir(out: Path) -> DirLock:
+    """Create ``out`` if needed and lock it for this sweep (``DirLock``); a directory locked
+    by another sweep is refused naming that sweep's pid."""
+    import errno
+    import fcntl
+
+    check_output_dir(out)
+    created = not out.exists()
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        fd = os.open(out / LOCK_NAME, os.O_RDWR | os.O_CREAT, 0o666)
+    except OSError as err:
+        raise CliError(f"{out}: cannot create the sweep's output directory "
+                       f"({err.strerror})") from None
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except OSError as err:
+        if err.errno in (errno.EWOULDBLOCK, errno.EAGAIN):
+            holder = os.pread(fd, 64, 0).decode("ascii", "replace").strip() or "?"
+            os.close(fd)
+            raise CliError(f"{out}: another sweep (pid {holder}) is writing into this "
+                           "directory; wait for it to end, or give another -o") from None
+        if err.errno not in (errno.ENOLCK, errno.EINVAL, errno.EOPNOTSUPP):
+            os.close(fd)
+            raise
+    os.ftruncate(fd, 0)
+    os.pwrite(fd, f"{os.getpid()}\n".encode(), 0)
+    return DirLock(fd, created)
 
 
 def _stop_runners(client):
@@ -495,6 +573,39 @@ def _warm_up(client, base_f, blob_f, token) -> float:
     return time.perf_counter() - t0
 
 
+def _journal_each_run(client, output, token) -> str:
+    """Subscribe to the runs' events (``worker.run_batch``): each record is journaled the
+    moment its run ends, not when its whole batch does, so an interrupted sweep keeps every
+    finished run. The handler runs on the client's event-loop thread; ``Output.add`` takes
+    the records of the batch results and of the events in either order, once per run.
+    Returns the topic the workers send on."""
+    import pickle
+
+    topic = f"cyclo-cosim-sweep-runs-{token}"
+
+    def handler(event):
+        rec = pickle.loads(event[1])
+        rec["metrics_spec"] = output.metrics_spec
+        output.add(rec)
+
+    client.subscribe_topic(topic, handler)
+    return topic
+
+
+def _stop_journaling(client, topic):
+    """Unsubscribe, and drop the topic's events the scheduler keeps (CSV bytes with
+    keep_csv: an outside scheduler would hold them for its lifetime)."""
+    try:
+        client.unsubscribe_topic(topic)
+        client.run_on_scheduler(_truncate_topic, topic)
+    except Exception:  # the scheduler is gone (it was ours and is closing): nothing kept
+        pass
+
+
+def _truncate_topic(topic, dask_scheduler=None):
+    dask_scheduler._broker.truncate(topic)
+
+
 def _task_failed(ts, reason) -> list:
     """Records of a batch whose Dask task did not give results."""
     return [{"run": t["run"], "status": "failed", "returncode": None, "reason": reason,
@@ -527,6 +638,7 @@ def _execute(client, tasks, n_tasks, base, output, total, skipped, progress):
                              for sha, b in blobs.items()}
 
         t_setup = time.perf_counter()
+        topic = _journal_each_run(client, output, token)
         scatter()
         batch = _batch_size(n_tasks, _threads(client))
 
@@ -534,14 +646,14 @@ def _execute(client, tasks, n_tasks, base, output, total, skipped, progress):
             # task's arguments looking for futures (0.3 ms per run on the client); bytes it
             # passes as they are
             return client.submit(run_batch, pickle.dumps(ts, protocol=5), deps["base"],
-                                 deps["blobs"], pure=False,
+                                 deps["blobs"], topic, pure=False,
                                  key=f"sweep-run-{ts[0]['run']}-{ts[0]['hash']}-{token}"
                                      f"{f'-retry{attempt}' if attempt else ''}")
 
         _warm_up(client, deps["base"], deps["blobs"], token)
         output.warmup_s = time.perf_counter() - t_setup  # inputs to the workers + warm-up
     else:
-        scatter = None
+        scatter, topic = None, None
 
         def submit(ts, attempt=0):
             return client.submit(_run_tasks, ts, pure=False,
@@ -589,7 +701,7 @@ def _execute(client, tasks, n_tasks, base, output, total, skipped, progress):
             del fut
             for t, rec in zip(ts, recs):
                 rec["metrics_spec"] = t["metrics_spec"]
-                output.add(rec, flush=False)
+                output.add(rec, flush=False)  # unless its event was journaled already
             output.flush()  # the batch's journal lines at once
             del recs
             next_task()
@@ -599,3 +711,5 @@ def _execute(client, tasks, n_tasks, base, output, total, skipped, progress):
                 bar.set_postfix_str(f"not ok {bad}", refresh=False)
     finally:
         bar.close()
+        if topic is not None:
+            _stop_journaling(client, topic)

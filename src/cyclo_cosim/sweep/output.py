@@ -22,6 +22,7 @@ import json
 import math
 import os
 import re
+import threading
 from pathlib import Path
 
 from ..atomic import atomic_path, write_atomic
@@ -47,6 +48,11 @@ class Output:
         self.journal = out / "records.jsonl"
         self._f = None
         self.counts = {}
+        self.metrics_spec = None  # what the records of this sweep carry (set by the driver)
+        # records arrive from two threads (a batch's results, and each run's event as it
+        # ends: driver._journal_each_run); each run is journaled once
+        self._lock = threading.Lock()
+        self._added = set()
 
     def csv_path(self, i) -> Path:
         return self.runs / f"run_{i:0{self.width}d}.csv"
@@ -107,20 +113,29 @@ class Output:
         self._f = open(self.journal, "a", encoding="utf-8")
 
     # -- one finished run ----------------------------------------------------------------------
-    def add(self, rec: dict, flush=True):
+    def add(self, rec: dict, flush=True) -> bool:
         """Write a finished run's files (if kept) and its journal line (``flush=False``: the
-        caller flushes once for the records that arrived together, ``flush()``)."""
-        if not rec.pop("written", False):  # the legacy subprocess task wrote its own files
-            self.add_files(rec)
-        line = json.dumps({k: _clean(v) for k, v in rec.items()}
-                          | {"metrics": {k: _clean(v) for k, v in rec["metrics"].items()}})
-        self._f.write(line + "\n")
-        if flush:
-            self._f.flush()
-        self.counts[rec["status"]] = self.counts.get(rec["status"], 0) + 1
+        caller flushes once for the records that arrived together, ``flush()``). A run
+        already journaled in this sweep, or a record after ``close()``, is ignored (returns
+        False)."""
+        with self._lock:
+            if self._f is None or rec["run"] in self._added:
+                return False
+            self._added.add(rec["run"])
+            if not rec.pop("written", False):  # the legacy subprocess task wrote its files
+                self.add_files(rec)
+            line = json.dumps({k: _clean(v) for k, v in rec.items()}
+                              | {"metrics": {k: _clean(v) for k, v in rec["metrics"].items()}})
+            self._f.write(line + "\n")
+            if flush:
+                self._f.flush()
+            self.counts[rec["status"]] = self.counts.get(rec["status"], 0) + 1
+            return True
 
     def flush(self):
-        self._f.flush()
+        with self._lock:
+            if self._f is not None:
+                self._f.flush()
 
     def add_files(self, rec: dict):
         """The run's files: old ones removed, CSV + sidecar + log + record when kept (the
@@ -142,9 +157,10 @@ class Output:
                      json.dumps(rec, indent=1, allow_nan=True) + "\n")
 
     def close(self):
-        if self._f is not None:
-            self._f.close()
-            self._f = None
+        with self._lock:
+            if self._f is not None:
+                self._f.close()
+                self._f = None
 
     # -- the summary ---------------------------------------------------------------------------
     def write_summary(self, pts: list):

@@ -343,15 +343,37 @@ def run_remote(task: dict, base: dict, blobs: dict) -> dict:
     return rec
 
 
-def run_batch(tasks, base: dict, blobs: dict) -> list:
+def run_batch(tasks, base: dict, blobs: dict, topic: str | None = None) -> list:
     """Several runs in one Dask task (large sweeps: the scheduler's and client's cost per task
     is paid once per batch); each run keeps its own timeout and status, and a run that crashes
     or hangs replaces the runner before the next run of the batch. ``tasks``: a list, or the
-    list pickled (what the sweep sends: opaque to Dask's search for futures in arguments)."""
+    list pickled (what the sweep sends: opaque to Dask's search for futures in arguments).
+
+    With ``topic``, each run's record is also sent to the client the moment the run ends
+    (a Dask event on that topic, the record pickled), so that the client journals it at once:
+    a sweep interrupted in the middle of a batch keeps the batch's finished runs. The
+    returned list stays the authority (an event may be lost with a connection)."""
+    import pickle
+
     if isinstance(tasks, bytes):
-        import pickle
         tasks = pickle.loads(tasks)
-    return [run_remote(t, base, blobs) for t in tasks]
+    recs = []
+    for t in tasks:
+        rec = run_remote(t, base, blobs)
+        recs.append(rec)
+        if topic is not None:
+            _announce(topic, rec)
+    return recs
+
+
+def _announce(topic, rec):
+    import pickle
+
+    try:
+        from distributed import get_worker
+        get_worker().log_event(topic, pickle.dumps(rec, protocol=5))
+    except Exception:  # not on a worker, or the scheduler is gone: the batch result remains
+        pass
 
 
 def _answer(runner, deadline):
