@@ -52,6 +52,17 @@ DEFECTS = {
     "duplicate variable name": (
         _md(lambda t: t.replace('name="k"', 'name="u"', 1)), (),
         "variable name 'u' is used more than once"),
+    # libraries run could not load, which validate passed (and run called "does not exist")
+    "empty library": (_lib(lambda d: b""), (), "is empty (0 bytes), not a shared library"),
+    "text as library": (_lib(lambda d: b"not a library\n"), (),
+                        "is not an ELF shared library but a text file"),
+    "library of another architecture": (
+        _lib(lambda d: d[:18] + (183).to_bytes(2, "little") + d[20:]), (),
+        "is built for another architecture (EM_AARCH64)"),
+    "32-bit library": (_lib(lambda d: d[:4] + b"\x01" + d[5:]), (), "is a 32-bit library"),
+    "library needing a missing library": (
+        _lib(lambda d: d.replace(b"libc.so.6\0", b"libq.so.6\0")), (),
+        "cannot be loaded: libq.so.6: cannot open shared object file"),
     "zip entry escaping with ..": (None, [("../evil.txt", b"x")], "illegal zip entry"),
     "absolute zip entry": (None, [("/tmp/evil.txt", b"x")], "illegal zip entry"),
 }

@@ -13,6 +13,11 @@ and ``run`` checks all of it before instantiating anything. The checks:
   names (fmpy's reader keeps the last of two variables with one name);
 * the shared library for this platform exists and exports every function fmpy binds when it
   loads it (an ELF's dynamic symbol table, read with pyelftools; other formats: presence only);
+* on Linux, the library is an ELF shared object of this machine's class (32/64-bit) and
+  architecture, not an empty or a text file, and it loads: ``dlopen`` in a child process (a
+  library that fails to load, or whose constructor crashes, takes only the child), so the
+  reason is the loader's own (an unresolved dependency, a wrong architecture) rather than
+  fmpy's "does not exist" at run time;
 * the GUID (FMI 2) / instantiationToken (FMI 3) appears in the library when the library
   holds GUID-like strings at all (as every FMU built here does): a mismatch would make
   instantiate return NULL.
@@ -33,7 +38,7 @@ from ..atomic import atomic_path
 
 MAX_UNPACKED_BYTES = 1 << 30  # 1 GiB: what one FMU may take on disk once unpacked
 MAX_ENTRIES = 100_000
-CHECK_VERSION = 2  # bump when the checks change: invalidates the cache
+CHECK_VERSION = "3elf"  # change when the checks change: invalidates the cache
 
 _GUID_RE = re.compile(rb"\{?[0-9a-fA-F]{8}-[0-9a-fA-F]{4}-[0-9a-fA-F]{4}-[0-9a-fA-F]{4}-"
                       rb"[0-9a-fA-F]{12}\}?")
@@ -79,12 +84,16 @@ def zip_problems(zf: zipfile.ZipFile) -> list[str]:
     if total > MAX_UNPACKED_BYTES:
         out.append(f"unpacks to {total} bytes, more than the limit of {MAX_UNPACKED_BYTES}")
     elif not out:
-        try:
-            bad = zf.testzip()  # reads every entry: what extraction would trip over
-        except Exception as err:  # zlib.error, EOFError, BadZipFile, NotImplementedError
-            bad = f"? ({err})"
-        if bad is not None:
-            out.append(f"corrupt zip entry '{bad}' (CRC or compressed data): cannot unpack")
+        for info in infos:  # reads every entry: what extraction would trip over
+            try:
+                with zf.open(info) as f:
+                    while f.read(1 << 20):
+                        pass
+            except zipfile.BadZipFile as err:  # a CRC that does not match
+                out.append(f"corrupt zip entry '{info.filename}' ({err}): cannot unpack")
+            except Exception as err:  # zlib.error, EOFError, NotImplementedError
+                out.append(f"corrupt zip entry '{info.filename}' ({type(err).__name__}: "
+                           f"{err}): cannot unpack")
     return out
 
 
@@ -114,6 +123,84 @@ def _exported_symbols(data: bytes):
         return set()
 
 
+# pyelftools' e_machine names of the machines Python reports (platform.machine())
+_MACHINES = {"x86_64": "EM_X86_64", "amd64": "EM_X86_64", "aarch64": "EM_AARCH64",
+             "arm64": "EM_AARCH64", "i386": "EM_386", "i686": "EM_386", "armv7l": "EM_ARM",
+             "ppc64le": "EM_PPC64", "s390x": "EM_S390", "riscv64": "EM_RISCV"}
+
+
+def elf_problems(data: bytes, lib: str) -> list[str]:
+    """What keeps ``data`` from being this machine's shared library (Linux only): empty,
+    not ELF, another class (32/64-bit) or architecture, not a shared object."""
+    import io
+    import platform
+    import struct
+    import sys
+
+    if not sys.platform.startswith("linux"):
+        return []
+    if not data:
+        return [f"{lib} is empty (0 bytes), not a shared library"]
+    if not data.startswith(b"\x7fELF"):
+        head = data[:16]
+        kind = "a text file" if all(32 <= b < 127 or b in b"\t\r\n" for b in head) \
+            else f"a file starting with {head[:8]!r}"
+        return [f"{lib} is not an ELF shared library but {kind}"]
+    from elftools.common.exceptions import ELFError
+    from elftools.elf.elffile import ELFFile
+
+    try:
+        elf = ELFFile(io.BytesIO(data))
+        bits, machine, etype = elf.elfclass, elf["e_machine"], elf["e_type"]
+    except (ELFError, struct.error, ValueError) as err:
+        return [f"{lib} is not a readable ELF file ({err})"]
+    out = []
+    ours = struct.calcsize("P") * 8
+    if bits != ours:
+        out.append(f"{lib} is a {bits}-bit library; this Python is {ours}-bit")
+    here = platform.machine().lower()
+    want = _MACHINES.get(here)
+    if want is not None and machine != want:
+        out.append(f"{lib} is built for another architecture ({machine}); this machine is "
+                   f"{here} ({want})")
+    if etype != "ET_DYN":
+        out.append(f"{lib} is not a shared object (ELF type {etype})")
+    return out
+
+
+_DLOPEN = ("import ctypes, sys\n"
+           "try:\n    ctypes.CDLL(sys.argv[1])\n"
+           "except OSError as e:\n    sys.stderr.write(str(e)); sys.exit(3)\n")
+
+
+def load_problems(zf: zipfile.ZipFile, lib: str) -> list[str]:
+    """``dlopen`` the library in a child process, with the other files of its binaries
+    folder beside it (libraries it needs through $ORIGIN); [] when it loads."""
+    import subprocess
+    import sys
+    import tempfile
+
+    folder = lib.rsplit("/", 1)[0] + "/"
+    with tempfile.TemporaryDirectory(prefix="cyclo-cosim-dlopen-") as tmp:
+        for info in zf.infolist():
+            if info.filename.startswith(folder) and not info.is_dir():
+                zf.extract(info, tmp)
+        path = os.path.join(tmp, lib)
+        try:
+            proc = subprocess.run([sys.executable, "-S", "-I", "-c", _DLOPEN, path],
+                                  capture_output=True, text=True, timeout=60)
+        except subprocess.TimeoutExpired:
+            return [f"{lib} did not finish loading within 60 s (its initialisers hang)"]
+    if proc.returncode == 0:
+        return []
+    if proc.returncode < 0:
+        import signal
+        return [f"{lib} crashes when loaded (its initialisers died of "
+                f"{signal.Signals(-proc.returncode).name})"]
+    reason = proc.stderr.strip().replace(path, lib).replace(tmp + "/", "")
+    return [f"{lib} cannot be loaded: {reason or f'exit {proc.returncode}'}"]
+
+
 def binary_problems(zf: zipfile.ZipFile, fmi: int, identifier: str, token: str,
                     interface: str) -> list[str]:
     lib = library_path(fmi, identifier)
@@ -121,7 +208,9 @@ def binary_problems(zf: zipfile.ZipFile, fmi: int, identifier: str, token: str,
         return [f"no binary for this platform: {lib} is missing (the FMU has "
                 f"{sorted({n.split('/')[1] for n in zf.namelist() if n.startswith('binaries/') and n.count('/') > 1}) or 'no binaries'})"]
     data = zf.read(lib)
-    out = []
+    out = elf_problems(data, lib)
+    if out:
+        return out  # its symbols, GUID and loading would only repeat the one reason
     symbols = _exported_symbols(data)
     if symbols is not None:
         missing = [f for f in required_functions(fmi, interface) if f not in symbols]
@@ -134,6 +223,8 @@ def binary_problems(zf: zipfile.ZipFile, fmi: int, identifier: str, token: str,
         out.append(f"{lib} was built for another modelDescription: its {what} "
                    f"'{token}' is not in the binary, which holds "
                    f"{', '.join(sorted(g.decode() for g in guids))}")
+    if not out and symbols is not None:
+        out += load_problems(zf, lib)
     return out
 
 
@@ -165,7 +256,9 @@ def problems(model) -> list[str]:
     cache = _cache_file(model)
     try:
         with open(cache) as f:
-            return json.load(f)
+            cached = json.load(f)
+        if isinstance(cached, list) and all(isinstance(p, str) for p in cached):
+            return cached  # else written by another version of the checks: check again
     except (OSError, ValueError):
         pass
     with zipfile.ZipFile(model.path) as zf:
