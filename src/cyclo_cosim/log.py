@@ -59,6 +59,46 @@ def setup(level=logging.WARNING) -> logging.Logger:
     return logger
 
 
+def check_path(path, results=()) -> Path:
+    """Refuse (``OutputError``, exit 2) a log path that cannot be written or would replace a
+    result: checked before simulating, as ``-o`` is, because the log is written last (a bad
+    log path found then cost the whole run, and a log named like the CSV replaced it)."""
+    import os
+    import stat as st
+
+    from .atomic import OutputError, mkstemp_beside
+
+    path = Path(path)
+    real = Path(os.path.realpath(path))
+    for r in results:
+        if real == Path(os.path.realpath(r)):
+            raise OutputError(f"--log-file {path}: is a result file of this run ({r}); give "
+                              "the log another name")
+    try:
+        mode = os.stat(path).st_mode
+    except FileNotFoundError:
+        mode = None
+    except OSError as err:
+        raise OutputError(f"--log-file {path}: {err.strerror}") from None
+    if mode is not None and st.S_ISDIR(mode):
+        raise OutputError(f"--log-file {path}: is a directory (give a file name, e.g. "
+                          f"{path / 'run.log'})")
+    if mode is not None and not st.S_ISREG(mode):
+        raise OutputError(f"--log-file {path}: is not a regular file (a device, FIFO or "
+                          "socket), which is never replaced; '--log-file none' writes no log")
+    parent = path.parent if str(path.parent) else Path(".")
+    if not parent.is_dir():
+        raise OutputError(f"--log-file {path}: directory {parent} does not exist")
+    try:
+        fd, tmp = mkstemp_beside(path, suffix=".probe")
+        os.close(fd)
+        os.unlink(tmp)
+    except OSError as err:
+        raise OutputError(f"--log-file {path}: cannot write in directory {parent} "
+                          f"({err.strerror})") from None
+    return path
+
+
 @contextmanager
 def log_file(path, level=logging.INFO):
     """Collect the tool's and the FMUs' messages (``level`` and above) while the block runs and

@@ -62,6 +62,9 @@ def load(args):
                          maps=getattr(args, "maps", ()))
 
 
+REAL_TIME_MAX_S = 1e9  # ~32 years of pacing: beyond it time.sleep overflows time_t soon
+
+
 def register(sub):
     import argparse
 
@@ -93,18 +96,28 @@ def register(sub):
 def run(args):
     from pathlib import Path
 
+    from .. import log
     from ..results import files as results
     from ..errors import CliError
 
-    if args.timeout is not None and not args.timeout > 0:
-        raise CliError(f"--timeout must be positive, got {args.timeout}")
+    if args.timeout is not None and not 0 < args.timeout < float("inf"):
+        raise CliError(f"--timeout must be positive and finite, got {args.timeout:g}")
     rt = getattr(args, "real_time", None)
     if rt is not None and not (rt > 0 and rt < float("inf")):
         raise CliError(f"--real-time: the factor must be a positive number, got {rt}")
     out = Path(args.output) if args.output else \
         Path("results") / f"{Path(args.scenario).stem}.csv"
-    results.check_output(out)  # a bad -o is refused before anything is built or simulated
+    csv_path, side = results.check_output(out)  # a bad -o is refused before anything is
+    # built or simulated, and so is a bad --log-file
+    if args.log_file and args.log_file != "none":
+        log.check_path(args.log_file, results=(csv_path, side))
     sc = load(args)
+    if rt is not None:  # the pacing must end in a wall time the clock can represent
+        wall = (sc.system.stop - sc.system.start) / rt
+        if not wall < REAL_TIME_MAX_S:
+            raise CliError(f"--real-time {rt:g}: {sc.system.stop - sc.system.start:g} s "
+                           f"simulated would take {wall:.3g} s of wall time (more than "
+                           f"{REAL_TIME_MAX_S:g} s); give a larger factor")
     results.check_capacity(sc.resolved, out,
                            warn=lambda m: print(f"warning: {m}", file=sys.stderr))
     if args.timeout is not None:
