@@ -25,8 +25,34 @@ def register(sub):
 
 
 def run(args):
+    import os
+    import shutil
+    from pathlib import Path
+
+    from ..errors import CliError
     from ..project import init
-    written = init(args.directory, args.plant, args.controller)
+
+    root = Path(args.directory)
+    existed = root.exists()
+    parent = root if existed else next(p for p in root.absolute().parents if p.exists())
+    if not parent.is_dir():
+        raise CliError(f"{root}: {parent} is not a directory")
+    if not os.access(parent, os.W_OK | os.X_OK):
+        raise CliError(f"{root}: cannot write in {parent} (permission denied or "
+                       "read-only)")
+    try:
+        written = init(args.directory, args.plant, args.controller)
+    except OSError as err:  # a read-only file system, no space: leave no half project
+        if existed:
+            for child in root.iterdir() if root.is_dir() else ():
+                if child.is_dir() and not child.is_symlink():
+                    shutil.rmtree(child, ignore_errors=True)
+                else:
+                    child.unlink(missing_ok=True)
+        else:
+            shutil.rmtree(root, ignore_errors=True)
+        raise CliError(f"{root}: cannot write the project ({err.strerror or err})") \
+            from None
     for f in written:
         print(f)
     print(f"\nnext: cd {args.directory} && export CYCLO_COSIM_ROOT=$PWD && "

@@ -49,6 +49,9 @@ def run(args):
     from ..errors import CliError
 
     target = Path(args.scenario)
+    if not target.exists():
+        raise CliError(f"{target}: not found (give a sweep directory, a sweep file or a "
+                       "scenario)")
     if target.is_dir():
         given = [flag for flag, attr in (("--param", "param"), ("--samples", "samples"),
                                          ("--seed", "seed"), ("--set", "sets"),
@@ -81,10 +84,43 @@ def run(args):
                   **sweep_settings(args))
     out = Path(args.output) if args.output else Path("results") / \
         f"sweep_{Path(args.scenario).stem}"
+    _check_criteria_fit(sweep, kind)  # before the sweep runs, not after all its runs
     df = run_sweep(sweep, out, **cluster_settings(args))
     print(f"{len(df)} runs ({int(df['skipped'].sum())} skipped as complete, "
           f"{df.attrs['executed']} executed in {df.attrs['elapsed_s']:.2f} s) -> {out}")
     return _print(report(out, kind, args.title), out)
+
+
+def _check_criteria_fit(sweep, kind):
+    """Refuse criteria whose columns the sweep's runs do not record: the criteria function
+    is tried on a two-row table of zeros with exactly the columns a run of this scenario
+    records, and a column it asks for that is not there (KeyError) is the error. Other
+    failures on zeros say nothing about the columns and are left to the real runs."""
+    import re
+
+    import pandas as pd
+
+    from ..errors import CliError
+    from ..scenario import loader
+    from ..vehicle import robustness
+
+    sc = loader.load(sweep.scenario, sets=list(sweep.sets), swaps=list(sweep.swaps),
+                     start=sweep.start, stop=sweep.stop, step=sweep.step, build=False)
+    columns = ["time", *sc.resolved.record]
+    fn = getattr(robustness, robustness.KINDS[kind])
+    try:
+        fn(pd.DataFrame(0.0, index=range(2), columns=columns))
+        return
+    except KeyError as err:
+        named = re.findall(r"\b[A-Za-z_]\w*\.[A-Za-z_]\w*(?:\[[\d,]+\])?", str(err))
+        missing = list(dict.fromkeys(n for n in named if n not in columns))
+    except Exception:
+        return
+    if missing:  # a KeyError of something else than a column is left to the real runs
+        raise CliError(f"--criteria {kind}: the runs of {sweep.scenario.name} do not record "
+                       f"{', '.join(missing)}, which {fn.__name__} needs (they record "
+                       f"{', '.join(columns[1:8])}{', ...' if len(columns) > 8 else ''}); "
+                       f"pick the kind of this scenario ({', '.join(robustness.KINDS)})")
 
 
 def _print(text, out):

@@ -61,8 +61,12 @@ def run(args):
             if len(shown):
                 print(shown[cols].to_string(index=False))
         if len(df) > TABLE_MAX:
-            print(f"({len(df)} runs: the table shows the first {TABLE_MAX} that are not ok; "
-                  "every run is in the summary)")
+            bad = int((df["status"] != "ok").sum())
+            print(f"({len(df)} runs: " + (
+                "all ok, so no table; " if bad == 0 else
+                f"the table shows the {bad} that are not ok; " if bad <= TABLE_MAX else
+                f"the table shows the first {TABLE_MAX} of the {bad} that are not ok; ")
+                + "every run is in the summary)")
     print(f"{len(df)} runs ({skipped} skipped as complete, {df.attrs['executed']} executed in "
           f"{df.attrs['elapsed_s']:.2f} s): "
           + ", ".join(f"{n} {k}" for k, n in sorted(counts.items()))

@@ -359,8 +359,11 @@ class MeInstance(FmuInstance):
                 state_event, _, time = self.solver.step(time, t_next)
             except Exception as err:
                 self.calls.check()  # an FMU call failed inside the solver: that is the cause
-                raise FmuCallError(self.name, f"{self.settings.solver} failed at t={time!r} "
-                                   f"({err})") from None
+                bad = self._non_finite_derivatives()
+                why = f"the FMU's derivative(s) {', '.join(bad)} are NaN or infinite at the " \
+                    "solver's last state; " if bad else ""
+                raise FmuCallError(self.name, f"{self.settings.solver} failed at t={time!r}: "
+                                   f"{why}{err}") from None
             self.calls.check()
             self._call("setTime", self.slave.setTime, time)
             step_event = False
@@ -380,6 +383,25 @@ class MeInstance(FmuInstance):
                 self.calls.check()
         self.time = t1
         return False
+
+    def _non_finite_derivatives(self) -> list:
+        """Names of the derivatives the FMU gives as NaN/Inf at its current state: the real
+        cause when CVODE reports only "convergence test failed" or "mxstep steps taken"."""
+        nx = self.model.md.numberOfContinuousStates
+        if not nx:
+            return []
+        dx = np.zeros(nx)
+        try:
+            self.calls("GetContinuousStateDerivatives" if self.model.fmi == 3
+                       else "GetDerivatives")(
+                dx.ctypes.data_as(ctypes.POINTER(ctypes.c_double)), nx)
+            self.calls.error = None
+        except Exception:
+            return []
+        names = [d.variable.name for d in self.model.md.derivatives] or \
+            [f"#{i}" for i in range(nx)]
+        return [names[i] if i < len(names) else f"#{i}"
+                for i in np.flatnonzero(~np.isfinite(dx))]
 
     @property
     def rk4(self):

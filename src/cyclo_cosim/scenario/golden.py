@@ -65,7 +65,7 @@ def parse_reference(path: Path) -> Reference:
     """One ``NAME.toml`` declaration; unknown keys and wrong types are errors naming the file."""
     try:
         data = tomllib.loads(Path(path).read_text())
-    except tomllib.TOMLDecodeError as err:
+    except (tomllib.TOMLDecodeError, RecursionError) as err:
         raise CliError(f"{path}: {err}") from None
     bad = [k for k in data if k not in _TYPES]
     if bad:
@@ -82,11 +82,39 @@ def parse_reference(path: Path) -> Reference:
             raise CliError(f"{path}: {k} = {v!r} is not valid (expected "
                            f"{'a positive integer' if k == 'decimate' else 'a list of strings' if _TYPES[k] == (list,) else _TYPES[k][0].__name__}"
                            f"{', at least one' if k == 'signals' else ''})")
+    problem = argument_problem(data.get("signals", ["x"]), data.get("decimate", 1),
+                               data.get("rtol", 0.0), data.get("atol", 0.0))
+    if problem:
+        key, why = problem
+        raise CliError(f"{path}: {key} = {data[key]!r}: {why}")
     if "rtol" in data:
         data["rtol"] = float(data["rtol"])
     if "atol" in data:
         data["atol"] = float(data["atol"])
     return Reference(**data)
+
+
+def argument_problem(signals, decimate, rtol, atol):
+    """What makes a reference's settings unusable, as (key, why), or None: a reference that
+    ``golden check`` could never pass or read must not be written (a NaN tolerance compares
+    false everywhere; ``time`` is the CSV's own first column; a signal listed twice makes
+    two columns of one name)."""
+    import math
+
+    if isinstance(decimate, bool) or not isinstance(decimate, int) or decimate < 1:
+        return "decimate", "must be a positive integer (keep every n-th row)"
+    for key, v in (("rtol", rtol), ("atol", atol)):
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) \
+                or v < 0:
+            return key, "must be a finite number >= 0"
+    if not signals:
+        return "signals", "give at least one"
+    if "time" in signals:
+        return "signals", "'time' is always the first column; list only the other signals"
+    dup = sorted({x for x in signals if signals.count(x) > 1})
+    if dup:
+        return "signals", f"{', '.join(dup)} listed more than once"
+    return None
 
 
 def load_references(golden_dir=None) -> dict:
@@ -264,6 +292,12 @@ def add(name, scenario, signals, decimate=1, rtol=1e-6, atol=1e-6, sets=(), swap
     out_dir = Path(golden_dir or paths.GOLDEN_DIR)
     if not name.replace("-", "_").isidentifier():
         raise CliError(f"golden add: name '{name}' must be letters, digits, _ or -")
+    problem = argument_problem(list(signals), decimate, rtol, atol)
+    if problem:  # before anything runs or is written
+        key, why = problem
+        given = {"signals": ",".join(signals), "decimate": decimate, "rtol": rtol,
+                 "atol": atol}[key]
+        raise CliError(f"golden add: --{key} {given}: {why}")
     target = out_dir / f"{name}.toml"
     if target.exists() and not force:
         raise CliError(f"golden add: {target} exists (use --force to replace it)")

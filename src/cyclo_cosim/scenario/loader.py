@@ -64,7 +64,7 @@ def read_file(path) -> dict:
     checked)."""
     path = Path(path)
     if not path.is_file():
-        raise ScenarioError(f"{path}: scenario file not found")
+        raise ScenarioError(f"{path}: {not_a_file(path, 'scenario file')}")
     if path.suffix.lower() in (".ssp", ".ssd"):
         from . import ssp
         return ssp.read(path)
@@ -77,6 +77,19 @@ def read_file(path) -> dict:
             return tomllib.load(f)
     except tomllib.TOMLDecodeError as err:
         raise ScenarioError(f"{path}: invalid TOML: {err}") from None
+    except RecursionError:  # tomllib recurses per nesting level of arrays and tables
+        raise ScenarioError(f"{path}: invalid TOML: arrays or inline tables nested too deeply "
+                            "to read") from None
+
+
+def not_a_file(path, what, article="a") -> str:
+    """Why ``path`` (not a regular file) cannot be read as ``what``: missing, a directory
+    or a device, FIFO or socket (each said as what it is, not as "not found")."""
+    if path.is_dir():
+        return f"is a directory, not {article} {what}"
+    if path.exists():
+        return f"is not a regular file (a device, FIFO or socket), not {article} {what}"
+    return f"{what} not found"
 
 
 def load(path, sets=(), swaps=(), algorithm=None, start=None, stop=None, step=None,
@@ -153,6 +166,7 @@ def load(path, sets=(), swaps=(), algorithm=None, start=None, stop=None, step=No
         models[name] = new_model
         fmu_paths[name] = new_path
         instances[name]["fmu"] = str(new_path)
+    _check_set_variables(sets, models, run_maps)
     rec = data.get("record", {})
     if not isinstance(rec, dict):
         raise ScenarioError(f"{where}: record: expected a table")
@@ -294,6 +308,20 @@ def _apply_set(data, item, where):
     data["instances"][inst]["parameters"][var] = value
 
 
+def _check_set_variables(sets, models, run_maps):
+    """A ``--set INST.VAR`` whose VAR the instance's FMU lacks is named as the --set it is
+    (the master would name it as a key of the scenario file, which does not have it)."""
+    for item in sets:
+        inst, _, var = item.partition("=")[0].strip().partition(".")
+        if inst == "run" or inst not in models:
+            continue
+        theirs = {o: t for t, o in run_maps.get(inst, {}).items()}.get(var, var)
+        m = models[inst]
+        if theirs not in m.variables:
+            raise ScenarioError(f"--set {item}: instance {inst}'s FMU {m.path.name} "
+                                f"{m.describe_missing(theirs)}")
+
+
 def _parse_map(item, instances):
     """``--map inst.their_name=our_name`` -> (inst, their_name, our_name)."""
     left, eq, ours = item.partition("=")
@@ -400,7 +428,8 @@ def _fmu_path(path: Path, key, build):
             except Exception as err:  # BuildError, ModelError, CompileError
                 raise ScenarioError(f"{key}: building {path.name} failed: {err}") from None
     if not path.is_file():
-        raise ScenarioError(f"{key}: FMU file not found: {path}")
+        raise ScenarioError(f"{key}: {path}: {not_a_file(path, 'FMU file', 'an')}"
+                            if path.exists() else f"{key}: FMU file not found: {path}")
     return path
 
 

@@ -23,7 +23,7 @@ def merge_sweep_file(args):
         return
     try:
         data = tomllib.loads(path.read_text())
-    except tomllib.TOMLDecodeError:
+    except (tomllib.TOMLDecodeError, RecursionError):
         return  # the scenario loader reports it
     if "sweep" not in data:
         return
