@@ -97,3 +97,22 @@ def test_a_first_ctrl_c_says_that_a_second_one_ends_the_run(tmp_path, hang_fmu):
     proc.send_signal(signal.SIGINT)
     _, err = proc.communicate(timeout=30)
     assert "Ctrl-C again" in err and proc.returncode == 130
+
+
+def test_main_in_process_gives_back_the_callers_signal_handlers(capsys):
+    """cli.main() called from Python installs its SIGTERM handler and signal watcher for
+    the call only."""
+    from cyclo_cosim.cli import main
+
+    def mine(signum, frame):
+        pass
+
+    old = signal.signal(signal.SIGTERM, mine)
+    try:
+        fd_before = signal.set_wakeup_fd(-1)
+        signal.set_wakeup_fd(fd_before)
+        assert main(["where"]) == 0
+        assert signal.getsignal(signal.SIGTERM) is mine
+        assert signal.set_wakeup_fd(fd_before) == fd_before  # the wakeup fd is ours again
+    finally:
+        signal.signal(signal.SIGTERM, old)

@@ -35,9 +35,17 @@ def env_with_tmp(tmp_path):
     return dict(os.environ, TMPDIR=str(tmp)), tmp
 
 
+def _default_sigint():
+    """The child's SIGINT as a terminal would give it: a pytest started as a background
+    job (``&``) has SIGINT ignored, its children inherit that, and Python then installs no
+    KeyboardInterrupt handler, so a Ctrl-C test failed without a bug."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 def start(tmp_path, *args, env):
     return subprocess.Popen([sys.executable, "-m", "cyclo_cosim.cli", *map(str, args)],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env,
+                            preexec_fn=_default_sigint)
 
 
 def leftovers(tmp):

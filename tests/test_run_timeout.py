@@ -30,15 +30,19 @@ def scenario(tmp_path, model):
 
 
 def test_hanging_fmu_is_killed_at_the_timeout(built_fmus, tmp_path):
+    """The upper bound is on the run's own clock (the sidecar's wall_time_s: from the start
+    of the child to the kill), not on the whole process: its start-up (imports, scenario
+    load) took up to 10 s on a loaded machine and made the test fail without a bug."""
     out = tmp_path / "r.csv"
     out.write_text("stale result of an earlier run\n")
     t0 = time.perf_counter()
     proc = cli("run", scenario(tmp_path, "fault_hang"), "-o", out, "--timeout", 1.5, "-q")
     elapsed = time.perf_counter() - t0
     assert proc.returncode == 1
-    assert 1.5 <= elapsed < 10
     side = json.loads(out.with_suffix(".json").read_text())
     assert side["status"] == "failed" and side["failure"]["reason"].startswith("timeout")
+    assert 1.5 <= side["wall_time_s"] < 1.5 + 2.0  # killed at the timeout, not later
+    assert elapsed >= 1.5
     assert not out.exists()  # the stale CSV must not sit beside a sidecar of another run
     assert "timeout" in proc.stderr
 
