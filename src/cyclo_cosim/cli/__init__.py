@@ -33,6 +33,30 @@ COMMANDS = [
     "init",
     "where",
 ]
+# The one-line help of each command, for the list in ``cyclo-cosim --help`` without importing
+# every command's module (some pull in pandas and the master: 1 s and 80 MB before anything
+# is done). tests/test_cli_startup.py checks that each equals the help its register() gives.
+SUMMARY = {
+    "build": "build FMUs from models_src/ (only what changed)",
+    "run": "run a scenario or a single FMU; write CSV + JSON sidecar",
+    "plan": "print the schedule and the connections with a delay",
+    "validate": "check a scenario and its FMUs without running",
+    "inspect": "show an FMU's variables",
+    "export_ssp": "write a scenario as an SSP archive",
+    "compare": "compare a result CSV against a reference CSV",
+    "report": "per-phase metrics (Markdown + CSV) and plots of a result",
+    "mission": "run the multimodal mission: CSV, report, plots, pass/fail",
+    "sweep": "grid / Monte Carlo parameter sweep on dask.distributed",
+    "sensitivity": "Sobol' / Morris sensitivity of a sweep metric (SALib), with plots",
+    "robustness": "success rate of the mission criteria and metric distributions over a "
+                  "sweep",
+    "golden": "regenerate / check the golden reference tables",
+    "study": "PID vs NMPC comparison on a scenario",
+    "compare_runs": "metrics table + overlay plots of several runs",
+    "init": "scaffold a project: plant, controller, scenario, test",
+    "where": "show the project in use: models, scenarios, FMUs, golden references",
+}
+_TOP_VALUES = ("--project", "--log-level")  # top-level options that take the next token
 
 EPILOG = """\
 project: the models (models_src/), scenarios (scenarios/), FMUs (fmus/) and golden references
@@ -59,7 +83,25 @@ def _common_options(p, top):
                        help="errors only")
 
 
-def make_parser():
+def command_in(argv) -> str | None:
+    """The module name of the command ``argv`` names (its first word that is not a
+    top-level option or an option's value), or None (``--help``, ``--version``, a typo)."""
+    skip = False
+    for word in argv:
+        if skip:
+            skip = False
+        elif word in _TOP_VALUES:
+            skip = True
+        elif not word.startswith("-"):
+            name = word.replace("-", "_")
+            return name if name in COMMANDS else None
+    return None
+
+
+def make_parser(argv=None):
+    """The full parser; with ``argv``, only the command ``argv`` names is registered in full
+    (its module imported) and the others are listed by name and summary only, which is all
+    parsing ``argv`` can need."""
     from .. import __version__
 
     parser = argparse.ArgumentParser(prog="cyclo-cosim", description=__doc__, epilog=EPILOG,
@@ -67,8 +109,12 @@ def make_parser():
     parser.add_argument("--version", action="version", version=f"cyclo-cosim {__version__}")
     _common_options(parser, top=True)
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+    wanted = COMMANDS if argv is None else [command_in(argv)]
     for name in COMMANDS:
-        importlib.import_module(f"{__name__}.{name}").register(sub)
+        if name in wanted:
+            importlib.import_module(f"{__name__}.{name}").register(sub)
+        else:
+            sub.add_parser(name.replace("_", "-"), help=SUMMARY[name])
     for p in sub.choices.values():
         _common_options(p, top=False)
     return parser
@@ -90,7 +136,9 @@ def main(argv=None):
 
     from .. import log, paths
 
-    args = make_parser().parse_args(argv)
+    args = make_parser(sys.argv[1:] if argv is None else argv).parse_args(argv)
+    if not hasattr(args, "func"):  # a word command_in did not see (an abbreviated option)
+        args = make_parser().parse_args(argv)
     log.setup(log.level_from(args.log_level, args.verbose, args.quiet))
     old_term, watch = None, None
     if threading.current_thread() is threading.main_thread():
