@@ -91,11 +91,14 @@ def test_hung_fmu_call_is_abandoned_within_a_second(tmp_path, hang_fmu, signals,
 
 def test_a_first_ctrl_c_says_that_a_second_one_ends_the_run(tmp_path, hang_fmu):
     proc, out, tmp = hung_run(tmp_path, hang_fmu)
-    proc.send_signal(signal.SIGINT)
-    time.sleep(1.6)
-    assert proc.poll() is None  # one Ctrl-C alone never abandons a call that may return
-    proc.send_signal(signal.SIGINT)
-    _, err = proc.communicate(timeout=30)
+    try:
+        proc.send_signal(signal.SIGINT)
+        time.sleep(1.6)
+        assert proc.poll() is None  # one Ctrl-C alone never abandons a call that may return
+        proc.send_signal(signal.SIGINT)
+        _, err = proc.communicate(timeout=30)
+    finally:
+        proc.kill()  # a hung child must not outlive a failed test
     assert "Ctrl-C again" in err and proc.returncode == 130
 
 

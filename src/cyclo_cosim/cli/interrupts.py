@@ -20,6 +20,7 @@ import sys
 import threading
 
 GRACE = 0.5  # s the main thread gets to answer a SIGTERM or a second Ctrl-C on its own
+LAST_WORDS_S = 0.4  # s for the sidecar and the atexit cleanup before the exit
 HINT_AFTER = 1.0  # s after a first unanswered Ctrl-C: say that a second one ends the run
 
 _abandon = []  # callables(reason) run before an abandoned process exits
@@ -89,24 +90,30 @@ class Watch:
     def _abandon_run(self, code, what):
         if self._closed.is_set():
             return
-        reason = (f"interrupted: {what}, and an FMU call did not return within {GRACE:g} s "
-                  "(run abandoned)")
-        for callback in list(_abandon):
-            try:
-                callback(reason)
-            except BaseException as err:  # the exit must happen whatever a callback does
-                print(f"cyclo-cosim: {err}", file=sys.stderr)
-        print(f"cyclo-cosim: {reason}", file=sys.stderr, flush=True)
-        import atexit
-        try:
-            atexit._run_exitfuncs()
-        finally:
-            for stream in (sys.stdout, sys.stderr):
+        reason = (f"interrupted: {what}, and the run did not end within {GRACE:g} s (an FMU "
+                  "call that does not return); run abandoned")
+        print(f"cyclo-cosim: {what}: the process did not end within {GRACE:g} s; abandoning "
+              "it", file=sys.stderr, flush=True)
+
+        def last_words():  # the failed sidecar, then the atexit cleanup (unpacked FMUs)
+            for callback in list(_abandon):
                 try:
-                    stream.flush()
-                except Exception:
-                    pass
-            os._exit(code)
+                    callback(reason)
+                except BaseException as err:  # the exit must happen whatever this does
+                    print(f"cyclo-cosim: {err}", file=sys.stderr)
+            import atexit
+            atexit._run_exitfuncs()
+
+        # bounded: a handler that waits for the stuck main thread must not keep us alive
+        t = threading.Thread(target=last_words, daemon=True)
+        t.start()
+        t.join(LAST_WORDS_S)
+        for stream in (sys.stdout, sys.stderr):
+            try:
+                stream.flush()
+            except Exception:
+                pass
+        os._exit(code)
 
 
 def _forget_in_child():
