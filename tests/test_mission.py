@@ -1,7 +1,7 @@
 """The paper's mission (scenarios/mission.toml) on the real FMUs passes its criteria.
 
 One run at the scenario's default communication step (20 ms; well under a minute) is shared by
-the tests. The criteria are those of docs/mission.md (analysis/criteria.py).
+the tests. The criteria are those of docs/mission.md (vehicle/criteria.py).
 """
 import math
 
@@ -102,11 +102,9 @@ def test_scenario_with_gust_aborts_the_landing_and_retries(tmp_path):
     """scenarios/mission_abort.toml: the mission's system plus a side gust during the first
     landing. Landing -> Hovering (A_GOAROUND) -> Landing -> Landed, and still every mission
     criterion passes."""
-    import tomllib
-    with open(paths.SCENARIO_DIR / "mission.toml", "rb") as f:
-        base = tomllib.load(f)
-    with open(paths.SCENARIO_DIR / "mission_abort.toml", "rb") as f:
-        abort = tomllib.load(f)
+    from cyclo_cosim.scenario import read_file  # resolved: the file extends mission.toml
+    base = read_file(paths.SCENARIO_DIR / "mission.toml")
+    abort = read_file(paths.SCENARIO_DIR / "mission_abort.toml")
     assert set(base["connections"]) <= set(abort["connections"])   # the same system + gust
     assert {k: v for k, v in abort["instances"].items() if k != "gust"} == base["instances"]
     result = run_scenario(paths.SCENARIO_DIR / "mission_abort.toml", output=tmp_path / "a.csv")
@@ -124,11 +122,9 @@ def test_scenario_with_gust_aborts_the_landing_and_retries(tmp_path):
 def test_study_scenario_is_the_mission_system():
     """aerial_pid_vs_nmpc.toml must fly the mission's system (mode hardware included): an FSM
     without the hardware connected waits in A_STATIC for a gear that never opens."""
-    import tomllib
-    with open(paths.SCENARIO_DIR / "mission.toml", "rb") as f:
-        base = tomllib.load(f)
-    with open(paths.SCENARIO_DIR / "aerial_pid_vs_nmpc.toml", "rb") as f:
-        study = tomllib.load(f)
+    from cyclo_cosim.scenario import read_file  # resolved: the file extends mission.toml
+    base = read_file(paths.SCENARIO_DIR / "mission.toml")
+    study = read_file(paths.SCENARIO_DIR / "aerial_pid_vs_nmpc.toml")
     assert set(study["connections"]) == set(base["connections"])
     assert study["instances"] == base["instances"]
 
@@ -168,11 +164,9 @@ def test_aquatic_two_rotors_cost_half_of_four_for_the_same_path(tmp_path):
 def test_ideal_mission_is_the_mission_on_eqs_3_to_5_and_passes(tmp_path):
     """scenarios/mission_ideal.toml: the mission's system with the plants' parameter ideal = 1
     (printed eqs. 3-5: no lags, drag, slip, rolling resistance), and nothing else changed."""
-    import tomllib
-    with open(paths.SCENARIO_DIR / "mission.toml", "rb") as f:
-        base = tomllib.load(f)
-    with open(paths.SCENARIO_DIR / "mission_ideal.toml", "rb") as f:
-        ideal = tomllib.load(f)
+    from cyclo_cosim.scenario import read_file  # resolved: the file extends mission.toml
+    base = read_file(paths.SCENARIO_DIR / "mission.toml")
+    ideal = read_file(paths.SCENARIO_DIR / "mission_ideal.toml")
     assert ideal["connections"] == base["connections"] and ideal["record"] == base["record"]
     for name, inst in ideal["instances"].items():
         extra = {"ideal": 1} if name in ("terrestrial", "aerial", "aquatic") else {}
@@ -183,3 +177,38 @@ def test_ideal_mission_is_the_mission_on_eqs_3_to_5_and_passes(tmp_path):
     df = pd.read_csv(tmp_path / "i.csv")
     table = criteria.check(df, mission_columns())
     assert table["passed"].all(), table[~table["passed"]].to_string()
+
+
+def test_the_docs_criteria_table_is_the_missions(mission):
+    """docs/mission.md's table of the default run, number by number, to the digits it shows."""
+    import re
+
+    from cyclo_cosim.vehicle import criteria
+    from cyclo_cosim.vehicle.columns import mission_columns
+
+    _, df = mission
+    checks = criteria.check(df, mission_columns()).set_index("criterion")["value"]
+    text = (paths.ROOT / "docs" / "mission.md").read_text()
+    table = text.split("## Result at the default settings")[1].split("Time per mode")[0]
+    cells = [re.split(r"(?<!\\)\|", r) for r in table.splitlines()
+             if r.startswith("| ") and not r.startswith("| criterion")]  # '\|' is in a cell
+    rows = {c[1].strip(): c[2] for c in cells}
+
+    def numbers(cell):
+        return [(float(x), len(x.split(".")[1]) if "." in x else 0)
+                for x in re.findall(r"\d+\.\d+|\d+", cell)]
+
+    def same(doc, value):
+        (shown, digits), = doc if isinstance(doc, list) else [doc]
+        assert round(value, digits) == pytest.approx(shown), (shown, value)
+
+    by_start = lambda prefix: [v for k, v in checks.items() if k.startswith(prefix)]
+    for doc, value in zip(numbers(rows["waypoint errors wp1..wp6 (m)"]),
+                          by_start("waypoint ")[1:]):
+        same(doc, value)
+    same(numbers(rows["touchdown distance to (200,0,0)"])[:1], by_start("touchdown at")[0])
+    same(numbers(rows["touchdown vertical speed"])[:1], by_start("touchdown vertical")[0])
+    same(numbers(rows[r"max \|roll\|, \|pitch\| in flight"])[:1], by_start("max |roll|")[0])
+    end = numbers(rows["end reached at"])
+    same(end[1], by_start("reached the end")[0])
+    assert df.loc[df["fsm.done"] > 0.5, "time"].iloc[0] == pytest.approx(end[0][0], abs=0.05)

@@ -32,8 +32,9 @@ client writes the output directory (``output``)::
     DIR/runs/run_0007.task.json runs), the master's sidecar, the task record and the runner's
     DIR/runs/run_0007.log       output during the run
 
-The parameter hash covers the scenario file's bytes, the sha256 of every FMU the scenario uses,
-the fixed overrides (``--set``/``--swap``/start/stop/step) and the run's parameter values.
+The parameter hash covers the scenario file's bytes (and its bases' when it ``extends`` one),
+the sha256 of every FMU the scenario uses, the fixed overrides (``--set``/``--swap``/start/
+stop/step) and the run's parameter values.
 Rerunning the same sweep skips every run whose journal record has status ``ok``, the same hash
 and the same metrics (and, with keep_csv, a CSV that matches its ok sidecar); everything else
 runs again.
@@ -338,8 +339,10 @@ class Sweep:
         return hashes
 
     def spec(self, fmu_hashes):
+        from ..scenario import extends as scenario_extends
         return {
-            "scenario": str(self.scenario), "scenario_sha256": _sha256(self.scenario),
+            "scenario": str(self.scenario),  # its bytes, and its bases' when it extends one
+            "scenario_sha256": scenario_extends.chain_sha256(self.scenario),
             "fmus": fmu_hashes, "mode": "explicit" if self.points is not None
             else "monte-carlo" if self.samples else "grid",
             "samples": self.samples, "seed": self.seed if self.samples else None,
@@ -358,9 +361,11 @@ def task_hash(spec: dict, params: dict) -> str:
     return hashlib.sha256(text.encode()).hexdigest()[:16]
 
 
-def run_sweep(sweep: Sweep, out_dir, scheduler=None, workers=2, progress=True, client=None):
+def run_sweep(sweep: Sweep, out_dir, scheduler=None, workers=2, progress=True, client=None,
+              dashboard=None):
     """Run (or resume) the sweep into ``out_dir``; returns the summary DataFrame (read back
-    from summary.parquet; ``attrs``: elapsed_s, executed, keep_csv)."""
+    from summary.parquet; ``attrs``: elapsed_s, executed, keep_csv). ``dashboard``: address of
+    the local cluster's Dask dashboard (None: none); its link is printed when it runs."""
     sweep.scenario = Path(sweep.scenario).resolve()
     fmu_hashes = sweep.check()  # everything that can be wrong with the input, before writing
     spec = sweep.spec(fmu_hashes)
@@ -374,7 +379,7 @@ def run_sweep(sweep: Sweep, out_dir, scheduler=None, workers=2, progress=True, c
     lock = lock_output_dir(out)  # refuses a bad directory and a second sweep into it
     try:
         return _run_locked(sweep, out, spec, pts, keep_csv, base, scheduler, workers,
-                           progress, client)
+                           progress, client, dashboard)
     except BaseException:
         if lock.created and [p.name for p in out.iterdir()] == [LOCK_NAME]:
             (out / LOCK_NAME).unlink()  # failed before writing anything (e.g. no scheduler):
@@ -384,7 +389,8 @@ def run_sweep(sweep: Sweep, out_dir, scheduler=None, workers=2, progress=True, c
         lock.release()
 
 
-def _run_locked(sweep, out, spec, pts, keep_csv, base, scheduler, workers, progress, client):
+def _run_locked(sweep, out, spec, pts, keep_csv, base, scheduler, workers, progress, client,
+                dashboard):
     import pandas as pd
 
     from .output import Output
@@ -401,7 +407,9 @@ def _run_locked(sweep, out, spec, pts, keep_csv, base, scheduler, workers, progr
     own = client is None and bool(todo)
     cluster = None
     if own:  # connect before writing anything: an unreachable scheduler leaves no output
-        client, cluster = make_client(scheduler, workers)
+        client, cluster = make_client(scheduler, workers, dashboard)
+        if dashboard is not None or scheduler:
+            print(f"Dask dashboard: {client.dashboard_link}", file=sys.stderr)
     try:
         write_atomic(out / "sweep.json", json.dumps({**spec, "points": pts}, indent=1) + "\n")
         output.start(done)
