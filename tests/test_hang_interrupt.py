@@ -103,8 +103,8 @@ def test_a_first_ctrl_c_says_that_a_second_one_ends_the_run(tmp_path, hang_fmu):
 
 
 def test_main_in_process_gives_back_the_callers_signal_handlers(capsys):
-    """cli.main() called from Python installs its SIGTERM handler and signal watcher for
-    the call only."""
+    """cli.main() called from Python installs its SIGTERM handler for the call only, and
+    no signal watcher (that is for the program: it may end the process)."""
     from cyclo_cosim.cli import main
 
     def mine(signum, frame):

@@ -154,12 +154,14 @@ def main(argv=None):
     if not hasattr(args, "func"):  # a word command_in did not see (an abbreviated option)
         args = make_parser().parse_args(argv)
     log.setup(log.level_from(args.log_level, args.verbose, args.quiet))
+    main_thread = threading.current_thread() is threading.main_thread()
     old_term, watch = None, None
-    if threading.current_thread() is threading.main_thread():
+    if main_thread:
         from .interrupts import Watch
 
         old_term = signal.signal(signal.SIGTERM, _raise_terminated)
-        watch = Watch()  # a SIGTERM or a second Ctrl-C ends even a hung FMU call
+        if argv is None:  # the program: a SIGTERM or a second Ctrl-C ends even a hung FMU
+            watch = Watch()  # call (a caller in Python is never ended from under it)
     try:
         if args.project:
             paths.use(args.project)
@@ -180,6 +182,7 @@ def main(argv=None):
     finally:  # a caller in Python gets its own handlers back
         if watch is not None:
             watch.close()
+        if main_thread:
             signal.signal(signal.SIGTERM, signal.SIG_DFL if old_term is None else old_term)
 
 

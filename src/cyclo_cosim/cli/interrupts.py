@@ -10,7 +10,9 @@ nothing. When the main thread has not ended the process ``GRACE`` seconds after 
 second Ctrl-C, the thread abandons it: it calls the ``on_abandon`` callbacks (``run`` writes
 the failed sidecar there, as for a ``--timeout``), runs the atexit handlers (the unpacked FMUs
 are removed) and ends the process with the same exit code. The calls into FMUs and the C loop
-are ctypes calls, which release the GIL, so the thread runs while they hang.
+are ctypes calls, which release the GIL, so the thread runs while they hang. Only the
+program itself (``cli.main()`` without arguments) watches: a caller of ``main(argv)`` in
+Python keeps its process and its own signal handling.
 """
 from __future__ import annotations
 
