@@ -173,7 +173,7 @@ def load(path, sets=(), swaps=(), algorithm=None, start=None, stop=None, step=No
         models[name] = new_model
         fmu_paths[name] = new_path
         instances[name]["fmu"] = str(new_path)
-    _check_set_variables(sets, models, run_maps)
+    _check_set_variables(sets, models, run_maps, where)
     rec = data.get("record", {})
     if not isinstance(rec, dict):
         raise ScenarioError(f"{where}: record: expected a table")
@@ -316,7 +316,7 @@ def _apply_set(data, item, where):
     data["instances"][inst]["parameters"][var] = value
 
 
-def _check_set_variables(sets, models, run_maps):
+def _check_set_variables(sets, models, run_maps, where):
     """A ``--set INST.VAR`` whose VAR the instance's FMU lacks is named as the --set it is
     (the master would name it as a key of the scenario file, which does not have it)."""
     for item in sets:
@@ -327,7 +327,7 @@ def _check_set_variables(sets, models, run_maps):
         m = models[inst]
         if theirs not in m.variables:
             raise ScenarioError(f"--set {item}: instance {inst}'s FMU {m.path.name} "
-                                f"{m.describe_missing(theirs)}")
+                                f"{m.describe_missing(theirs)} (scenario {where})")
 
 
 def _parse_map(item, instances):

@@ -326,9 +326,17 @@ class Sweep:
         hi = {k: max(p[k] for p in pts) for k in pts[0]}
         hashes = {}
         for corner in ([lo, hi] if lo != hi else [lo]):
-            sc = S.load(self.scenario, sets=list(self.sets) + [f"{k}={_fmt(v)}"
-                                                               for k, v in corner.items()],
-                        swaps=self.swaps, start=self.start, stop=self.stop, step=self.step)
+            try:
+                sc = S.load(self.scenario, sets=list(self.sets) + [
+                    f"{k}={_fmt(v)}" for k, v in corner.items()],
+                    swaps=self.swaps, start=self.start, stop=self.stop, step=self.step)
+            except CliError as err:  # a parameter is set as --set K=V: name it as --param
+                text = str(err)
+                for k, v in corner.items():
+                    text = text.replace(f"--set {k}={_fmt(v)}", f"--param {k}")
+                if text == str(err):
+                    raise
+                raise type(err)(text) from None
             for spec in sc.system.instances:
                 hashes[spec.name] = _sha256(spec.fmu)
             inputs = sc.data.get("inputs")
