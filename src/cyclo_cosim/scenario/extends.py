@@ -76,6 +76,9 @@ def _read(path, files):
                             f"(chain: {_chain_text(files)})") from None
     except tomllib.TOMLDecodeError as err:
         raise ScenarioError(f"{path}: invalid TOML: {err} (chain: {_chain_text(files)})") from None
+    except RecursionError:  # tomllib recurses per nesting level
+        raise ScenarioError(f"{path}: invalid TOML: arrays or inline tables nested too deeply "
+                            f"to read (chain: {_chain_text(files)})") from None
     except OSError as err:
         raise ScenarioError(f"{path}: cannot read: {err.strerror} "
                             f"(chain: {_chain_text(files)})") from None
