@@ -64,6 +64,6 @@ def test_robustness_refuses_criteria_the_runs_cannot_give(chain, tmp_path, capsy
     assert main(["robustness", chain, "--param", "gain.k=1,2", "--stop", "0.01",
                  "--criteria", "hover", "-q", "-o", str(out)]) == 2
     err = capsys.readouterr().err
-    assert "call:cyclo_cosim.vehicle.robustness:hover_criteria: needs column" in err
-    assert "aerial.x" in err
+    # the robustness command's own check names the criteria kind (before the metric check)
+    assert "--criteria hover: the runs of demo_chain.toml do not record aerial.x" in err
     assert not out.exists()

@@ -56,6 +56,7 @@ SUMMARY = {
     "compare_runs": "metrics table + overlay plots of several runs",
     "init": "scaffold a project: plant, controller, scenario, test",
     "where": "show the project in use: models, scenarios, FMUs, golden references",
+    "view": "interactive HTML page of results, comparisons or a sweep (offline, one file)",
 }
 _TOP_VALUES = ("--project", "--log-level")  # top-level options that take the next token
 
@@ -64,7 +65,8 @@ project: the models (models_src/), scenarios (scenarios/), FMUs (fmus/) and gold
 (tests/golden/) come from --project DIR or $CYCLO_COSIM_ROOT, else from the nearest directory
 upward of the current one that holds cyclo-cosim.toml (cyclo-cosim init writes it), else from
 the source checkout the tool runs from, else from the default project bundled with the package
-(its FMUs are built into ~/.cache/cyclo-cosim); `cyclo-cosim where` says which and why. Exit codes: 0 ok, 1 a run or a check failed, 2 bad input, 130 Ctrl-C.
+(its FMUs are built into ~/.cache/cyclo-cosim); `cyclo-cosim where` says which and why.
+Exit codes: 0 ok, 1 a run or a check failed, 2 bad input, 130 Ctrl-C.
 """
 
 
