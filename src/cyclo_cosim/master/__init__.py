@@ -1,8 +1,11 @@
-"""Generic fixed-step FMI 2.0/3.0 co-simulation master (knows nothing about cyclocopters).
+"""Generic fixed-step FMI 1.0/2.0/3.0 co-simulation master (knows nothing about cyclocopters).
 
 Modules, in the order data flows through them:
 
-* ``fmu_instance`` -- an FMU file's variables (``FmuModel``) and a live slave (``FmuInstance``)
+* ``fmu_instance`` -- an FMU file's variables (``FmuModel``) and a live slave (``FmuInstance``);
+  ``fmi1`` the FMI 1.0 slave and model, ``model_exchange`` ME FMUs under the master's solver
+* ``fmu_check``    -- what is checked of an FMU file before anything runs (zip, binary, XML)
+* ``clocks``       -- FMI 3 Co-Simulation with Event Mode and clocks
 * ``graph``        -- connection checks, Gauss-Seidel order, one-step delays, algebraic loops
 * ``program``      -- the per-step call sequence, executed by a small C kernel (or Python)
 * ``observer``     -- which signals are recorded, and the buffer they go into

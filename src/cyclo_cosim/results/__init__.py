@@ -1,6 +1,9 @@
 """Results: what a run leaves behind, and how runs are judged against each other.
 
 * ``files``    -- the wide CSV + JSON sidecar pair: atomic writes, verification, reading
+* ``formats``  -- the same result as Parquet or MAT (by the output's suffix)
+* ``units``    -- units and descriptions of a result's columns, from the FMUs it names
+* ``view``, ``view_sweep`` -- ``cyclo-cosim view``: one offline HTML page (Plotly)
 * ``compare``  -- tolerance-band comparison of a result against a reference
 * ``metrics``  -- tracking and control metrics as functions of arrays (RMSE, overshoot, ...)
 * ``steps``    -- step-response reports and side-by-side runs of any result

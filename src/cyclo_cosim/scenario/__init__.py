@@ -7,6 +7,7 @@
   a bare ``.fmu``)
 * ``ssp/``, ``osp/`` -- the SSP 1.0/2.0 and libcosim OSP readers (and the SSP writer)
 * ``table_fmu`` -- CSV input tables as a generated FMU
+* ``overrides`` -- ``--params FILE.toml``: a parameter file as ``--set`` items
 * ``run``       -- ``run_scenario``: load, simulate, write results
 * ``golden``    -- golden references: a scenario with its expected result, checked in tolerance
 
