@@ -148,13 +148,16 @@ class Model:
             raise ModelError(str(err)) from None
 
     def unit_table(self) -> dict:
-        """Every unit this model may use: built in, the project's, its own."""
+        """Every unit this model may use: built in, the project's, its own, and the compound
+        expressions of those (``N/(m.s)``) that its variables and states name."""
         table = _units.builtin()
         try:
             _units.merge(table, self.project_units, "models_src/units.toml")
             _units.merge(table, self.units, f"model '{self.name}'")
+            used = [v.unit for v in self.variables] + [s.unit for s in self.states]
+            _units.with_compounds(table, [u for u in used if isinstance(u, str)])
         except _units.UnitError as err:
-            raise ModelError(str(err)) from None
+            raise ModelError(f"model '{self.name}': {err}") from None
         return table
 
     @property

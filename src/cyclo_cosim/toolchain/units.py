@@ -12,6 +12,12 @@ different meanings is an error, never a silent override):
 
 3. ``Model.unit(name, factor=..., **exponents)`` in one model's ``define()``.
 
+A unit that none of them names is read as a compound expression of the ones they do name, in
+the Modelica / FMI unit syntax: ``.`` multiplies, ``/`` divides (left to right: ``a/b/c`` is
+``a/(b.c)``), a trailing integer is an exponent (``s2``, ``m-1``), parentheses group
+(``N/(m.s)``, ``kg.m/s2``, ``rad/s2``, ``1/min``). Factors multiply; a unit with an offset
+(``degC``) cannot be part of a compound (``degC/s`` would be ambiguous) and is refused naming it.
+
 Only the units a model's variables use go into its model description (plus ``s`` for time),
 and the FMU's hash covers the model description, so defining a new unit changes only the FMUs
 that use it. A variable whose unit is not defined fails the build: ``fmpy`` refuses an FMU
@@ -145,6 +151,93 @@ def check_definition(name, spec: dict, where: str):
             raise UnitError(f"{where}: unit '{name}': {k} = {v!r} is not a "
                             f"{'positive ' if k == 'factor' else ''}finite number")
     return definition(exps, spec.get("factor"), spec.get("offset"))
+
+
+def compound(expr: str, table: dict):
+    """The definition of a compound unit expression over the units of ``table``; None when
+    ``expr`` is not one (a name that is simply unknown). UnitError for a compound that uses an
+    offset unit or an unknown part, naming it."""
+    import re
+
+    tokens = re.findall(r"[A-Za-z_][A-Za-z_]*|-?\d+|[./()]|\S", expr)
+    if len(tokens) < 2 or "".join(tokens) != expr.replace(" ", ""):
+        return None
+    pos = 0
+
+    def peek():
+        return tokens[pos] if pos < len(tokens) else None
+
+    def take():
+        nonlocal pos
+        pos += 1
+        return tokens[pos - 1] if pos <= len(tokens) else None
+
+    def power(d, n):
+        exps, factor = d
+        return {k: v * n for k, v in exps.items()}, factor ** n
+
+    def times(a, b, sign=1):
+        exps = dict(a[0])
+        for k, v in b[0].items():
+            exps[k] = exps.get(k, 0) + sign * v
+        return exps, a[1] * b[1] ** sign
+
+    def factor():
+        t = take()
+        if t == "(":
+            d = expression()
+            if take() != ")":
+                raise UnitError(f"unit '{expr}': unbalanced parentheses")
+        elif t == "1":
+            d = ({}, 1.0)
+        elif t and re.fullmatch(r"[A-Za-z_]+", t):
+            if t not in table:
+                raise UnitError(f"unit '{expr}': its part '{t}' is not a known unit")
+            exps, f, off = table[t]
+            if off is not None:
+                raise UnitError(f"unit '{expr}': '{t}' has an offset ({off:g}), so it cannot be "
+                                "part of a compound unit")
+            d = (dict(exps), 1.0 if f is None else f)
+        else:
+            raise UnitError(f"unit '{expr}': unexpected {t!r}")
+        if peek() is not None and re.fullmatch(r"-?\d+", peek()):
+            d = power(d, int(take()))
+        return d
+
+    def term():
+        d = factor()
+        while peek() == ".":
+            take()
+            d = times(d, factor())
+        return d
+
+    def expression():
+        d = term()
+        while peek() == "/":
+            take()
+            d = times(d, term(), -1)
+        return d
+
+    if not any(c in expr for c in "./()") and not re.search(r"[A-Za-z]-?\d", expr):
+        return None  # a plain name: unknown, not a compound
+    d = expression()
+    if pos != len(tokens):
+        raise UnitError(f"unit '{expr}': unexpected {tokens[pos]!r}")
+    exps, f = d
+    bad = [k for k in exps if k not in BASE]
+    if bad:
+        raise UnitError(f"unit '{expr}': unknown base unit(s) {bad}")
+    return definition(exps, f)
+
+
+def with_compounds(table: dict, used) -> dict:
+    """``table`` plus the definitions of the compound expressions among ``used`` that it does
+    not name (so that they reach the model description as <Unit> entries)."""
+    for u in sorted({u for u in used if u and u not in table}):
+        d = compound(u, table)
+        if d is not None:
+            table[u] = d
+    return table
 
 
 def merge(into: dict, new: dict, where: str) -> dict:
