@@ -25,6 +25,7 @@ COMMANDS = [
     "report",
     "mission",
     "sweep",
+    "tune",
     "sensitivity",
     "robustness",
     "golden",
