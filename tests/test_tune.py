@@ -189,3 +189,48 @@ def test_cli_bad_input_exit_2_nothing_written(loop, tmp_path, capsys):
                         "--no-start-at-defaults"]) == 2
     assert "nope" in capsys.readouterr().err
     assert not out.exists()
+
+
+def test_tuned_study_tables_and_paired_test():
+    """The study's --tuned report from the tuner's validation rows: one row per controller and
+    variant, and the Wilcoxon signed-rank p-value, which for n pairs that all differ in the
+    same direction is exactly 2 / 2^n (two-sided exact test)."""
+    from cyclo_cosim.vehicle import tuned_study as TS
+
+    def result(default, tuned, tilt):
+        val = [{"set": "training", "case": "train", "default objective": default[0],
+                "tuned objective": tuned[0], "default status": "ok", "tuned status": "ok",
+                "default max_tilt_deg": tilt, "tuned max_tilt_deg": tilt}]
+        for i, (d, t) in enumerate(zip(default[1:], tuned[1:])):
+            val.append({"set": "validation", "case": f"r{i}", "default objective": d,
+                        "tuned objective": t, "default status": "ok",
+                        "tuned status": "ok" if i else "infeasible",
+                        "default max_tilt_deg": tilt, "tuned max_tilt_deg": tilt + i})
+        return {"validation": val}
+
+    rng = np.random.default_rng(0)
+    pid_d = 0.3 + rng.random(9)
+    pid_t = pid_d - 0.1
+    nmpc_d = pid_d - 0.05 + 0.02 * rng.standard_normal(9)
+    nmpc_t = nmpc_d - 0.01
+    table, per_ref = TS.summary_table({"PID": result(pid_d, pid_t, 10.0),
+                                       "NMPC": result(nmpc_d, nmpc_t, 20.0)})
+    assert list(table.index) == ["PID default", "PID tuned", "NMPC default", "NMPC tuned"]
+    assert table.loc["PID tuned", "training RMSE 3-D [m]"] == pid_t[0]
+    assert table.loc["PID tuned", "validation RMSE median [m]"] == np.median(pid_t[1:])
+    assert table.loc["NMPC tuned", "validation peak tilt max [deg]"] == 27.0
+    assert table.loc["PID tuned", "validation within tilt (8)"] == 7
+    paired = TS.paired_tests(per_ref).set_index(["A", "B"])
+    row = paired.loc[("PID default", "PID tuned")]
+    assert row["references"] == 8 and row["A better on"] == 0
+    assert row["p (Wilcoxon)"] == pytest.approx(2 / 2 ** 8) and row["significant (p < 0.05)"]
+    assert row["median A - B [m]"] == pytest.approx(0.1)
+
+
+def test_study_tuned_options_belong_together(capsys):
+    from cyclo_cosim import paths
+    scenario = str(paths.ROOT / "scenarios" / "aerial_pid_vs_nmpc.toml")
+    assert main(["study", scenario, "--budget", "10"]) == 2
+    assert "belong to --tuned" in capsys.readouterr().err
+    assert main(["study", scenario, "--tuned", "--tradeoff"]) == 2
+    assert "give one of them" in capsys.readouterr().err

@@ -28,6 +28,18 @@ aerial controller is engaged; writes DIR/pid/, DIR/nmpc/ (the sweeps), DIR/trade
 DIR/tradeoff.md (each controller's runs and Pareto front) and DIR/tradeoff.png:
 
     cyclo-cosim study scenarios/aerial_pid_vs_nmpc.toml --tradeoff -o results/tradeoff
+
+``--tuned`` tunes both controllers first with the same tuner (``cyclo-cosim tune``: Optuna
+TPE), the same ``--budget`` (default 200 trials each), seed, objective (3-D RMSE while engaged),
+constraint (plant tilt <= pi/6 - 0.03 rad), training scenario (SCENARIO) and validation set
+(eight other references of the mission); writes DIR/tune_pid/, DIR/tune_nmpc/ (each a tuning
+directory: best.toml, trials.csv, convergence.png, validation.csv), DIR/tuned.md + tuned.csv
+(default and tuned rows of both), DIR/paired.md + paired.csv (Wilcoxon signed-rank tests on
+the validation references), DIR/tuned_params.csv; the comparison table then has the columns
+PID, PID tuned, NMPC, NMPC tuned (``cyclo_cosim.vehicle.tuned_study``). Resumable: the same
+command continues an interrupted tuning.
+
+    cyclo-cosim study scenarios/aerial_pid_vs_nmpc.toml --tuned --budget 200 -o results/study_tuned
 """
 
 
@@ -50,8 +62,15 @@ def register(sub):
                    help="--tradeoff: NMPC sweep parameter (repeatable; default "
                    "ctrl_aerial.w_pos_xy x ctrl_aerial.w_thrust, 3 x 3)")
     p.add_argument("--stop", type=float, help="--tradeoff: stop time of every run (default 70 s)")
-    p.add_argument("--workers", type=int, default=2, help="--tradeoff: Dask worker processes "
-                   "(default 2)")
+    p.add_argument("--workers", type=int, default=2, help="--tradeoff, --tuned: Dask worker "
+                   "processes (default 2)")
+    p.add_argument("--tuned", action="store_true", help="tune both controllers alike first "
+                   "(same tuner, budget, objective, constraints, training and validation) and "
+                   "report default and tuned rows with paired tests")
+    p.add_argument("--budget", type=int, help="--tuned: trials per controller (default 200)")
+    p.add_argument("--seed", type=int, help="--tuned: the tuner's seed (default 0)")
+    p.add_argument("--scheduler", metavar="ADDRESS", help="--tuned: run the tuning on an "
+                   "existing Dask scheduler")
     p.set_defaults(func=run)
 
 
@@ -64,12 +83,19 @@ def run(args):
         raise CliError(f"{args.scenario}: no such scenario file")
     if args.output is None:
         args.output = "results/tradeoff" if args.tradeoff else "results/study"
+    if args.tradeoff and args.tuned:
+        raise CliError("--tradeoff and --tuned: give one of them")
     if args.tradeoff:
         return _tradeoff(args)
     if args.pid_param or args.nmpc_param or args.stop is not None:
         raise CliError("--pid-param, --nmpc-param and --stop belong to --tradeoff")
+    if not args.tuned and (args.budget is not None or args.seed is not None
+                           or args.scheduler is not None):
+        raise CliError("--budget, --seed and --scheduler belong to --tuned")
+    tuned = _tune(args) if args.tuned else None
     try:
-        table = run_study(args.scenario, args.output, args.nmpc, ideal=args.ideal)
+        table = run_study(args.scenario, args.output, args.nmpc, ideal=args.ideal,
+                          tuned=tuned)
     except RuntimeError as err:
         raise CliError(str(err)) from None
     print(_markdown(table))
@@ -99,3 +125,28 @@ def _tradeoff(args):
     print(T.markdown(table, args.scenario, stop))
     print(f"written to {args.output}/ (tradeoff.md, tradeoff.csv, tradeoff.png, pid/, nmpc/)")
     return 0
+
+
+def _tune(args) -> dict:
+    """--tuned: both controllers through the tuner; prints the tuned report; returns the
+    tuned parameters per controller for the comparison table."""
+    from pathlib import Path
+
+    from .. import paths
+    from ..errors import CliError
+    from ..vehicle import tuned_study as TS
+    from ..vehicle.study import check_scenario
+    try:
+        check_scenario(args.scenario)
+    except RuntimeError as err:
+        raise CliError(str(err)) from None
+    nmpc = Path(args.nmpc or paths.fmu_path("nmpc_aerial", 2)).resolve()  # built on load
+    budget = 200 if args.budget is None else args.budget
+    try:
+        res = TS.run_tuned(args.scenario, args.output, nmpc, budget=budget,
+                           seed=0 if args.seed is None else args.seed, workers=args.workers,
+                           scheduler=args.scheduler, progress=not args.quiet)
+    except RuntimeError as err:
+        raise CliError(str(err)) from None
+    print((Path(args.output) / "tuned.md").read_text())
+    return {name: r["best"]["params"] for name, r in res["results"].items()}

@@ -343,7 +343,7 @@ def make_sampler(name: str, seed: int, n_startup: int):
 
 def _score(t: Tuning, rows: list[dict]) -> dict:
     """The trial's record from its run in each training case (``rows``: summary rows)."""
-    per, viol, failed, reasons = {}, [0.0] * len(t.constraints), False, []
+    per, viol, failed, reasons = {}, [-math.inf] * len(t.constraints), False, []
     for c, row in zip(t.training(), rows):
         rec = {"status": row["status"], "reason": row.get("reason") or ""}
         cols = [col for term in t.objective + [x for k in t.constraints for x in k.terms]
@@ -720,6 +720,10 @@ def validate(t: Tuning, ev: _Evaluator, defaults, best: dict, out: Path) -> list
         for name, s in zip(names, scored):
             row[f"{name} objective"] = s["objective"]
             row[f"{name} status"] = s["status"]
+            row[f"{name} violation"] = s["violation"]  # < 0: the margin
+            for key, v in next(iter(s["per_case"].values())).items():
+                if key not in ("status", "reason", "objective"):
+                    row[f"{name} {key}"] = v  # the metric columns the terms use
         rows.append(row)
     df = pd.DataFrame(rows)
     write_atomic(out / "validation.csv", df.to_csv(index=False))

@@ -31,6 +31,9 @@ controller is engaged (``fsm.engage_aerial`` = 1):
 - ``ideal=True`` (``cyclo-cosim study --ideal``): both controllers again on the paper's ideal
   plants (the plants' parameter ``ideal`` = 1, printed eqs. 3-5), columns "PID ideal",
   "NMPC ideal";
+- ``tuned`` (``cyclo-cosim study --tuned``): both controllers again with the parameters the
+  tuner found for them (``tuned_study``: the same tuner, budget, objective, constraint, training
+  and validation set for both), columns "PID tuned", "NMPC tuned";
 - constraint violations: |roll|, |pitch| > pi/6 and thrust/mass outside [-5, 15] m/s2
   (``analysis.metrics.constraint_violations``), and how each controller lives with its limits
   (``analysis.limits.handling``: peak tilt / (pi/6), time above it, time with one / all rotors
@@ -380,9 +383,11 @@ def check_scenario(scenario) -> None:
                            f"mass){hint}")
 
 
-def run_study(scenario, out_dir, nmpc_fmu=None, ideal=False) -> pd.DataFrame:
+def run_study(scenario, out_dir, nmpc_fmu=None, ideal=False, tuned=None) -> pd.DataFrame:
     """PID and NMPC on ``scenario``; with ``ideal`` also both on the paper's ideal plants
-    (the plants' parameter ``ideal`` = 1: printed eqs. 3-5), four columns side by side."""
+    (the plants' parameter ``ideal`` = 1: printed eqs. 3-5), four columns side by side;
+    ``tuned`` ({"PID": {"ctrl_aerial.VAR": value}, "NMPC": {...}}, from ``tuned_study``) adds
+    the columns "PID tuned" and "NMPC tuned": the same runs with those parameters."""
     import tomllib
     check_scenario(scenario)
     with open(paths.MODELS_DIR / "parameters.toml", "rb") as f:
@@ -392,15 +397,20 @@ def run_study(scenario, out_dir, nmpc_fmu=None, ideal=False) -> pd.DataFrame:
     nmpc_fmu = Path(nmpc_fmu or paths.fmu_path("nmpc_aerial", 2))
     swaps = {"PID": (), "NMPC": (f"{CTRL}={nmpc_fmu}",)}
     extra = {"PID": (), "NMPC": [f"{CTRL}.{v}" for v in NMPC_EXTRA]}
-    variants = [(k, k, False) for k in swaps]
+    variants = [(k, k, False, {}) for k in swaps]
     if ideal:
-        variants = [v for k in swaps for v in ((k, k, False), (f"{k} ideal", k, True))]
+        variants = [v for k in swaps for v in ((k, k, False, {}), (f"{k} ideal", k, True, {}))]
+    if tuned:
+        variants = [v for k in swaps for v in ([x for x in variants if x[1] == k]
+                                                + [(f"{k} tuned", k, False, tuned[k])])]
     frames, steps = {}, {}
-    for name, ctrl, ide in variants:
+    for name, ctrl, ide, values in variants:
         csv = out_dir / (name.lower().replace(" ", "_") + ".csv")
-        sets = IDEAL_SETS if ide else ()
+        sets = (IDEAL_SETS if ide else ()) + tuple(f"{k}={v!r}" for k, v in values.items())
         frames[name] = _run(scenario, swaps[ctrl], extra[ctrl], csv, sets)
-        steps[name] = run_steps(scenario, swaps[ctrl], out_dir, ide)
+        ctrl_params = {k.partition(".")[2]: v for k, v in values.items()
+                       if k.partition(".")[0] == CTRL}
+        steps[name] = run_steps(scenario, swaps[ctrl], out_dir, ide, ctrl_params)
     (out_dir / "steps").mkdir(exist_ok=True)
     for k, st in steps.items():
         for name, res in st.items():
