@@ -6,16 +6,17 @@ size), with
 
 - the same objective: ``rmse_3d``, the 3-D tracking RMSE while the aerial controller is engaged
   (``tradeoff.run_metrics``, the study table's "RMSE 3-D");
-- the same constraint on the plant: the peak tilt while engaged <= pi/6 - 0.03 rad (eq. 10 with
-  the study's back-off, 28.28 deg); the thrust bounds are the controllers' common
-  [-5, 15] m/s2 (not tuned);
+- the same constraints: on the plant the peak tilt while engaged <= pi/6 - 0.03 rad (eq. 10
+  with the study's back-off, 28.28 deg), and the aerial part completes (``COMPLETES``); the
+  thrust bounds are the controllers' common [-5, 15] m/s2 (not tuned);
 - the same training scenario (the study scenario as written) and the same validation set:
   ``VALIDATION_REFS``, eight other references of the same mission (climb and transit speeds,
   reference acceleration, waypoints) that the tuner never sees;
 - a search space of every gain that shapes the position response: the PID's position-loop
   kp/ki/kd (x-y and z), ``i_band``, ``a_int_max``, and the attitude and rate P gains
-  (``PID_SPACE``); the NMPC's cost weights (``NMPC_SPACE``; the horizon is fixed at code
-  generation). Trial 0 of each is the controller's default.
+  (``PID_PARAMS``); the NMPC's cost weights (``NMPC_PARAMS``; the horizon is fixed at code
+  generation); each log-uniform over the same factors of its default (``RANGE``: 0.1 to 25).
+  Trial 0 of each is the controller's default.
 
 The report (``tuned.md``, ``tuned.csv``) has default and tuned rows for both controllers: the
 training RMSE and peak tilt, and on the validation references the median and worst RMSE and
@@ -41,18 +42,21 @@ METRIC = "call:cyclo_cosim.vehicle.tradeoff:run_metrics"
 OBJECTIVE = "rmse_3d"
 TILT_BOUND_DEG = math.degrees(math.pi / 6 - 0.03)  # eq. 10 with the study's back-off
 CONSTRAINT = f"max_tilt_deg<={TILT_BOUND_DEG:.4f}"
-# LOW:HIGH:log around each default (parameter: default), a factor of ~5-20 either side
-PID_SPACE = (f"{CTRL}.kp_xy=0.3:6:log", f"{CTRL}.ki_xy=0.01:2:log",      # 1.2, 0.1
-             f"{CTRL}.kd_xy=0.3:6:log", f"{CTRL}.kp_z=0.5:10:log",       # 1.8, 2.5
-             f"{CTRL}.ki_z=0.05:5:log", f"{CTRL}.kd_z=0.5:10:log",       # 1.0, 3.0
-             f"{CTRL}.i_band=0.1:5:log", f"{CTRL}.a_int_max=0.2:5:log",  # 0.5, 1.0
-             f"{CTRL}.kp_att=2:20:log", f"{CTRL}.kp_rate=5:40:log")      # 5, 14
-NMPC_SPACE = (f"{CTRL}.w_pos_xy=0.5:64:log", f"{CTRL}.w_pos_z=1:128:log",     # 4, 8
-              f"{CTRL}.w_vel_xy=0.05:8:log", f"{CTRL}.w_vel_z=0.1:16:log",    # 0.4, 0.8
-              f"{CTRL}.w_thrust=1:400:log", f"{CTRL}.w_dthrust=1:400:log",    # 20, 20
-              f"{CTRL}.w_torque=2000:200000:log",                             # 20000
-              f"{CTRL}.w_dtorque=2000:200000:log",                            # 20000
-              f"{CTRL}.w_terminal=0.5:50:log")                                # 5
+# the aerial part must end (the FSM in the aquatic mode, 3, at the stop time): the RMSE is over
+# the engaged samples, and a controller that never satisfies the FSM's arrival test (a tuned
+# NMPC with a 0.6 m/s limit cycle in z hovered at the first waypoint for 150 s, RMSE 0.069 m)
+# would otherwise score on the easy part of the mission only
+COMPLETES = "final:fsm.mode>=3"
+# The tuned parameters. Each range is the same rule for both controllers, log-uniform from a
+# tenth of the controller's default to 25 times it (``RANGE``; defaults read from the FMU):
+# the PID's position loop per axis (x-y share their gains in pid_aerial), its integrator band
+# and clamp, and the attitude and rate P gains; the NMPC's cost weights (its horizon is fixed
+# when the C code is generated).
+PID_PARAMS = ("kp_xy", "ki_xy", "kd_xy", "kp_z", "ki_z", "kd_z", "i_band", "a_int_max",
+              "kp_att", "kp_rate")
+NMPC_PARAMS = ("w_pos_xy", "w_pos_z", "w_vel_xy", "w_vel_z", "w_thrust", "w_dthrust",
+               "w_torque", "w_dtorque", "w_terminal")
+RANGE = (0.1, 25.0)  # x default
 # other references of the same mission: (name, overrides of the FSM's parameters)
 VALIDATION_REFS = (("v_air 3", ("fsm.v_air=3.0",)), ("v_air 6.5", ("fsm.v_air=6.5",)),
                    ("v_climb 2", ("fsm.v_climb=2.0",)), ("v_climb 6", ("fsm.v_climb=6.0",)),
@@ -62,14 +66,31 @@ VALIDATION_REFS = (("v_air 3", ("fsm.v_air=3.0",)), ("v_air 6.5", ("fsm.v_air=6.
 ALPHA = 0.05
 
 
-def tuning(scenario, space, swaps, budget, seed, batch):
+def space(scenario, names, swaps) -> list:
+    """``RANGE`` around each parameter's default in the controller FMU (``TuneParam``s)."""
+    from ..sweep import tune as T
+    probe = T.Tuning(scenarios=[Path(scenario)], swaps=list(swaps), objective=[],
+                     params=[T.TuneParam(f"{CTRL}.{n}", 0.0, 1.0) for n in names])
+    d = T.default_values(probe.training()[0], probe)
+    out = []
+    for n in names:
+        v = d[f"{CTRL}.{n}"]
+        if not v > 0:
+            raise RuntimeError(f"{CTRL}.{n}: default {v!r} is not > 0 (the range is a "
+                               "factor of it)")
+        out.append(T.parse_tune_param(f"{CTRL}.{n}={v * RANGE[0]!r}:{v * RANGE[1]!r}:log"))
+    return out
+
+
+def tuning(scenario, names, swaps, budget, seed, batch):
     """The tuner's job for one controller: everything but the space and the swap is shared."""
     from ..sweep import tune as T
     cases = [T.Case(Path(scenario).resolve(), list(sets), tag=name.replace(" ", "_"))
              for name, sets in VALIDATION_REFS]
-    return T.Tuning(scenarios=[Path(scenario)], params=T.parse_tune_params(list(space)),
+    return T.Tuning(scenarios=[Path(scenario)], params=space(scenario, names, swaps),
                     objective=T.parse_terms(OBJECTIVE, "--objective"),
-                    constraints=[T.parse_constraint(CONSTRAINT)], budget=budget, seed=seed,
+                    constraints=[T.parse_constraint(CONSTRAINT),
+                                 T.parse_constraint(COMPLETES)], budget=budget, seed=seed,
                     batch=batch, metrics=[METRIC], swaps=list(swaps), validate=cases,
                     timeout=600.0)
 
@@ -85,12 +106,12 @@ def run_tuned(scenario, out_dir, nmpc_fmu, budget=200, seed=0, workers=2, schedu
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     batch = 2 * workers
-    jobs = {"PID": (PID_SPACE, ()), "NMPC": (NMPC_SPACE, (f"{CTRL}={nmpc_fmu}",))}
+    jobs = {"PID": (PID_PARAMS, ()), "NMPC": (NMPC_PARAMS, (f"{CTRL}={nmpc_fmu}",))}
     client, cluster = make_client(scheduler, workers)
     results = {}
     try:
-        for name, (space, swaps) in jobs.items():
-            t = tuning(scenario, space, swaps, budget, seed, batch)
+        for name, (names, swaps) in jobs.items():
+            t = tuning(scenario, names, swaps, budget, seed, batch)
             res = T.tune(t, out / f"tune_{name.lower()}", client=client, progress=progress)
             if res["best"] is None:
                 raise RuntimeError(f"{name}: no feasible trial in {budget} (see "
@@ -187,7 +208,8 @@ def report(table, paired, params, results, budget, seed, batch, scenario) -> str
     lines = [f"# PID vs NMPC, both tuned alike: {Path(scenario).name}", "",
              f"Tuner: `cyclo-cosim tune` (Optuna TPE), budget {budget} trials per controller, "
              f"seed {seed}, batch {batch}; objective `{OBJECTIVE}` (3-D RMSE while engaged), "
-             f"constraint `{CONSTRAINT}` (pi/6 - 0.03 rad on the plant); validation: "
+             f"constraints `{CONSTRAINT}` (pi/6 - 0.03 rad on the plant) and `{COMPLETES}` "
+             f"(the aerial part ends); validation: "
              f"{len(VALIDATION_REFS)} other references ("
              + ", ".join(n for n, _ in VALIDATION_REFS) + ").", ""]
     for name, res in results.items():
