@@ -25,6 +25,7 @@ COMMANDS = [
     "report",
     "mission",
     "sweep",
+    "tune",
     "sensitivity",
     "robustness",
     "golden",
@@ -57,6 +58,7 @@ SUMMARY = {
     "init": "scaffold a project: plant, controller, scenario, test",
     "where": "show the project in use: models, scenarios, FMUs, golden references",
     "view": "interactive HTML page of results, comparisons or a sweep (offline, one file)",
+    "tune": "tune parameters (Optuna TPE / CMA-ES) with sweep runs on Dask",
 }
 _TOP_VALUES = ("--project", "--log-level")  # top-level options that take the next token
 
