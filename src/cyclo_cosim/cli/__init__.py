@@ -49,6 +49,7 @@ SUMMARY = {
     "report": "per-phase metrics (Markdown + CSV) and plots of a result",
     "mission": "run the multimodal mission: CSV, report, plots, pass/fail",
     "sweep": "grid / Monte Carlo parameter sweep on dask.distributed",
+    "tune": "tune parameters (Optuna TPE / CMA-ES) with sweep runs on Dask",
     "sensitivity": "Sobol' / Morris sensitivity of a sweep metric (SALib), with plots",
     "robustness": "success rate of the mission criteria and metric distributions over a "
                   "sweep",
@@ -58,7 +59,6 @@ SUMMARY = {
     "init": "scaffold a project: plant, controller, scenario, test",
     "where": "show the project in use: models, scenarios, FMUs, golden references",
     "view": "interactive HTML page of results, comparisons or a sweep (offline, one file)",
-    "tune": "tune parameters (Optuna TPE / CMA-ES) with sweep runs on Dask",
 }
 _TOP_VALUES = ("--project", "--log-level")  # top-level options that take the next token
 

@@ -449,10 +449,11 @@ def _open_study(t: Tuning, out: Path, batch: int):
 
 
 def tune(t: Tuning, out_dir, scheduler=None, workers=2, progress=True, client=None,
-         _after_evaluate=None) -> dict:
+         _after_evaluate=None, dashboard=None) -> dict:
     """Run (or resume) the tuning into ``out_dir``; returns a summary dict (best trial,
     its parameters, counts, files). ``_after_evaluate(batch_index)``: test hook called between
-    a batch's evaluation and its tell (raising there is an interruption)."""
+    a batch's evaluation and its tell (raising there is an interruption). ``dashboard``: the
+    local cluster's Dask dashboard address (None: none), as for ``run_sweep``."""
     import optuna
     from optuna.trial import TrialState
 
@@ -488,7 +489,9 @@ def tune(t: Tuning, out_dir, scheduler=None, workers=2, progress=True, client=No
     own = client is None
     cluster = None
     if own:  # connect before writing anything: an unreachable scheduler leaves no output
-        client, cluster = make_client(scheduler, workers)
+        client, cluster = make_client(scheduler, workers, dashboard)
+        if dashboard is not None or scheduler:
+            print(f"Dask dashboard: {client.dashboard_link}", file=sys.stderr)
     ev = _Evaluator(t, client, out)
     t0 = time.perf_counter()
     n_startup = min(10, max(2, t.budget // 10))
