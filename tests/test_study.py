@@ -1,7 +1,9 @@
 """The PID-vs-NMPC study's step segment (src/cyclo_cosim/vehicle/study.py) with the PID: trimmed start,
-effort metrics, and the ideal-plant variant. (The full study with the NMPC runs for minutes:
-its table is in docs/nmpc.md, made by `cyclo-cosim study ... --ideal`.)"""
+effort metrics, and the ideal-plant variant; the whole `cyclo-cosim study` on
+aerial_aggressive.toml end to end (about 10 s), checked against the table docs/controllers.md
+gives of it."""
 import numpy as np
+import pandas as pd
 import pytest
 
 from cyclo_cosim import paths
@@ -208,3 +210,63 @@ def test_cli_refuses_tradeoff_options_without_tradeoff(tmp_path, capsys):
     assert main(["study", str(SCENARIO), "-o", str(out), "--tradeoff", "--ideal"]) == 2
     assert "--ideal and --tradeoff" in capsys.readouterr().err
     assert not out.exists()
+
+
+AGGRESSIVE_ROWS = {  # docs/controllers.md row -> the comparison.csv metrics of its numbers
+    "aerial part: engaged time [s] (touchdown at)": ["engaged time [s]", "touchdown"],
+    "RMSE x / y / z [m]": ["RMSE x [m]", "RMSE y [m]", "RMSE z [m]"],
+    "RMSE 3-D [m]; max error z [m]": ["RMSE 3-D [m]", "max error z [m]"],
+    "peak tilt / (π/6); time above π/6": ["peak tilt / (pi/6)", "max |roll|, |pitch| [deg]",
+                                          "time tilt > pi/6 [s]"],
+    "time with a rotor / all four at omega_max [s]": ["time a rotor at omega_max [s]",
+                                                      "time all rotors at omega_max [s]"],
+    "thrust/m: max; time at its bound 13.97; time >= 90 % of it [s]": [
+        "thrust/m max [m/s2]", "time thrust/m at its upper bound 13.97 [s]",
+        "time thrust/m >= 90 % of it [s]"],
+    "thrust/m at the lower bound 0 (eq. 9's −5 cannot bind) [s]": [
+        "time thrust/m at its lower bound 0 [s]"],
+    "net vertical acceleration min / max [m/s²]": ["net vertical acceleration min [m/s2]",
+                                                  "net vertical acceleration max [m/s2]"],
+    "NMPC: ADMM iterations median / max (cap 80)": ["ADMM iterations median",
+                                                    "ADMM iterations max"],
+}
+
+
+def test_the_aggressive_study_is_the_docs_table(built_fmus, tmp_path):
+    """`cyclo-cosim study scenarios/aerial_aggressive.toml` end to end, and every number of
+    docs/controllers.md's "Where the constraints bind" table against its comparison.csv (to
+    the digits the table shows); the touchdown time from the runs' CSVs."""
+    import re
+
+    from cyclo_cosim.cli import main
+
+    out = tmp_path / "study"
+    assert main(["study", str(paths.SCENARIO_DIR / "aerial_aggressive.toml"), "-o", str(out),
+                 "--no-view"]) == 0
+    table = pd.read_csv(out / "comparison.csv").set_index("metric")
+    for name in ("PID", "NMPC"):
+        run = pd.read_csv(out / f"{name.lower()}.csv")
+        top = int(run["bus.z"].to_numpy().argmax())
+        landed = run["aerial.on_ground"].to_numpy()[top:] > 0.5
+        table.loc["touchdown", name] = run["time"].to_numpy()[top + int(landed.argmax())]
+    doc = (paths.ROOT / "docs" / "controllers.md").read_text()
+    section = doc.split("### Where the constraints bind")[1].split("How they differ")[0]
+    rows = {}
+    for line in section.splitlines():
+        cells = [c.strip() for c in line.split("|")[1:-1]]
+        if len(cells) == 3 and cells[0] in AGGRESSIVE_ROWS:
+            rows[cells[0]] = cells[1:]
+    assert set(rows) == set(AGGRESSIVE_ROWS), set(AGGRESSIVE_ROWS) - set(rows)
+    for label, metrics in AGGRESSIVE_ROWS.items():
+        for name, cell in zip(("PID", "NMPC"), rows[label]):
+            if cell == "—":
+                assert table.loc[metrics[0], name] in ("—", "") or pd.isna(
+                    pd.to_numeric(table.loc[metrics[0], name], errors="coerce")), label
+                continue
+            shown = re.findall(r"-?\d+(?:\.\d+)?", cell.replace("−", "-"))
+            assert len(shown) >= len(metrics), (label, cell)
+            for text, metric in zip(shown, metrics):
+                digits = len(text.split(".")[1]) if "." in text else 0
+                value = float(table.loc[metric, name])
+                assert round(value, digits) == pytest.approx(float(text), abs=1e-9), \
+                    (label, name, metric, value, text)
