@@ -59,6 +59,11 @@ def test_compound_units_refuse_what_they_cannot_mean():
         U.compound("furlong/s", table)
     with pytest.raises(U.UnitError, match="unbalanced"):
         U.compound("N/(m.s", table)
+    # in a model: listed with every other unknown unit, with the reason
+    why = U.with_compounds(dict(table), ["degC/s", "N/(m.s)", "furlong/s"])
+    assert set(why) == {"degC/s", "furlong/s"} and "offset" in why["degC/s"]
+    assert "(its part 'furlong' is not a known unit)" in U.unknown_message(
+        [("variable 'w'", "furlong/s")], table, why)
 
 
 def test_a_model_with_a_compound_unit_builds_and_declares_it(tmp_path):

@@ -41,8 +41,8 @@ _reaped = {}  # pid -> directories this process has reaped (a fork starts afresh
 
 def start_time(pid: int):
     """A token that tells this pid's process from a later one reusing the pid; None = gone
-    (Linux: field 22 of /proc/PID/stat; elsewhere "0" while the pid runs). The same rule as
-    ``master.scratch.start_time``, which the foundation may not import."""
+    (Linux: field 22 of /proc/PID/stat; elsewhere "0" while the pid runs). The unpack
+    directories of ``master.scratch`` are owned by the same token."""
     try:
         with open(f"/proc/{pid}/stat", "rb") as f:
             text = f.read().decode("ascii", "replace")

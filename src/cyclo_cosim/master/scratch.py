@@ -22,6 +22,8 @@ import stat
 import tempfile
 from pathlib import Path
 
+from ..atomic import start_time  # the token of a pid: the same rule for temp files and unpack dirs
+
 _OWN = {}  # pid -> this process's directory (a fork sees its parent's entry and ignores it)
 
 
@@ -34,29 +36,6 @@ def parent_dir() -> Path:
     if not stat.S_ISDIR(st.st_mode) or (hasattr(os, "getuid") and st.st_uid != uid):
         raise RuntimeError(f"{base}: exists but is not a directory owned by this user")
     return base
-
-
-def start_time(pid: int) -> str | None:
-    """A token that tells this pid's process from a later one reusing the pid; None = gone.
-
-    Linux: the start time in clock ticks since boot (field 22 of /proc/PID/stat). Elsewhere
-    only whether the pid runs can be told, and the token is "0"."""
-    try:
-        with open(f"/proc/{pid}/stat", "rb") as f:
-            text = f.read().decode("ascii", "replace")
-        return text[text.rindex(")") + 2:].split()[19]
-    except FileNotFoundError:
-        if Path("/proc/self/stat").exists():
-            return None
-    except (OSError, ValueError, IndexError):
-        pass
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return None
-    except PermissionError:
-        pass
-    return "0"
 
 
 def _owner(entry: str):

@@ -78,7 +78,11 @@ def parse_param(text: str) -> Param:
 def parse_params(texts) -> list[Param]:
     if not texts:
         raise CliError("no --param given")
-    params = [parse_param(t) for t in texts]
+    return once_each([parse_param(t) for t in texts])
+
+
+def once_each(params: list) -> list:
+    """``params`` (anything with a ``target``), refused when one target is given twice."""
     seen = set()
     for p in params:
         if p.target in seen:

@@ -63,7 +63,7 @@ import numpy as np
 from ..atomic import save_figure, write_atomic
 from ..errors import CliError
 from .metrics import STATS, parse_metrics
-from .params import Param
+from .params import Param, once_each
 
 FAILED_VIOLATION = 1e9  # a failed run's constraint violation as TPE sees it
 PENALTY = 1e12          # CMA-ES: an infeasible trial's value is PENALTY + violation
@@ -120,13 +120,7 @@ def parse_tune_param(text: str) -> TuneParam:
 def parse_tune_params(texts) -> list[TuneParam]:
     if not texts:
         raise CliError("no --param given (INST.VAR=LOW:HIGH[:log|:int])")
-    params = [parse_tune_param(t) for t in texts]
-    seen = set()
-    for p in params:
-        if p.target in seen:
-            raise CliError(f"--param {p.target}: given twice")
-        seen.add(p.target)
-    return params
+    return once_each([parse_tune_param(t) for t in texts])
 
 
 # -- objective and constraints ---------------------------------------------------------------

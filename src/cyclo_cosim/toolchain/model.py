@@ -155,7 +155,8 @@ class Model:
             _units.merge(table, self.project_units, "models_src/units.toml")
             _units.merge(table, self.units, f"model '{self.name}'")
             used = [v.unit for v in self.variables] + [s.unit for s in self.states]
-            _units.with_compounds(table, [u for u in used if isinstance(u, str)])
+            self.unit_problems = _units.with_compounds(table, [u for u in used
+                                                               if isinstance(u, str)])
         except _units.UnitError as err:
             raise ModelError(f"model '{self.name}': {err}") from None
         return table
@@ -268,7 +269,8 @@ class Model:
             if s.unit is not None and s.unit not in table:
                 unknown.append((f"state '{s.name}'", s.unit))
         if unknown:
-            raise ModelError(f"{where}: " + _units.unknown_message(unknown, table))
+            raise ModelError(f"{where}: " + _units.unknown_message(
+                unknown, table, getattr(self, "unit_problems", None)))
         if not self.of("output"):
             raise ModelError(f"{where}: no outputs")
         self._check_free_symbols(where)

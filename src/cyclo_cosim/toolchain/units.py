@@ -231,13 +231,20 @@ def compound(expr: str, table: dict):
 
 
 def with_compounds(table: dict, used) -> dict:
-    """``table`` plus the definitions of the compound expressions among ``used`` that it does
-    not name (so that they reach the model description as <Unit> entries)."""
+    """Add to ``table`` the definitions of the compound expressions among ``used`` that it
+    does not name (so that they reach the model description as <Unit> entries). Returns why
+    the others that look compound cannot be read ({unit: reason}), for the unknown-unit
+    message, which lists every unknown unit of a model at once."""
+    why = {}
     for u in sorted({u for u in used if u and u not in table}):
-        d = compound(u, table)
+        try:
+            d = compound(u, table)
+        except UnitError as err:
+            why[u] = str(err).split(": ", 1)[-1]
+            continue
         if d is not None:
             table[u] = d
-    return table
+    return why
 
 
 def merge(into: dict, new: dict, where: str) -> dict:
@@ -262,14 +269,15 @@ def project_units(models_dir: Path) -> dict:
     return {n: check_definition(n, spec, str(path)) for n, spec in data.items()}
 
 
-def unknown_message(unknown: list[tuple[str, str]], known) -> str:
-    """'x' has unknown unit 'V' ... for every (what, unit), with close known names and the
-    way to define one."""
+def unknown_message(unknown: list[tuple[str, str]], known, why=None) -> str:
+    """'x' has unknown unit 'V' ... for every (what, unit), with close known names (or why a
+    compound expression cannot be read) and the way to define one."""
     parts = []
     for what, unit in unknown:
         close = difflib.get_close_matches(unit, list(known), n=3, cutoff=0.5)
         parts.append(f"{what} has unknown unit '{unit}'"
-                     + (f" (closest known: {', '.join(close)})" if close else ""))
+                     + (f" ({why[unit]})" if why and unit in why else
+                        f" (closest known: {', '.join(close)})" if close else ""))
     return ("; ".join(parts) + ". Define a unit in models_src/units.toml, e.g. "
             "'furlong = { m = 1, factor = 201.168 }', or in define() with "
             "m.unit('furlong', m=1, factor=201.168)")
