@@ -235,3 +235,17 @@ def test_the_dashboard_is_off_unless_asked_and_announced_when_on(tmp_path, capsy
         client.close(), cluster.close()
     assert main(args + ["-o", str(tmp_path / "b"), "--dashboard", "127.0.0.1:0"]) == 0
     assert "Dask dashboard: http://127.0.0.1:" in capsys.readouterr().err
+
+
+def test_the_terminal_table_shows_the_metrics_asked_for(tmp_path, capsys):
+    """The sweep's table on the terminal has the metric columns, not only run/status/params."""
+    args = ["sweep", str(SCENARIO), "--param", "fault.gain=0.9,1.1", "--stop", "0.1",
+            "--workers", "1", "--metric", "final", "--metric-signals", "lag.y", "--no-view",
+            "-o", str(tmp_path / "a")]
+    assert main(args) == 0
+    out = capsys.readouterr().out
+    header = next(line for line in out.splitlines() if line.strip().startswith("run"))
+    assert header.split()[:4] == ["run", "status", "fault.gain", "lag.y.final"]
+    summary = pd.read_csv(tmp_path / "a" / "summary.csv")
+    for value in summary["lag.y.final"]:
+        assert f"{value:.6f}"[:6] in out

@@ -58,7 +58,8 @@ def run(args):
     counts = df["status"].value_counts().to_dict()
     skipped = int(df["skipped"].sum())
     if not args.quiet:
-        cols = ["run", "status"] + [p.target for p in params] + ["wall_time_s", "reason"]
+        cols = (["run", "status"] + [p.target for p in params] + _metric_columns(df, params)
+                + ["wall_time_s", "reason"])
         shown = df if len(df) <= TABLE_MAX else df[df["status"] != "ok"].head(TABLE_MAX)
         with __import__("pandas").option_context("display.max_colwidth", 70,
                                                  "display.width", 200):
@@ -80,3 +81,14 @@ def run(args):
         from .view import view_beside
         print(f"view       {view_beside([out], out / 'view.html')}")
     return 0 if (df["status"] == "ok").all() else 1
+
+
+METRICS_SHOWN = 6  # metric columns on the terminal; summary.csv has them all
+
+
+def _metric_columns(df, params) -> list:
+    """The metrics the user asked for, as the summary names them (first METRICS_SHOWN)."""
+    from ..sweep.output import BASE_COLUMNS
+
+    taken = set(BASE_COLUMNS) | {p.target for p in params}
+    return [c for c in df.columns if c not in taken][:METRICS_SHOWN]
