@@ -103,3 +103,26 @@ def test_an_fmu_of_another_project_is_checked_against_its_own_model(own_project,
     assert main(["--project", str(other), "run", str(sc), "-o", str(own_project / "r2.csv"),
                  "-q", "--no-build"]) == 2
     assert "model 'pi'" in capsys.readouterr().err
+
+
+def test_a_run_that_builds_says_so_unless_quiet(tmp_path):
+    """First use of a project: the run builds its FMUs and prints one line per model first
+    (it used to be silent for the seconds that takes); -q keeps it quiet. (A child process:
+    building another project's models in this one would leave them imported.)"""
+    import subprocess
+    import sys
+
+    def cli(*args):
+        return subprocess.run([sys.executable, "-m", "cyclo_cosim.cli", *args],
+                              cwd=tmp_path / "p", capture_output=True, text=True, timeout=300)
+
+    (tmp_path / "p").mkdir()
+    assert cli("init", ".", "-q").returncode == 0
+    quiet = cli("run", "scenarios/step.toml", "-o", str(tmp_path / "a.csv"), "-q")
+    assert quiet.returncode == 0 and "building" not in quiet.stderr, quiet.stderr
+    model = tmp_path / "p" / "models_src" / "first_order.py"
+    model.write_text(model.read_text() + "\n# edited\n")   # a changed source: built again
+    loud = cli("run", "scenarios/step.toml", "-o", str(tmp_path / "b.csv"))
+    assert loud.returncode == 0, loud.stderr
+    assert "building" in loud.stderr and "first_order.py" in loud.stderr
+    assert "pi.py" not in loud.stderr

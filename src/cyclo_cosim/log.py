@@ -59,6 +59,13 @@ def setup(level=logging.WARNING) -> logging.Logger:
     return logger
 
 
+def console_shows(level=logging.WARNING) -> bool:
+    """Whether the CLI's console shows messages of ``level`` (False: -q, or no CLI at all,
+    as when the package is used from Python): for progress lines that are not log records."""
+    logger = logging.getLogger(ROOT)
+    return any(isinstance(h, _Console) and h.level <= level for h in logger.handlers)
+
+
 def check_path(path, results=()) -> Path:
     """Refuse (``OutputError``, exit 2) a log path that cannot be written or would replace a
     result: checked before simulating, as ``-o`` is, because the log is written last (a bad

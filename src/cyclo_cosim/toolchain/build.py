@@ -238,8 +238,11 @@ def _timed(fn, *args):
 
 
 def build(names: list[str] | None = None, fmi_versions=(2, 3), models_dir: Path | None = None,
-          fmu_dir: Path | None = None, force: bool = False, jobs: int = 2) -> list[BuildResult]:
-    """Build (or keep, when current) ``fmus/fmiN/NAME.fmu`` for each name and version."""
+          fmu_dir: Path | None = None, force: bool = False, jobs: int = 2,
+          announce=None) -> list[BuildResult]:
+    """Build (or keep, when current) ``fmus/fmiN/NAME.fmu`` for each name and version.
+    ``announce(text)``: told before each model is generated (a run that builds on first use
+    says so instead of going silent for seconds)."""
     import time
     models_dir = Path(models_dir or paths.MODELS_DIR)
     fmu_dir = Path(fmu_dir or paths.FMU_DIR)
@@ -267,6 +270,9 @@ def build(names: list[str] | None = None, fmi_versions=(2, 3), models_dir: Path 
             ThreadPoolExecutor(max_workers=max(1, jobs)) as pool:
         futures = []
         for name, todo in jobs_todo:
+            if announce is not None:
+                announce(f"building {', '.join(str(t) for _, _, t in todo)} from "
+                         f"{models_dir / name}.py (new or changed model) ...")
             t0 = time.perf_counter()
             model = load_model(name, models_dir)
             fns = codegen.make_functions(model)
@@ -310,10 +316,21 @@ def ensure_built(fmu: Path, build_stale: bool = True) -> bool:
         return False
     name, fmi, models_dir, fmu_dir = found
     if build_stale:
-        build([name], (fmi,), models_dir=models_dir, fmu_dir=fmu_dir)
+        build([name], (fmi,), models_dir=models_dir, fmu_dir=fmu_dir, announce=_announce)
         return True
     check_current(name, fmi, models_dir, fmu_dir)
     return True
+
+
+def _announce(text):
+    """A build during a run: a line on the CLI's stderr unless -q, and INFO in the log file
+    (the build command prints its own lines)."""
+    import logging
+
+    from .. import log
+    logging.getLogger("cyclo_cosim.build").info(text)
+    if log.console_shows(logging.WARNING):
+        print(text, file=sys.stderr, flush=True)
 
 
 __all__ = ["build", "build_model", "ensure_built", "toolchain_model", "discover", "BuildError", "CompileError", "ModelError"]
