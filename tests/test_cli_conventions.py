@@ -167,3 +167,26 @@ def test_help_texts_are_plain_text():
     assert len(texts) > 15
     marked = [name for name, text in texts.items() if "``" in text]
     assert not marked, marked
+
+
+def test_q_means_the_same_in_every_command(demo, tmp_path):  # noqa: F811
+    """-q (before or after the command name): errors and verdicts only. build, run, report,
+    compare-runs print nothing on success; mission prints only its failed criteria and FAIL."""
+    sc = chain(tmp_path)
+    for args in (["-q", "run", sc, "-o", tmp_path / "a.csv"],
+                 ["run", sc, "-o", tmp_path / "b.csv", "-q"],
+                 ["build", "demo_gain", "-q"],
+                 ["-q", "build", "demo_gain"],
+                 ["report", tmp_path / "a.csv", "--step", "lag.y:gain.y", "-o",
+                  tmp_path / "rep", "--no-plots", "-q"],
+                 ["compare-runs", tmp_path / "a.csv", tmp_path / "b.csv", "--labels", "a,b",
+                  "--step", "lag.y:gain.y", "-o", tmp_path / "cmp", "--no-plots", "-q"]):
+        r = cli(*args)
+        assert r.returncode == 0, (args, r.stderr)
+        assert r.stdout == "" and r.stderr == "", (args, r.stdout, r.stderr)
+    loud = cli("run", sc, "-o", tmp_path / "c.csv")
+    assert loud.stdout.startswith("ok:")  # the summary without -q
+    m = cli("mission", "-q", "--stop", "2", "--no-plots", "--no-view", "-o", tmp_path / "m")
+    lines = m.stdout.splitlines()
+    assert m.returncode == 1 and lines[-1] == "FAIL"
+    assert lines[:-1] and all(line.startswith("  [FAIL]") for line in lines[:-1]), lines

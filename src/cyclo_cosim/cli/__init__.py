@@ -125,6 +125,9 @@ def make_parser(argv=None):
     for p in sub.choices.values():
         _common_options(p, top=False)
         _plain_text(p)
+        for action in p._actions:  # a command's own -q must not reset a -q given before it
+            if "-q" in action.option_strings:
+                action.default = argparse.SUPPRESS
     return parser
 
 

@@ -20,7 +20,7 @@ def run(args):
         results = build(args.names or None, versions, force=args.force, jobs=args.jobs)
     except (BuildError, ModelError, CompileError) as err:
         raise CliError(str(err)) from None
-    for r in results:
+    for r in results if not getattr(args, "quiet", 0) else ():  # -q: errors only
         what = f"built in {r.seconds:.2f} s" if r.built else "up to date"
         print(f"{r.path}  {what}")
     return 0

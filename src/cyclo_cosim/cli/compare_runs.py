@@ -42,7 +42,8 @@ def run(args):
     frames = {lab: read_csv(r) for lab, r in zip(labels, args.results)}
     table, paths = steps.compare_runs(frames, specs, args.output, args.effort, args.signals,
                                       not args.no_plots)
-    print(steps.md_table(table, index=True))
-    for name, p in paths.items():
-        print(f"{name:10s} {p}")
+    if not getattr(args, "quiet", 0):  # -q: the files only
+        print(steps.md_table(table, index=True))
+        for name, p in paths.items():
+            print(f"{name:10s} {p}")
     return 0

@@ -70,19 +70,21 @@ def run(args):
     attach(df, {"fmus": result.fmus})  # the FMUs give the plots' axis units
     paths, checks = make_report(df, mission_columns(), out, csv_path, True, not args.no_plots)
     sim_t = result.stop - result.start
-    print(f"mission: {result.steps} steps of {result.step:g} s ({sim_t:g} s simulated) in "
+    quiet = bool(getattr(args, "quiet", 0))  # -q: the failed criteria and the verdict only
+    say = (lambda *a, **k: None) if quiet else print
+    say(f"mission: {result.steps} steps of {result.step:g} s ({sim_t:g} s simulated) in "
           f"{result.wall_time:.2f} s ({sim_t / max(result.wall_time, 1e-9):.0f}x real time, "
           f"{result.executor.get('name')} executor); "
           f"total {time.perf_counter() - t0:.1f} s with build, report and plots")
     for _, row in checks.iterrows():
-        print(f"  [{'ok' if row.passed else 'FAIL'}] {row.criterion}: {row.value:.4g} "
+        (print if not row.passed else say)(f"  [{'ok' if row.passed else 'FAIL'}] {row.criterion}: {row.value:.4g} "
               f"(limit {row.limit:g})")
-    print(f"result     {csv_path}\nsidecar    {side}\nlog        {out / 'mission.log'}")
+    say(f"result     {csv_path}\nsidecar    {side}\nlog        {out / 'mission.log'}")
     if not args.no_view:
         from .view import view_beside
         paths["view"] = view_beside([csv_path], out / "view.html") or "(not written)"
     for name, p in paths.items():
-        print(f"{name:10s} {p}")
+        say(f"{name:10s} {p}")
     ok = criteria.passed(checks)
     print("PASS" if ok else "FAIL")
     return 0 if ok else 1

@@ -45,7 +45,7 @@ def run(args):
         specs = [steps.StepSpec.parse(s) for s in args.step]
         paths = steps.write_step_report(read_csv(res), specs, out, args.effort, str(res),
                                         not args.no_plots)
-        for name, p in paths.items():
+        for name, p in paths.items() if not getattr(args, "quiet", 0) else ():
             print(f"{name:10s} {p}")
         return 0
     if args.effort:
@@ -53,7 +53,7 @@ def run(args):
         raise CliError("--effort needs --step SIGNAL:REF")
     df, cols = load_result(args.result)
     paths, checks = make_report(df, cols, out, res, args.criteria, not args.no_plots)
-    for name, p in paths.items():
+    for name, p in paths.items() if not getattr(args, "quiet", 0) else ():  # -q: verdict only
         print(f"{name:10s} {p}")
     if checks is not None:
         ok = bool(checks["passed"].all())
