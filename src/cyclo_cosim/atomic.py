@@ -99,6 +99,21 @@ def mkstemp_beside(target, suffix=".tmp"):
                             suffix=suffix)
 
 
+def probe_writable(target, what):
+    """Refuse (``OutputError``, exit 2) a ``target`` whose directory cannot take a new file,
+    found by creating and removing a probe beside it: before a run, not when its results are
+    written. ``what`` names the target in the message (``-o`` path, ``--log-file`` ...)."""
+    target = Path(target)
+    parent = target.parent if str(target.parent) else Path(".")
+    try:
+        fd, tmp = mkstemp_beside(target, suffix=".probe")
+        os.close(fd)
+        os.unlink(tmp)
+    except OSError as err:
+        raise OutputError(f"{what}: cannot write in directory {parent} "
+                          f"({err.strerror})") from None
+
+
 @contextmanager
 def atomic_path(target):
     """Yield a temporary path beside ``target`` for a writer to fill; when the block ends

@@ -73,7 +73,7 @@ def check_path(path, results=()) -> Path:
     import os
     import stat as st
 
-    from .atomic import OutputError, mkstemp_beside
+    from .atomic import OutputError, probe_writable
 
     path = Path(path)
     real = Path(os.path.realpath(path))
@@ -96,13 +96,7 @@ def check_path(path, results=()) -> Path:
     parent = path.parent if str(path.parent) else Path(".")
     if not parent.is_dir():
         raise OutputError(f"--log-file {path}: directory {parent} does not exist")
-    try:
-        fd, tmp = mkstemp_beside(path, suffix=".probe")
-        os.close(fd)
-        os.unlink(tmp)
-    except OSError as err:
-        raise OutputError(f"--log-file {path}: cannot write in directory {parent} "
-                          f"({err.strerror})") from None
+    probe_writable(path, f"--log-file {path}")
     return path
 
 

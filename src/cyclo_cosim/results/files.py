@@ -51,7 +51,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..atomic import OutputError, _MODE, atomic_path, mkstemp_beside, write_atomic
+from ..atomic import OutputError, _MODE, mkstemp_beside, probe_writable, write_atomic
 from ..errors import CliError
 from . import formats
 
@@ -101,13 +101,7 @@ def check_output(csv_path, probe=True) -> tuple[Path, Path]:
             raise OutputError(f"{csv_path}: cannot create directory {parent} "
                               f"({err.strerror})") from None
     if probe:
-        try:
-            fd, tmp = mkstemp_beside(csv_path, suffix=".probe")
-            os.close(fd)
-            os.unlink(tmp)
-        except OSError as err:
-            raise OutputError(f"{csv_path}: cannot write in directory {parent} "
-                              f"({err.strerror})") from None
+        probe_writable(csv_path, str(csv_path))
     return csv_path, side
 
 
