@@ -200,12 +200,8 @@ def _exit_interrupted(code):
     interpreter's module teardown, 0.2-0.4 s with pandas and fmpy loaded. atexit handlers
     still run and the streams are flushed."""
     import atexit
-    import os
+
+    from .interrupts import flush_and_exit
 
     atexit._run_exitfuncs()
-    for stream in (sys.stdout, sys.stderr):
-        try:
-            stream.flush()
-        except Exception:
-            pass
-    os._exit(code)
+    flush_and_exit(code)

@@ -110,12 +110,7 @@ class Watch:
         t = threading.Thread(target=last_words, daemon=True)
         t.start()
         t.join(LAST_WORDS_S)
-        for stream in (sys.stdout, sys.stderr):
-            try:
-                stream.flush()
-            except Exception:
-                pass
-        os._exit(code)
+        flush_and_exit(code)
 
 
 def _forget_in_child():
@@ -129,3 +124,14 @@ def _forget_in_child():
 
 
 os.register_at_fork(after_in_child=_forget_in_child)
+
+
+def flush_and_exit(code):
+    """Flush stdout and stderr (whatever state they are in) and end the process now, without
+    the interpreter's teardown: for an exit after Ctrl-C/SIGTERM, whose cleanup has run."""
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            stream.flush()
+        except Exception:
+            pass
+    os._exit(code)

@@ -12,11 +12,12 @@ unit and report the problem, never a unit from another build.
 """
 from __future__ import annotations
 
-import hashlib
 import re
 from dataclasses import dataclass, field
 from functools import lru_cache
 from pathlib import Path
+
+from .files import file_sha256
 
 _ELEMENT = re.compile(r"\[[0-9, ]+\]$")  # x[2] / x[1,3]: an element of the array x
 
@@ -54,14 +55,6 @@ def _fmu_variables(path: str, sha256: str | None, mtime_ns: int):
     return out
 
 
-def _sha256(path):
-    h = hashlib.sha256()
-    with open(path, "rb") as f:
-        for block in iter(lambda: f.read(1 << 20), b""):
-            h.update(block)
-    return h.hexdigest()
-
-
 def from_fmus(fmus: dict, columns) -> Signals:
     """Units of ``columns`` (``inst.var``) from ``fmus`` as the sidecar records them
     (instance -> {"path", "sha256", ...}, or instance -> path)."""
@@ -74,7 +67,7 @@ def from_fmus(fmus: dict, columns) -> Signals:
             sig.problems.append(f"instance '{inst}': FMU {path} not found, its columns have "
                                 "no units")
             continue
-        if sha and _sha256(path) != sha:
+        if sha and file_sha256(path)[0] != sha:
             sig.problems.append(f"instance '{inst}': {path} changed since the run (sha256 "
                                 "differs from the sidecar's), its columns have no units")
             continue

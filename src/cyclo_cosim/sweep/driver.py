@@ -61,6 +61,7 @@ from pathlib import Path
 
 from ..atomic import write_atomic
 from ..errors import CliError
+from ..results.files import file_sha256
 from .cluster import make_client  # noqa: F401  (the sweep's client; re-exported)
 # the parameter points and the metrics, re-exported: ``from cyclo_cosim.sweep import ...``
 from .metrics import (DEFAULT_METRICS, STATS, MetricError,  # noqa: F401
@@ -236,11 +237,7 @@ def _run_subprocess(task: dict) -> dict:
 # -- the sweep -------------------------------------------------------------------------------
 
 def _sha256(path):
-    h = hashlib.sha256()
-    with open(path, "rb") as f:
-        for chunk in iter(lambda: f.read(1 << 20), b""):
-            h.update(chunk)
-    return h.hexdigest()
+    return file_sha256(path)[0]
 
 
 def _fmt(v):
